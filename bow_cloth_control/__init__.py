@@ -1,0 +1,7 @@
+"""bow_cloth_control: the robot-side core of bow-cloth.
+
+Owns the interface contract every node speaks (:mod:`bow_cloth_control.interface`), the message
+conversions (:mod:`bow_cloth_control.ros_io`), the parameter schema helper
+(:mod:`bow_cloth_control.node_params`) and, in later issues, the task frame (eq. 1), the task
+controller (eqs. 5-7) and the whole-body QP (eqs. 8-11).
+"""

@@ -1,0 +1,86 @@
+"""The interface contract of the Baxter-On-Wheels, defined once.
+
+Topic names, message types, QoS, frame ids and joint order that the fake BOW, the real robot's
+drivers, the controllers, the recorder and the tests share. Pure Python: no rclpy import, so any core
+module or test may use it. ``docs/interfaces.md`` describes the same contract (a test checks that both
+name the same topics).
+
+Units follow REP-103 (m, rad, s, m/s, rad/s); frames follow REP-105 (``odom`` -> ``base_link``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+# --- frames (REP-105; links of config/bow.urdf) -------------------------------------------------
+FRAME_ODOM = "odom"  # world-fixed, continuous; the fake BOW's odometry is exact
+FRAME_BASE = "base_link"  # on the floor under the mid-point of the drive axle (unicycle point, eq. 2)
+FRAME_TORSO = "torso"  # Baxter's `base` frame
+FRAME_CAMERA_OPTICAL = "head_camera_optical_frame"  # RGB-D camera, x right, y down, z forward
+LINK_LEFT_GRIPPER = "left_gripper"  # tool points between the finger tips
+LINK_RIGHT_GRIPPER = "right_gripper"
+
+# --- joints ---------------------------------------------------------------------------------------
+ARM_JOINT_SUFFIXES = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
+LEFT_ARM_JOINTS = tuple(f"left_{s}" for s in ARM_JOINT_SUFFIXES)
+RIGHT_ARM_JOINTS = tuple(f"right_{s}" for s in ARM_JOINT_SUFFIXES)
+ARM_JOINTS = LEFT_ARM_JOINTS + RIGHT_ARM_JOINTS  # order of the 14 arm velocity commands
+HEAD_JOINT = "head_pan"
+JOINT_STATE_NAMES = ARM_JOINTS + (HEAD_JOINT,)  # order of /joint_states
+N_ARM_JOINTS = len(ARM_JOINTS)
+
+
+class Qos(Enum):
+    """QoS classes. Every publisher is reliable, so subscribers may ask for reliable or best effort."""
+
+    STATE = "reliable, volatile, keep last 10"
+    COMMAND = "reliable, volatile, keep last 1 (the newest command wins)"
+    SENSOR = "reliable, volatile, keep last 2"
+    LATCHED = "reliable, transient local, keep last 1"
+    CLOCK = "reliable, volatile, keep last 1 (rclpy's time source subscribes best effort)"
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the contract: name, ROS message type (``pkg/msg/Name``) and QoS class."""
+
+    name: str
+    msg_type: str
+    qos: Qos
+    description: str
+
+
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", Qos.CLOCK,
+              "simulation time, published by the fake BOW every physics step")
+ROBOT_DESCRIPTION = Topic("/robot_description", "std_msgs/msg/String", Qos.LATCHED,
+                          "the URDF (config/bow.urdf) as loaded by the fake BOW")
+JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", Qos.STATE,
+                     "positions [rad] and velocities [rad/s] of the 14 arm joints and head_pan, in "
+                     "JOINT_STATE_NAMES order")
+ODOM = Topic("/odom", "nav_msgs/msg/Odometry", Qos.STATE,
+             "base pose in odom (planar, z = 0) and its twist in base_link (linear.x = v, angular.z = w)")
+CMD_VEL = Topic("/cmd_vel", "geometry_msgs/msg/TwistStamped", Qos.COMMAND,
+                "base command as Jazzy's diff_drive_controller takes it: linear.x [m/s], angular.z "
+                "[rad/s]; other components must be 0. geometry_msgs/Twist with the `cmd_vel_stamped` "
+                "parameter set false (the real wheelchair driver)")
+ARM_VELOCITY_COMMAND = Topic("/arm_velocity_controller/commands", "std_msgs/msg/Float64MultiArray",
+                             Qos.COMMAND,
+                             "joint velocities [rad/s] of both arms as ros2_control's "
+                             "JointGroupVelocityController takes them: 14 values in ARM_JOINTS order")
+JOINT_VELOCITY_COMMAND = Topic("/joint_velocity_command", "sensor_msgs/msg/JointState", Qos.COMMAND,
+                               "named alternative to the arm command: `name` any subset of ARM_JOINTS, "
+                               "`velocity` [rad/s] of the same length; unnamed arm joints get 0")
+COLOR_IMAGE = Topic("/head_camera/color/image_raw", "sensor_msgs/msg/Image", Qos.SENSOR,
+                    "head camera colour image, rgb8")
+COLOR_INFO = Topic("/head_camera/color/camera_info", "sensor_msgs/msg/CameraInfo", Qos.SENSOR,
+                   "intrinsics of the colour image")
+DEPTH_IMAGE = Topic("/head_camera/depth/image_raw", "sensor_msgs/msg/Image", Qos.SENSOR,
+                    "depth registered to the colour image, 32FC1 metres along the optical axis "
+                    "(REP-118: NaN no return, -inf too near, +inf too far)")
+DEPTH_INFO = Topic("/head_camera/depth/camera_info", "sensor_msgs/msg/CameraInfo", Qos.SENSOR,
+                   "intrinsics of the depth image (equal to the colour ones: registered depth)")
+DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", Qos.STATE,
+                    "status of every node: counters of accepted and rejected input, timing")
+
+TOPICS = (CLOCK, ROBOT_DESCRIPTION, JOINT_STATES, ODOM, CMD_VEL, ARM_VELOCITY_COMMAND,
+          JOINT_VELOCITY_COMMAND, COLOR_IMAGE, COLOR_INFO, DEPTH_IMAGE, DEPTH_INFO, DIAGNOSTICS)

@@ -1,0 +1,350 @@
+"""The fake Baxter-On-Wheels node: a pybullet BOW that speaks the real robot's topics.
+
+Steps :class:`~bow_sim_bridge.world.BowWorld` at ``physics_rate`` on its own thread, paced by
+``real_time_factor`` against the wall clock, and owns ``/clock``. Publishes ``/joint_states``, ``/odom``,
+the head camera's RGB, depth and ``CameraInfo``, ``/robot_description`` and ``/diagnostics``; obeys
+``/arm_velocity_controller/commands`` (or the named ``/joint_velocity_command``) and ``/cmd_vel``.
+A command older than its timeout (sim time) is replaced by zero; rejected commands never move the robot.
+
+    ros2 run bow_sim_bridge fake_bow --ros-args --params-file config/fake_bow.yaml
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates
+from bow_cloth_control.resources import urdf_path
+from bow_sim_bridge.camera import PinholeCamera
+from bow_sim_bridge.unicycle import Pose2D
+from bow_sim_bridge.world import BaseLimits, BowWorld, WorldError, new_client
+
+NEUTRAL_ARMS = [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0] * 2  # baxter_interface move_to_neutral, both arms
+
+SCHEMA = (
+    Param("urdf_path", "", "URDF of the robot; empty: the shipped config/bow.urdf"),
+    Param("physics_rate", 240.0, "physics steps per second of sim time", "Hz", 30.0, 2000.0),
+    Param("real_time_factor", 1.0, "sim seconds per wall second; 0 runs as fast as possible", "", 0.0, 1000.0,
+          dynamic=True),
+    Param("state_rate", 120.0, "rate of /joint_states and /odom; every rate is rounded to a whole number "
+          "of physics steps", "Hz", 1.0, 1000.0),
+    Param("camera_rate", 15.0, "rate of the head camera images; 0 switches the camera off", "Hz", 0.0, 60.0),
+    Param("camera_width", 320, "image width", "px", 16, 1920),
+    Param("camera_height", 240, "image height", "px", 16, 1080),
+    Param("camera_fov_y", 60.0, "vertical field of view (Kinect v2 depth: 60)", "deg", 10.0, 150.0),
+    Param("depth_min", 0.4, "nearest measurable depth; nearer pixels are -inf", "m", 0.0, 100.0),
+    Param("depth_max", 4.5, "farthest measurable depth; farther pixels are +inf", "m", 0.01, 100.0),
+    Param("arm_command_timeout", 0.2, "arm velocities drop to 0 when no command is newer (Baxter's own "
+          "default)", "s", 0.001, 10.0),
+    Param("base_command_timeout", 0.5, "base velocity drops to 0 when no command is newer "
+          "(diff_drive_controller's default)", "s", 0.001, 10.0),
+    Param("cmd_vel_stamped", True, "take /cmd_vel as TwistStamped (diff_drive_controller); false: Twist"),
+    Param("base_max_linear_velocity", 1.0, "|v| limit of the wheelchair", "m/s", 0.0, 5.0),
+    Param("base_max_angular_velocity", 1.0, "|omega| limit of the wheelchair", "rad/s", 0.0, 10.0),
+    Param("initial_arm_positions", list(NEUTRAL_ARMS), "arm joints at start, ARM_JOINTS order", "rad",
+          -3.2, 3.2, length=bow.N_ARM_JOINTS),
+    Param("initial_base_pose", [0.0, 0.0, 0.0], "x, y, theta of base_link in odom at start", "m, m, rad",
+          -1000.0, 1000.0, length=3),
+    Param("head_pan", 0.0, "head pan angle, held", "rad", -1.3963, 1.3963),
+    Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
+)
+
+
+@dataclass(frozen=True)
+class FakeBowParams:
+    urdf_path: str
+    physics_rate: float
+    real_time_factor: float
+    state_rate: float
+    camera_rate: float
+    camera_width: int
+    camera_height: int
+    camera_fov_y: float
+    depth_min: float
+    depth_max: float
+    arm_command_timeout: float
+    base_command_timeout: float
+    cmd_vel_stamped: bool
+    base_max_linear_velocity: float
+    base_max_angular_velocity: float
+    initial_arm_positions: list
+    initial_base_pose: list
+    head_pan: float
+    diagnostics_period: float
+
+
+class _Command:
+    """The latest accepted command and the sim time it arrived; shared by the callbacks and the sim thread."""
+
+    def __init__(self, zero: np.ndarray):
+        self.zero = zero
+        self.value = zero
+        self.received = -np.inf
+
+    def set(self, value: np.ndarray, now: float) -> None:
+        self.value, self.received = value, now
+
+    def get(self, now: float, timeout: float) -> tuple[np.ndarray, bool]:
+        """(command, fresh): the zero command once ``timeout`` [s] has passed since the last one."""
+        if now - self.received > timeout:
+            return self.zero, False
+        return self.value, True
+
+
+class FakeBow(Node):
+    """The node; ``start()`` is called by the constructor unless ``autostart=False``."""
+
+    def __init__(self, *, context=None, autostart: bool = True, node_name: str = "fake_bow", **kwargs):
+        super().__init__(node_name, context=context, **kwargs)
+        self.params = FakeBowParams(**declare_all(self, SCHEMA))
+        p = self.params
+        if p.depth_min >= p.depth_max:
+            raise ParameterError(f"parameter 'depth_min' = {p.depth_min} must be below depth_max = {p.depth_max}")
+        guard_updates(self, SCHEMA, self._on_param_change)
+        self._rtf = p.real_time_factor
+        self.urdf_file = p.urdf_path or str(urdf_path())
+        try:
+            self.world = BowWorld(
+                new_client(), self.urdf_file, 1.0 / p.physics_rate, np.array(p.initial_arm_positions),
+                Pose2D(*p.initial_base_pose), p.head_pan,
+                BaseLimits(p.base_max_linear_velocity, p.base_max_angular_velocity))
+        except (WorldError, OSError) as err:
+            raise ParameterError(f"parameter 'urdf_path' / initial pose: {err}") from None
+        self.camera = PinholeCamera.from_vertical_fov(
+            p.camera_width, p.camera_height, p.camera_fov_y, depth_min=p.depth_min, depth_max=p.depth_max)
+        self._lock = threading.Lock()
+        self._arm = _Command(np.zeros(bow.N_ARM_JOINTS))
+        self._base = _Command(np.zeros(2))
+        self.counts = {"arm_accepted": 0, "arm_rejected": 0, "base_accepted": 0, "base_rejected": 0,
+                       "arm_timeouts": 0, "base_timeouts": 0, "overruns": 0}
+        self._was_fresh = {"arm": False, "base": False}
+        self._step_time = 0.0  # wall time of the last physics step [s], EMA
+        self._render_time = 0.0
+
+        pub = lambda topic: self.create_publisher(ros_io.msg_class(topic), topic.name, ros_io.qos(topic))
+        self.pub_clock = pub(bow.CLOCK)
+        self.pub_joints = pub(bow.JOINT_STATES)
+        self.pub_odom = pub(bow.ODOM)
+        self.pub_color = pub(bow.COLOR_IMAGE)
+        self.pub_color_info = pub(bow.COLOR_INFO)
+        self.pub_depth = pub(bow.DEPTH_IMAGE)
+        self.pub_depth_info = pub(bow.DEPTH_INFO)
+        self.pub_diag = pub(bow.DIAGNOSTICS)
+        self.pub_description = pub(bow.ROBOT_DESCRIPTION)
+        with open(self.urdf_file, encoding="utf-8") as f:
+            self.pub_description.publish(String(data=f.read()))
+
+        self.create_subscription(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name, self._on_arm_command,
+                                 ros_io.qos(bow.ARM_VELOCITY_COMMAND))
+        self.create_subscription(JointState, bow.JOINT_VELOCITY_COMMAND.name, self._on_named_command,
+                                 ros_io.qos(bow.JOINT_VELOCITY_COMMAND))
+        twist_type = TwistStamped if p.cmd_vel_stamped else Twist
+        self.create_subscription(twist_type, bow.CMD_VEL.name, self._on_cmd_vel, ros_io.qos(bow.CMD_VEL))
+
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="fake_bow_physics", daemon=True)
+        self.get_logger().info(
+            f"fake BOW: {p.physics_rate:g} Hz physics, real-time factor {p.real_time_factor:g}, state at "
+            f"{p.state_rate:g} Hz, camera {p.camera_width}x{p.camera_height} at {p.camera_rate:g} Hz, "
+            f"URDF {self.urdf_file}")
+        self.context.on_shutdown(self._stop.set)
+        if autostart:
+            self.start()
+
+    # --- commands (executor thread) ---------------------------------------------------------------
+    @property
+    def sim_time(self) -> float:
+        return self.world.time
+
+    def _reject(self, what: str, reason: str) -> None:
+        with self._lock:
+            self.counts[f"{what}_rejected"] += 1
+        self.get_logger().warning(f"rejected {what} command: {reason}", throttle_duration_sec=1.0)
+
+    def _accept(self, what: str, cmd: _Command, value: np.ndarray, stamp=None) -> None:
+        now = self.sim_time
+        timeout = self.params.arm_command_timeout if what == "arm" else self.params.base_command_timeout
+        if stamp is not None and (stamp.sec or stamp.nanosec):
+            age = now - ros_io.time_from_msg(stamp)
+            if age > timeout:
+                self._reject(what, f"stamp is {age:.3f} s old (timeout {timeout} s)")
+                return
+        with self._lock:
+            cmd.set(value, now)
+            self.counts[f"{what}_accepted"] += 1
+
+    def _on_arm_command(self, msg: Float64MultiArray) -> None:
+        try:
+            u = ros_io.velocity_array_from_msg(msg.data, bow.N_ARM_JOINTS)
+        except ros_io.RejectedInput as err:
+            return self._reject("arm", f"{err} (order: {', '.join(bow.ARM_JOINTS)})")
+        self._accept("arm", self._arm, u)
+
+    def _on_named_command(self, msg: JointState) -> None:
+        try:
+            u = ros_io.named_velocities_from_msg(msg, bow.ARM_JOINTS)
+        except ros_io.RejectedInput as err:
+            return self._reject("arm", str(err))
+        self._accept("arm", self._arm, u, msg.header.stamp)
+
+    def _on_cmd_vel(self, msg) -> None:
+        twist, stamp = (msg.twist, msg.header.stamp) if isinstance(msg, TwistStamped) else (msg, None)
+        try:
+            v, omega = ros_io.base_velocity_from_twist(twist)
+        except ros_io.RejectedInput as err:
+            return self._reject("base", str(err))
+        self._accept("base", self._base, np.array([v, omega]), stamp)
+
+    def _on_param_change(self, name: str, value) -> None:
+        if name == "real_time_factor":
+            self._rtf = value
+
+    # --- the physics thread -----------------------------------------------------------------------
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop stepping (the robot holds still); idempotent."""
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=5.0)
+
+    def destroy_node(self) -> None:
+        self.stop()
+        super().destroy_node()
+
+    def _every(self, rate: float) -> int:
+        return max(1, int(round(self.params.physics_rate / rate))) if rate > 0 else 0
+
+    def _run(self) -> None:
+        p = self.params
+        state_every = self._every(p.state_rate)
+        camera_every = self._every(p.camera_rate)
+        diag_every = self._every(1.0 / p.diagnostics_period)
+        step = 0
+        wall0, sim0, rtf0 = time.monotonic(), self.world.time, self._rtf
+        try:
+            self._publish_state()
+            while not self._stop.is_set() and rclpy.ok(context=self.context):
+                t0 = time.perf_counter()
+                self._step_once()
+                step += 1
+                self._step_time = 0.99 * self._step_time + 0.01 * (time.perf_counter() - t0)
+                self.pub_clock.publish(Clock(clock=ros_io.time_msg(self.world.time)))
+                if step % state_every == 0:
+                    self._publish_state()
+                if camera_every and step % camera_every == 0:
+                    self._publish_camera()
+                if step % diag_every == 0:
+                    self._publish_diagnostics()
+                rtf = self._rtf
+                if rtf != rtf0:
+                    wall0, sim0, rtf0 = time.monotonic(), self.world.time, rtf
+                if rtf > 0:
+                    lag = time.monotonic() - (wall0 + (self.world.time - sim0) / rtf)
+                    if lag < 0:
+                        time.sleep(-lag)
+                    elif lag > 0.25:  # cannot keep up: count it and re-anchor instead of bursting
+                        with self._lock:
+                            self.counts["overruns"] += 1
+                        wall0, sim0 = time.monotonic(), self.world.time
+        except Exception as err:  # a crash of the physics thread must be seen, not silently stop the clock
+            if self._stop.is_set() or not rclpy.ok(context=self.context):
+                return  # shutting down: publishers may already be gone
+            self.get_logger().fatal(f"physics thread stopped: {err!r}")
+            raise
+
+    def _step_once(self) -> None:
+        now = self.world.time
+        with self._lock:
+            u_arm, arm_fresh = self._arm.get(now, self.params.arm_command_timeout)
+            u_base, base_fresh = self._base.get(now, self.params.base_command_timeout)
+            for what, fresh in (("arm", arm_fresh), ("base", base_fresh)):
+                if self._was_fresh[what] and not fresh:
+                    self.counts[f"{what}_timeouts"] += 1
+                    self.get_logger().info(f"{what} command timed out: stopping the {what}")
+                self._was_fresh[what] = fresh
+        self.world.step(u_arm, u_base[0], u_base[1])
+
+    # --- publishing (physics thread) --------------------------------------------------------------
+    def _publish_state(self) -> None:
+        w = self.world
+        stamp = ros_io.time_msg(w.time)
+        self.pub_joints.publish(ros_io.joint_state_msg(
+            bow.JOINT_STATE_NAMES, np.append(w.q, w.head_pan), np.append(w.qd, 0.0), stamp))
+        odom = Odometry()
+        odom.header.stamp = stamp
+        odom.header.frame_id = bow.FRAME_ODOM
+        odom.child_frame_id = bow.FRAME_BASE
+        odom.pose.pose.position.x, odom.pose.pose.position.y = w.base.x, w.base.y
+        odom.pose.pose.orientation.z = float(np.sin(w.base.theta / 2.0))
+        odom.pose.pose.orientation.w = float(np.cos(w.base.theta / 2.0))
+        odom.twist.twist.linear.x, odom.twist.twist.angular.z = w.base_twist
+        # exact odometry: a tiny diagonal covariance, as simulators publish
+        odom.pose.covariance[0] = odom.pose.covariance[7] = odom.pose.covariance[35] = 1e-9
+        odom.twist.covariance[0] = odom.twist.covariance[35] = 1e-9
+        self.pub_odom.publish(odom)
+
+    def _publish_camera(self) -> None:
+        t0 = time.perf_counter()
+        rgb, depth = self.world.render(self.camera)
+        stamp = ros_io.time_msg(self.world.time)
+        c = self.camera
+        info = ros_io.camera_info_msg(c.K, c.width, c.height, stamp, bow.FRAME_CAMERA_OPTICAL)
+        self.pub_color.publish(ros_io.image_msg(rgb, "rgb8", stamp, bow.FRAME_CAMERA_OPTICAL))
+        self.pub_depth.publish(ros_io.image_msg(depth, "32FC1", stamp, bow.FRAME_CAMERA_OPTICAL))
+        self.pub_color_info.publish(info)
+        self.pub_depth_info.publish(info)
+        self._render_time = 0.9 * self._render_time + 0.1 * (time.perf_counter() - t0)
+
+    def _publish_diagnostics(self) -> None:
+        with self._lock:
+            counts = dict(self.counts)
+        status = DiagnosticStatus(name=f"{self.get_name()}: fake BOW", hardware_id="bow_sim_bridge")
+        rejected = counts["arm_rejected"] + counts["base_rejected"]
+        status.level = DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK
+        status.message = f"{rejected} commands rejected" if rejected else "running"
+        values = dict(counts, sim_time_s=f"{self.world.time:.3f}", step_ms=f"{self._step_time * 1e3:.3f}",
+                      render_ms=f"{self._render_time * 1e3:.2f}", real_time_factor=f"{self._rtf:g}")
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = ros_io.time_msg(self.world.time)
+        self.pub_diag.publish(msg)
+
+
+def main(args=None) -> int:
+    """``ros2 run bow_sim_bridge fake_bow`` / ``bow-fake-bow``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = FakeBow()
+        rclpy.spin(node)
+    except ParameterError as err:
+        print(f"fake_bow: {err}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,25 @@
+# The fake Baxter-On-Wheels (bow_sim_bridge fake_bow). Units in brackets; every rate is rounded to a
+# whole number of physics steps.
+#   ros2 run bow_sim_bridge fake_bow --ros-args --params-file config/fake_bow.yaml
+fake_bow:
+  ros__parameters:
+    urdf_path: ""                  # empty: the shipped config/bow.urdf
+    physics_rate: 240.0            # [Hz] physics steps per sim second (the cloth needs 240)
+    real_time_factor: 1.0          # sim s per wall s; 0 = as fast as possible (changeable at run time)
+    state_rate: 120.0              # [Hz] /joint_states and /odom
+    camera_rate: 15.0              # [Hz] head RGB-D images; 0 = camera off
+    camera_width: 320              # [px]
+    camera_height: 240             # [px]
+    camera_fov_y: 60.0             # [deg] vertical field of view (Kinect v2 depth camera)
+    depth_min: 0.4                 # [m] nearer: -inf (REP-118)
+    depth_max: 4.5                 # [m] farther: +inf
+    arm_command_timeout: 0.2       # [s] sim time without an arm command before the arms stop
+    base_command_timeout: 0.5      # [s] sim time without /cmd_vel before the base stops
+    cmd_vel_stamped: true          # TwistStamped (diff_drive_controller); false: Twist (wheelchair driver)
+    base_max_linear_velocity: 1.0  # [m/s]
+    base_max_angular_velocity: 1.0 # [rad/s]
+    initial_arm_positions: [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0,   # left s0..w2 [rad] (neutral)
+                            0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0]   # right s0..w2 [rad]
+    initial_base_pose: [0.0, 0.0, 0.0]   # x [m], y [m], theta [rad] of base_link in odom
+    head_pan: 0.0                  # [rad]
+    diagnostics_period: 1.0        # [s]

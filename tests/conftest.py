@@ -1,0 +1,60 @@
+"""Shared fixtures: a private ROS context on a ROS domain of its own for every test.
+
+DDS stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, the network rule of these machines),
+and ``domain_coordinator`` hands each test a domain id no other process on this machine holds, so two
+test runs never cross-talk.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+
+import domain_coordinator  # noqa: E402
+import pytest  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+
+
+@pytest.fixture
+def ros_domain():
+    """A ROS domain id reserved on this machine for the test's duration (also exported for subprocesses)."""
+    with domain_coordinator.domain_id() as domain:
+        old = os.environ.get("ROS_DOMAIN_ID")
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        try:
+            yield domain
+        finally:
+            if old is None:
+                os.environ.pop("ROS_DOMAIN_ID", None)
+            else:
+                os.environ["ROS_DOMAIN_ID"] = old
+
+
+def make_context(domain: int, args=None) -> Context:
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain, args=args)
+    return ctx
+
+
+@pytest.fixture
+def ros_context(ros_domain):
+    """A private, initialised rclpy context on the test's own domain."""
+    ctx = make_context(ros_domain)
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def spin_until(executor, predicate, timeout: float, step: float = 0.01) -> bool:
+    """Spin ``executor`` until ``predicate()`` is true or ``timeout`` [s] of wall time has passed."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=step)
+    return predicate()
