@@ -46,7 +46,10 @@ class PinholeCamera:
     def projection_matrix_gl(self) -> list[float]:
         """OpenGL projection (column-major 16) whose image is exactly this camera's."""
         W, H, n, f = self.width, self.height, self.near, self.far
-        cx_edge, cy_edge = self.cx + 0.5, self.cy + 0.5  # OpenGL counts from pixel edges
+        # pybullet's TinyRenderer samples column i at x = i from the left image edge and (rows stored
+        # bottom-up, then flipped) row j at y = j + 1 from the top edge, in NDC-scaled pixels; these
+        # offsets put a point at exactly K's pixel (measured in tests/test_camera.py)
+        cx_edge, cy_edge = self.cx, self.cy + 1.0
         P = np.array([
             [2.0 * self.fx / W, 0.0, 1.0 - 2.0 * cx_edge / W, 0.0],
             [0.0, 2.0 * self.fy / H, 2.0 * cy_edge / H - 1.0, 0.0],

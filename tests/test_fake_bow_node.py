@@ -1,0 +1,241 @@
+"""The fake BOW node in-process: it obeys commands as the unicycle model and the URDF say, holds joint
+limits, stops on a command timeout and never moves on rejected input."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Float64MultiArray
+
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+from bow_sim_bridge.fake_bow_node import FakeBow
+from bow_sim_bridge.unicycle import Pose2D, integrate
+from conftest import spin_until
+
+DT = 1.0 / 240.0
+
+
+class Probe(Node):
+    """Records what the fake BOW publishes and sends it commands."""
+
+    def __init__(self, context, cmd_vel_type=TwistStamped):
+        super().__init__("probe", context=context)
+        self.odom, self.joints, self.diag, self.images, self.infos = [], [], [], {}, {}
+        sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
+        sub(bow.ODOM, self.odom.append)
+        sub(bow.JOINT_STATES, self.joints.append)
+        sub(bow.DIAGNOSTICS, self.diag.append)
+        for t in (bow.COLOR_IMAGE, bow.DEPTH_IMAGE):
+            sub(t, lambda m, n=t.name: self.images.setdefault(n, []).append(m))
+        for t in (bow.COLOR_INFO, bow.DEPTH_INFO):
+            sub(t, lambda m, n=t.name: self.infos.setdefault(n, []).append(m))
+        self.cmd_vel = self.create_publisher(cmd_vel_type, bow.CMD_VEL.name, ros_io.qos(bow.CMD_VEL))
+        self.arm = self.create_publisher(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name,
+                                         ros_io.qos(bow.ARM_VELOCITY_COMMAND))
+        self.named = self.create_publisher(JointState, bow.JOINT_VELOCITY_COMMAND.name,
+                                           ros_io.qos(bow.JOINT_VELOCITY_COMMAND))
+
+    def twist(self, v=0.0, omega=0.0, lateral=0.0, stamp=None):
+        t = Twist()
+        t.linear.x, t.linear.y, t.angular.z = v, lateral, omega
+        if self.cmd_vel.msg_type is Twist:
+            self.cmd_vel.publish(t)
+        else:
+            msg = TwistStamped(twist=t)
+            if stamp is not None:
+                msg.header.stamp = stamp
+            self.cmd_vel.publish(msg)
+
+    def arm_velocities(self, values):
+        self.arm.publish(Float64MultiArray(data=[float(x) for x in values]))
+
+    def connected(self):
+        return (self.cmd_vel.get_subscription_count() > 0 and self.arm.get_subscription_count() > 0
+                and len(self.odom) > 0)
+
+
+@pytest.fixture
+def graph(ros_context):
+    """(executor, fake BOW factory, probe factory), all torn down after the test."""
+    ex = SingleThreadedExecutor(context=ros_context)
+    nodes = []
+
+    def fake_bow(**params):
+        params = {"real_time_factor": 2.0, "camera_rate": 0.0, **params}
+        node = FakeBow(context=ros_context,
+                       parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        ex.add_node(node)
+        nodes.append(node)
+        return node
+
+    def probe(**kw):
+        node = Probe(ros_context, **kw)
+        ex.add_node(node)
+        nodes.append(node)
+        assert spin_until(ex, node.connected, 10.0), "probe did not connect to the fake BOW"
+        return node
+
+    yield ex, fake_bow, probe
+    for node in reversed(nodes):
+        ex.remove_node(node)
+        node.destroy_node()
+    ex.shutdown()
+
+
+def _pose(odom: Odometry) -> Pose2D:
+    q = odom.pose.pose.orientation
+    return Pose2D(odom.pose.pose.position.x, odom.pose.pose.position.y, 2.0 * math.atan2(q.z, q.w))
+
+
+def _publish_for(ex, sim, seconds, send, period=0.02):
+    """Call ``send()`` every ``period`` s of wall time until ``seconds`` of sim time have passed."""
+    end = sim.sim_time + seconds
+    while sim.sim_time < end:
+        send()
+        spin_until(ex, lambda: False, period)
+
+
+@pytest.mark.parametrize("v,omega", [(0.3, 0.25), (-0.25, -0.196), (0.4, 0.0)])
+def test_constant_command_follows_the_unicycle_model(graph, v, omega):
+    ex, fake_bow, probe = graph
+    sim = fake_bow(initial_base_pose=[0.5, -0.3, 0.4])
+    p = probe()
+    _publish_for(ex, sim, 4.0, lambda: p.twist(v, omega))
+    assert spin_until(ex, lambda: p.odom[-1].twist.twist.linear.x == 0.0 and
+                      p.odom[-1].twist.twist.angular.z == 0.0, 5.0), "base did not stop after the timeout"
+    moving = [o for o in p.odom if o.twist.twist.linear.x != 0.0 or o.twist.twist.angular.z != 0.0]
+    assert all(o.twist.twist.linear.x == pytest.approx(v) and o.twist.twist.angular.z == pytest.approx(omega)
+               for o in moving)
+    # the steps with a fresh command: from the stamps of the first and last moving odometry
+    t0 = ros_io.time_from_msg(moving[0].header.stamp) - DT
+    t1 = ros_io.time_from_msg(moving[-1].header.stamp)
+    duration = round((t1 - t0) / DT) * DT
+    predicted = integrate(Pose2D(0.5, -0.3, 0.4), v, omega, duration)
+    final = _pose(p.odom[-1])
+    travelled = abs(v) * duration
+    assert travelled > 1.0
+    error = math.hypot(final.x - predicted.x, final.y - predicted.y)
+    assert error < 0.01 * travelled, f"pose error {error:.4f} m over {travelled:.2f} m"
+    assert abs(math.remainder(final.theta - predicted.theta, 2 * math.pi)) <= max(0.01 * abs(omega * duration), 1e-9)
+
+
+def test_base_velocity_is_clamped(graph):
+    ex, fake_bow, probe = graph
+    sim = fake_bow(base_max_linear_velocity=0.5, base_max_angular_velocity=0.3)
+    p = probe()
+    _publish_for(ex, sim, 1.0, lambda: p.twist(2.0, -1.0))
+    moving = [o for o in p.odom if o.twist.twist.linear.x != 0.0]
+    assert moving and all(o.twist.twist.linear.x == 0.5 and o.twist.twist.angular.z == -0.3 for o in moving)
+
+
+def test_joint_limits_hold_under_a_command_past_them(graph):
+    ex, fake_bow, probe = graph
+    sim = fake_bow()
+    p = probe()
+    lower, upper = sim.world.limits.lower, sim.world.limits.upper
+    u = np.zeros(14)
+    i_s0, i_e1, i_w1 = (bow.ARM_JOINTS.index(n) for n in ("left_s0", "right_e1", "left_w1"))
+    u[i_s0], u[i_e1], u[i_w1] = 1.5, -1.5, 10.0  # w1 far above its 4 rad/s limit
+    _publish_for(ex, sim, 2.0, lambda: p.arm_velocities(u))
+    q = np.array([ros_io.joint_positions_from_msg(m, bow.ARM_JOINTS)[0] for m in p.joints])
+    qd = np.array([ros_io.joint_positions_from_msg(m, bow.ARM_JOINTS)[1] for m in p.joints])
+    assert np.all(q >= lower - 1e-12) and np.all(q <= upper + 1e-12)
+    assert np.all(np.abs(qd) <= sim.world.limits.velocity + 1e-9)
+    assert np.max(qd[:, i_w1]) == pytest.approx(4.0)
+    assert q[-1, i_s0] == pytest.approx(upper[i_s0], abs=1e-12)
+    assert q[-1, i_e1] == pytest.approx(lower[i_e1], abs=1e-12)
+    assert qd[-1, i_s0] == 0.0 and qd[-1, i_e1] == 0.0
+
+
+def test_command_timeout_stops_arms_and_base(graph):
+    ex, fake_bow, probe = graph
+    sim = fake_bow(arm_command_timeout=0.2, base_command_timeout=0.5)
+    p = probe()
+    i = bow.ARM_JOINTS.index("left_w0")
+    q_start = sim.world.q[i]
+    x_start = sim.world.base.x
+    u = np.zeros(14)
+    u[i] = 1.0
+    p.arm_velocities(u)
+    p.twist(0.4, 0.0)
+    end = sim.sim_time + 1.5
+    assert spin_until(ex, lambda: sim.sim_time > end, 10.0)
+    last = p.joints[-1]
+    assert max(abs(v) for v in last.velocity) == 0.0 and p.odom[-1].twist.twist.linear.x == 0.0
+    # it moved for the timeout, then stopped: one timeout of motion, give or take a physics step
+    assert sim.world.q[i] - q_start == pytest.approx(1.0 * 0.2, abs=2 * DT)
+    assert sim.world.base.x - x_start == pytest.approx(0.4 * 0.5, abs=0.4 * 2 * DT)
+    assert sim.counts["arm_timeouts"] == 1 and sim.counts["base_timeouts"] == 1
+
+
+def test_rejected_input_never_moves_the_robot(graph):
+    ex, fake_bow, probe = graph
+    sim = fake_bow()
+    p = probe()
+    q0, base0 = sim.world.q.copy(), sim.world.base
+
+    def send_bad():
+        p.arm_velocities([0.5] * 13)  # wrong length
+        p.arm_velocities([0.5] * 13 + [math.nan])  # NaN
+        p.named.publish(JointState(name=["left_s0", "left_elbow"], velocity=[0.5, 0.5]))  # unknown name
+        p.twist(0.3, 0.0, lateral=0.2)  # a unicycle cannot slide
+        p.twist(math.inf, 0.0)
+
+    _publish_for(ex, sim, 0.5, send_bad)
+    end = sim.sim_time + 1.2
+    assert spin_until(ex, lambda: sim.sim_time > end and p.diag, 10.0)
+    np.testing.assert_array_equal(sim.world.q, q0)
+    assert sim.world.base == base0
+    assert sim.counts["arm_accepted"] == 0 and sim.counts["base_accepted"] == 0
+    assert sim.counts["arm_rejected"] >= 3 and sim.counts["base_rejected"] >= 2
+    values = {kv.key: kv.value for kv in p.diag[-1].status[0].values}
+    assert int(values["arm_rejected"]) >= 3 and p.diag[-1].status[0].level == DiagnosticStatus.WARN
+
+
+def test_named_command_and_stale_stamp(graph):
+    ex, fake_bow, probe = graph
+    sim = fake_bow()
+    p = probe()
+    i = bow.ARM_JOINTS.index("right_w2")
+    q0 = sim.world.q[i]
+    _publish_for(ex, sim, 0.5, lambda: p.named.publish(JointState(name=["right_w2"], velocity=[-0.8])))
+    assert sim.world.q[i] < q0 - 0.3
+    # a TwistStamped stamped a second ago is stale: rejected
+    p.twist(0.3, 0.0, stamp=ros_io.time_msg(max(sim.sim_time - 1.0, 1e-3)))
+    spin_until(ex, lambda: sim.counts["base_rejected"] > 0, 5.0)
+    assert sim.counts["base_rejected"] == 1 and sim.counts["base_accepted"] == 0
+
+
+def test_plain_twist_mode(graph):
+    ex, fake_bow, probe = graph
+    sim = fake_bow(cmd_vel_stamped=False)
+    p = probe(cmd_vel_type=Twist)
+    _publish_for(ex, sim, 0.5, lambda: p.twist(0.2, 0.0))
+    assert sim.world.base.x > 0.05 and sim.counts["base_accepted"] > 0
+
+
+def test_camera_topics_agree(graph):
+    ex, fake_bow, probe = graph
+    sim = fake_bow(camera_rate=15.0, camera_width=160, camera_height=120)
+    p = probe()
+    assert spin_until(ex, lambda: all(len(p.images.get(t.name, [])) >= 2 for t in (bow.COLOR_IMAGE, bow.DEPTH_IMAGE))
+                      and all(len(p.infos.get(t.name, [])) >= 2 for t in (bow.COLOR_INFO, bow.DEPTH_INFO)), 10.0)
+    color, depth = p.images[bow.COLOR_IMAGE.name][-1], p.images[bow.DEPTH_IMAGE.name][-1]
+    info = p.infos[bow.COLOR_INFO.name][-1]
+    assert color.encoding == "rgb8" and depth.encoding == "32FC1"
+    assert ros_io.image_from_msg(color).shape == (120, 160, 3) and ros_io.image_from_msg(depth).shape == (120, 160)
+    np.testing.assert_array_equal(ros_io.intrinsics_from_msg(info), sim.camera.K)
+    assert info.header.frame_id == color.header.frame_id == bow.FRAME_CAMERA_OPTICAL
+    stamps = {ros_io.time_from_msg(m.header.stamp) for m in p.images[bow.COLOR_IMAGE.name]}
+    assert stamps & {ros_io.time_from_msg(m.header.stamp) for m in p.images[bow.DEPTH_IMAGE.name]}
+    period = np.diff(sorted(stamps))
+    np.testing.assert_allclose(period, 16 * DT, atol=1e-6)  # 15 Hz = every 16th physics step
