@@ -1,0 +1,46 @@
+"""Every YAML file in config/ loads into its node, the way `--params-file` gives it."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import rclpy
+import yaml
+
+from bow_cloth_control.resources import config_dir
+from bow_sim_bridge.fake_bow_node import FakeBow
+from conftest import make_context
+
+# node name in a YAML file -> the node class that reads it (later issues add theirs)
+NODES = {"fake_bow": FakeBow}
+FILES = sorted(config_dir().glob("*.yaml"))
+
+
+def test_there_are_config_files():
+    assert FILES
+
+
+@pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)
+def test_yaml_loads_into_its_node(path: Path, ros_domain):
+    content = yaml.safe_load(path.read_text())
+    for node_name, body in content.items():
+        assert node_name in NODES, f"{path.name}: no node named '{node_name}'"
+        params = body["ros__parameters"]
+        ctx = make_context(ros_domain, args=["--ros-args", "--params-file", str(path)])
+        try:
+            node = NODES[node_name](context=ctx, autostart=False)
+            try:
+                for name, value in params.items():
+                    assert node.has_parameter(name), f"{path.name}: '{name}' is not a parameter of {node_name}"
+                    got = node.get_parameter(name).value
+                    assert (list(got) if isinstance(value, list) else got) == value, name
+            finally:
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=ctx)
+
+
+def test_yaml_covers_every_parameter():
+    from bow_sim_bridge.fake_bow_node import SCHEMA
+    params = yaml.safe_load((config_dir() / "fake_bow.yaml").read_text())["fake_bow"]["ros__parameters"]
+    assert set(params) == {p.name for p in SCHEMA}

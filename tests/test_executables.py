@@ -1,0 +1,108 @@
+"""Every node starts the way `ros2 run` finds it, and the `bow-cloth` front door answers --help.
+
+`ros2 run PKG EXE` (ros2run) resolves ``ament_index_python.get_package_prefix(PKG)`` and then runs the one
+executable file ``<prefix>/lib/PKG/EXE``; this test does exactly that, in a subprocess on the test's domain.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+from conftest import spin_until
+
+PACKAGES = ("bow_cloth_perception", "bow_cloth_planner", "bow_cloth_control", "bow_sim_bridge")
+# package -> node executables (later issues add theirs here)
+EXECUTABLES = {"bow_sim_bridge": ("fake_bow",)}
+
+
+def ros2run_executable(package: str, executable: str) -> Path:
+    """What ros2run.api.get_executable_path does: the single match under <prefix>/lib/<package>."""
+    prefix = Path(get_package_prefix(package))
+    matches = [p for p in (prefix / "lib" / package).glob(executable) if p.is_file() and os.access(p, os.X_OK)]
+    assert len(matches) == 1, f"{executable} not found (or not executable) under {prefix / 'lib' / package}"
+    return matches[0]
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_package_is_registered(package):
+    assert Path(get_package_prefix(package)) == Path(sys.prefix)
+    manifest = ET.parse(Path(get_package_share_directory(package)) / "package.xml").getroot()
+    assert manifest.findtext("name") == package
+    assert manifest.find("export").findtext("build_type") == "ament_python"
+
+
+NODES = [(pkg, exe) for pkg, exes in EXECUTABLES.items() for exe in exes]
+
+
+@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("package,executable", NODES)
+def test_node_starts_like_ros2_run_and_stops_on_a_signal(package, executable, stop_signal, ros_context):
+    if stop_signal == signal.SIGINT and signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        pytest.skip("SIGINT is ignored in this process (started in the background), so in its children too")
+    path = ros2run_executable(package, executable)
+    proc = subprocess.Popen([str(path), "--ros-args", "-p", "camera_rate:=0.0"], env=dict(os.environ),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    node = Node("watcher", context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    clocks = []
+    node.create_subscription(Clock, bow.CLOCK.name, clocks.append, ros_io.qos(bow.CLOCK))
+    try:
+        assert spin_until(ex, lambda: len(clocks) > 10 or proc.poll() is not None, 20.0)
+        assert proc.poll() is None, proc.communicate()[0]
+        assert ros_io.time_from_msg(clocks[-1].clock) > ros_io.time_from_msg(clocks[0].clock)
+    finally:
+        proc.send_signal(stop_signal)
+        try:
+            output = proc.communicate(timeout=15)[0]
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            output = proc.communicate()[0]
+        ex.remove_node(node)
+        node.destroy_node()
+        ex.shutdown()
+    assert proc.returncode == 0, output
+    assert "Traceback" not in output, output
+
+
+def test_invalid_parameter_exits_with_one_clear_line(ros_domain):
+    path = ros2run_executable("bow_sim_bridge", "fake_bow")
+    proc = subprocess.run([str(path), "--ros-args", "-p", "physics_rate:=-5.0"], env=dict(os.environ),
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("fake_bow:")]
+    assert errors == ["fake_bow: parameter 'physics_rate' = -5.0 out of range: allowed [30, 2000] Hz"]
+    assert "Traceback" not in proc.stderr
+
+
+def _bin(name: str) -> str:
+    return str(Path(sys.prefix) / "bin" / name)
+
+
+def test_console_scripts_exist():
+    for script in ("bow-cloth", "bow-fake-bow"):
+        assert os.access(_bin(script), os.X_OK), script
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["run", "--help"], ["bench", "--help"]])
+def test_front_door_help(argv):
+    proc = subprocess.run([_bin("bow-cloth"), *argv], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert "usage: bow-cloth" in proc.stdout
+
+
+def test_front_door_rejects_unknown_path(ros_domain):
+    proc = subprocess.run([_bin("bow-cloth"), "run", "no_such_path"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "unknown path 'no_such_path'" in proc.stderr
