@@ -16,6 +16,8 @@ import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 
 from bow_cloth_control import interface as bow
@@ -57,12 +59,23 @@ def test_node_starts_like_ros2_run_and_stops_on_a_signal(package, executable, st
     node = Node("watcher", context=ros_context)
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)
-    clocks = []
+    clocks, odom = [], []
     node.create_subscription(Clock, bow.CLOCK.name, clocks.append, ros_io.qos(bow.CLOCK))
+    node.create_subscription(Odometry, bow.ODOM.name, odom.append, ros_io.qos(bow.ODOM))
+    cmd_vel = node.create_publisher(TwistStamped, bow.CMD_VEL.name, ros_io.qos(bow.CMD_VEL))
     try:
-        assert spin_until(ex, lambda: len(clocks) > 10 or proc.poll() is not None, 20.0)
+        assert spin_until(ex, lambda: (len(clocks) > 10 and cmd_vel.get_subscription_count() > 0)
+                          or proc.poll() is not None, 20.0)
         assert proc.poll() is None, proc.communicate()[0]
         assert ros_io.time_from_msg(clocks[-1].clock) > ros_io.time_from_msg(clocks[0].clock)
+        # a hand-written command from another process moves it as the unicycle model says
+        command = TwistStamped()
+        command.twist.linear.x, command.twist.angular.z = 0.3, 0.2
+        for _ in range(25):
+            cmd_vel.publish(command)
+            spin_until(ex, lambda: False, 0.02)
+        assert spin_until(ex, lambda: odom[-1].twist.twist.linear.x == 0.3, 5.0)
+        assert odom[-1].twist.twist.angular.z == 0.2 and odom[-1].pose.pose.position.x > 0.0
     finally:
         proc.send_signal(stop_signal)
         try:
