@@ -82,5 +82,21 @@ DEPTH_INFO = Topic("/head_camera/depth/camera_info", "sensor_msgs/msg/CameraInfo
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", Qos.STATE,
                     "status of every node: counters of accepted and rejected input, timing")
 
+# --- the simulated world (fake BOW only; evaluation and tests) --------------------------------------
+CLOTH_STRAIN = Topic("/cloth/strain", "geometry_msgs/msg/Vector3Stamped", Qos.STATE,
+                     "the sheet's strain: x = V(p) of eq. 3 [m^2], y = largest, z = smallest edge stretch ratio "
+                     "|p_i - p_j| / l_ij")
+CLOTH_POINTS = Topic("/cloth/points", "sensor_msgs/msg/PointCloud2", Qos.SENSOR,
+                     "the sheet's nodes in odom: float32 fields x, y, z [m] and cost (the node's share of V) "
+                     "[m^2], in mesh order")
+CLOTH_MARKERS = Topic("/cloth/markers", "visualization_msgs/msg/MarkerArray", Qos.STATE,
+                      "the sheet as a triangle list coloured by node cost (blue 0 to red at the max), for "
+                      "RViz and Foxglove")
+GT_PERSON_POSE = Topic("/ground_truth/person/pose", "geometry_msgs/msg/PoseStamped", Qos.STATE,
+                       "GROUND TRUTH (evaluation and tests only): the person's body on the floor, x facing")
+GT_HANDS = Topic("/ground_truth/person/hands", "geometry_msgs/msg/PoseArray", Qos.STATE,
+                 "GROUND TRUTH (evaluation and tests only): poses[0] the left, poses[1] the right glove centre")
+
 TOPICS = (CLOCK, ROBOT_DESCRIPTION, JOINT_STATES, ODOM, CMD_VEL, ARM_VELOCITY_COMMAND,
-          JOINT_VELOCITY_COMMAND, COLOR_IMAGE, COLOR_INFO, DEPTH_IMAGE, DEPTH_INFO, DIAGNOSTICS)
+          JOINT_VELOCITY_COMMAND, COLOR_IMAGE, COLOR_INFO, DEPTH_IMAGE, DEPTH_INFO, DIAGNOSTICS,
+          CLOTH_STRAIN, CLOTH_POINTS, CLOTH_MARKERS, GT_PERSON_POSE, GT_HANDS)

@@ -199,3 +199,63 @@ def base_velocity_from_twist(twist) -> tuple[float, float]:
     if any(abs(x) > 1e-9 for x in values[1:5]):
         raise RejectedInput("a unicycle base takes only linear.x and angular.z; other components must be 0")
     return float(twist.linear.x), float(twist.angular.z)
+
+
+# --- points and poses ---------------------------------------------------------------------------
+def point_cloud_msg(points: np.ndarray, stamp: TimeMsg, frame_id: str, extra: dict | None = None):
+    """``PointCloud2`` of points (n, 3) [m] with float32 fields x, y, z and one float32 field per ``extra``
+    entry (name -> (n,) values); dense, little-endian, unordered (height 1)."""
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    columns = [np.asarray(points, dtype=np.float32).reshape(-1, 3)]
+    names = ["x", "y", "z"]
+    for name, values in (extra or {}).items():
+        columns.append(np.asarray(values, dtype=np.float32).reshape(-1, 1))
+        names.append(name)
+    data = np.ascontiguousarray(np.hstack(columns))
+    msg = PointCloud2()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = 1, data.shape[0]
+    msg.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, n in enumerate(names)]
+    msg.is_bigendian = False
+    msg.point_step = 4 * len(names)
+    msg.row_step = msg.point_step * msg.width
+    msg.is_dense = True
+    msg.data = data.tobytes()
+    return msg
+
+
+def point_cloud_from_msg(msg) -> dict:
+    """Field name -> (n,) float32 array of a dense float32 ``PointCloud2``."""
+    from sensor_msgs.msg import PointField
+
+    if any(f.datatype != PointField.FLOAT32 or f.count != 1 for f in msg.fields):
+        raise RejectedInput("only float32 point fields are supported")
+    n = msg.width * msg.height
+    if len(msg.data) != n * msg.point_step or msg.point_step % 4:
+        raise RejectedInput(f"point cloud data has {len(msg.data)} bytes for {n} points of {msg.point_step}")
+    table = np.frombuffer(msg.data, dtype=np.float32).reshape(n, msg.point_step // 4)
+    return {f.name: table[:, f.offset // 4] for f in msg.fields}
+
+
+def pose_msg(position: np.ndarray, quat_xyzw=(0.0, 0.0, 0.0, 1.0)):
+    """``geometry_msgs/Pose`` of a position (3,) [m] and an (x, y, z, w) quaternion."""
+    from geometry_msgs.msg import Pose
+
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position)
+    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (float(v) for v in quat_xyzw)
+    return pose
+
+
+def yaw_quat_xyzw(yaw: float) -> tuple:
+    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+
+
+def position_from_msg(pose) -> np.ndarray:
+    """Position (3,) of a ``geometry_msgs/Pose``; rejects NaN/inf."""
+    p = np.array([pose.position.x, pose.position.y, pose.position.z])
+    if not np.all(np.isfinite(p)):
+        raise RejectedInput("pose holds NaN or inf")
+    return p

@@ -5,6 +5,9 @@ Steps :class:`~bow_sim_bridge.world.BowWorld` at ``physics_rate`` on its own thr
 the head camera's RGB, depth and ``CameraInfo``, ``/robot_description`` and ``/diagnostics``; obeys
 ``/arm_velocity_controller/commands`` (or the named ``/joint_velocity_command``) and ``/cmd_vel``.
 A command older than its timeout (sim time) is replaced by zero; rejected commands never move the robot.
+With ``cloth`` on (the default) the world also holds the sheet between the grippers and the simulated
+person's gloves (:mod:`~bow_sim_bridge.scene`): it publishes the sheet's strain, nodes and markers and
+the person's ground truth. The camera renders in a process of its own (``camera_process``).
 
     ros2 run bow_sim_bridge fake_bow --ros-args --params-file config/fake_bow.yaml
 """
@@ -18,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Twist, TwistStamped
+from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -31,10 +34,19 @@ from bow_cloth_control import ros_io
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates
 from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.camera import PinholeCamera
+from bow_sim_bridge.cloth import ClothSpec
+from bow_sim_bridge.markers import cloth_markers
+from bow_sim_bridge.person import PathError, load_path
+from bow_sim_bridge.render import AsyncRenderer, SceneConfig, snapshot
+from bow_sim_bridge.scene import CoTransportScene, SceneSpec
 from bow_sim_bridge.unicycle import Pose2D
 from bow_sim_bridge.world import BaseLimits, BowWorld, WorldError, new_client
 
 NEUTRAL_ARMS = [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0] * 2  # baxter_interface move_to_neutral, both arms
+# carry pose: gripper tips at (0.75, +-0.20, 0.40) in the torso frame (0.845 m above the floor), approach
+# axis 45 deg down and forward; 0.35 rad from every joint limit (solved once by least squares on the URDF)
+CARRY_LEFT = [-0.9365, -1.7962, 0.0048, 2.0309, 0.1942, 0.5653, -0.2667]
+CARRY_ARMS = CARRY_LEFT + [-v if i % 2 == 0 else v for i, v in enumerate(CARRY_LEFT)]  # y-mirror
 
 SCHEMA = (
     Param("urdf_path", "", "URDF of the robot; empty: the shipped config/bow.urdf"),
@@ -56,12 +68,27 @@ SCHEMA = (
     Param("cmd_vel_stamped", True, "take /cmd_vel as TwistStamped (diff_drive_controller); false: Twist"),
     Param("base_max_linear_velocity", 1.0, "|v| limit of the wheelchair", "m/s", 0.0, 5.0),
     Param("base_max_angular_velocity", 1.0, "|omega| limit of the wheelchair", "rad/s", 0.0, 10.0),
-    Param("initial_arm_positions", list(NEUTRAL_ARMS), "arm joints at start, ARM_JOINTS order", "rad",
-          -3.2, 3.2, length=bow.N_ARM_JOINTS),
+    Param("initial_arm_positions", list(CARRY_ARMS), "arm joints at start, ARM_JOINTS order (default: the "
+          "carry pose)", "rad", -3.2, 3.2, length=bow.N_ARM_JOINTS),
     Param("initial_base_pose", [0.0, 0.0, 0.0], "x, y, theta of base_link in odom at start", "m, m, rad",
           -1000.0, 1000.0, length=3),
     Param("head_pan", 0.0, "head pan angle, held", "rad", -1.3963, 1.3963),
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
+    Param("camera_process", True, "render the camera in a process of its own (false: on the physics thread)"),
+    Param("cloth", True, "simulate the sheet and the person"),
+    Param("cloth_rate", 240.0, "Bullet steps of the sheet per sim second: physics_rate or a whole divisor of it "
+          "(240: the sheet sags plausibly; 120: the authors' rate, twice as fast, 50 % more sag)", "Hz", 30.0, 2000.0),
+    Param("cloth_mass", 0.5, "mass of the sheet", "kg", 0.01, 10.0),
+    Param("grasp_radius", 0.04, "nodes this close to a corner are held with it", "m", 0.0, 0.2),
+    Param("held_edge", "short", "which edge of the 0.6 x 0.4 m sheet each party holds", choices=("short", "long")),
+    Param("person_path", "", "the person's path: backwards_turn, forward_park, rotate_in_place, a .yaml file, "
+          "or empty to stand still"),
+    Param("person_start_delay", 2.0, "sim time before the person starts walking (the sheet settles)", "s", 0.0, 600.0),
+    Param("glove_left_rgb", [0.1, 0.75, 0.2], "colour of the left glove", "0..1", 0.0, 1.0, length=3),
+    Param("glove_right_rgb", [0.7, 0.1, 0.8], "colour of the right glove", "0..1", 0.0, 1.0, length=3),
+    Param("strain_rate", 60.0, "rate of /cloth/strain", "Hz", 1.0, 1000.0),
+    Param("cloth_points_rate", 15.0, "rate of /cloth/points; 0 = off", "Hz", 0.0, 240.0),
+    Param("markers_rate", 2.0, "rate of /cloth/markers (~20 ms each to build); 0 = off", "Hz", 0.0, 60.0),
 )
 
 
@@ -86,6 +113,19 @@ class FakeBowParams:
     initial_base_pose: list
     head_pan: float
     diagnostics_period: float
+    camera_process: bool
+    cloth: bool
+    cloth_rate: float
+    cloth_mass: float
+    grasp_radius: float
+    held_edge: str
+    person_path: str
+    person_start_delay: float
+    glove_left_rgb: list
+    glove_right_rgb: list
+    strain_rate: float
+    cloth_points_rate: float
+    markers_rate: float
 
 
 class _Command:
@@ -118,15 +158,36 @@ class FakeBow(Node):
         guard_updates(self, SCHEMA, self._on_param_change)
         self._rtf = p.real_time_factor
         self.urdf_file = p.urdf_path or str(urdf_path())
+        physics_every = p.physics_rate / p.cloth_rate
+        if abs(physics_every - round(physics_every)) > 1e-9:
+            raise ParameterError(f"parameter 'cloth_rate' = {p.cloth_rate:g}: allowed physics_rate "
+                                 f"({p.physics_rate:g} Hz) divided by a whole number")
         try:
             self.world = BowWorld(
                 new_client(), self.urdf_file, 1.0 / p.physics_rate, np.array(p.initial_arm_positions),
                 Pose2D(*p.initial_base_pose), p.head_pan,
-                BaseLimits(p.base_max_linear_velocity, p.base_max_angular_velocity))
+                BaseLimits(p.base_max_linear_velocity, p.base_max_angular_velocity), int(round(physics_every)))
         except (WorldError, OSError) as err:
             raise ParameterError(f"parameter 'urdf_path' / initial pose: {err}") from None
+        self.scene_spec = None
+        if p.cloth:
+            try:
+                path = load_path(p.person_path) if p.person_path else None
+                spec = ClothSpec(mass=p.cloth_mass, grasp_radius=p.grasp_radius, held_edge=p.held_edge)
+            except (PathError, ValueError) as err:
+                raise ParameterError(f"parameter 'person_path' = {p.person_path!r}: {err}") from None
+            self.scene_spec = SceneSpec(spec, path, p.person_start_delay, tuple(p.glove_left_rgb) + (1.0,),
+                                        tuple(p.glove_right_rgb) + (1.0,))
+            self.scene = CoTransportScene(self.world, self.scene_spec)
+        else:
+            self.scene = None
         self.camera = PinholeCamera.from_vertical_fov(
             p.camera_width, p.camera_height, p.camera_fov_y, depth_min=p.depth_min, depth_max=p.depth_max)
+        self.renderer = None
+        if p.camera_rate > 0 and p.camera_process:
+            self.renderer = AsyncRenderer(SceneConfig(self.urdf_file, tuple(p.initial_arm_positions),
+                                                      Pose2D(*p.initial_base_pose), p.head_pan, self.camera,
+                                                      self.scene_spec))
         self._lock = threading.Lock()
         self._arm = _Command(np.zeros(bow.N_ARM_JOINTS))
         self._base = _Command(np.zeros(2))
@@ -135,6 +196,7 @@ class FakeBow(Node):
         self._was_fresh = {"arm": False, "base": False}
         self._step_time = 0.0  # wall time of the last physics step [s], EMA
         self._render_time = 0.0
+        self._render_start = 0.0
 
         pub = lambda topic: self.create_publisher(ros_io.msg_class(topic), topic.name, ros_io.qos(topic))
         self.pub_clock = pub(bow.CLOCK)
@@ -146,6 +208,12 @@ class FakeBow(Node):
         self.pub_depth_info = pub(bow.DEPTH_INFO)
         self.pub_diag = pub(bow.DIAGNOSTICS)
         self.pub_description = pub(bow.ROBOT_DESCRIPTION)
+        if self.scene is not None:
+            self.pub_strain = pub(bow.CLOTH_STRAIN)
+            self.pub_points = pub(bow.CLOTH_POINTS)
+            self.pub_markers = pub(bow.CLOTH_MARKERS)
+            self.pub_person = pub(bow.GT_PERSON_POSE)
+            self.pub_hands = pub(bow.GT_HANDS)
         with open(self.urdf_file, encoding="utf-8") as f:
             self.pub_description.publish(String(data=f.read()))
 
@@ -160,8 +228,10 @@ class FakeBow(Node):
         self._thread = threading.Thread(target=self._run, name="fake_bow_physics", daemon=True)
         self.get_logger().info(
             f"fake BOW: {p.physics_rate:g} Hz physics, real-time factor {p.real_time_factor:g}, state at "
-            f"{p.state_rate:g} Hz, camera {p.camera_width}x{p.camera_height} at {p.camera_rate:g} Hz, "
-            f"URDF {self.urdf_file}")
+            f"{p.state_rate:g} Hz, camera {p.camera_width}x{p.camera_height} at {p.camera_rate:g} Hz"
+            f"{' (own process)' if self.renderer else ''}, "
+            + (f"sheet at {p.cloth_rate:g} Hz, person path '{p.person_path or 'none'}', " if self.scene else "no sheet, ")
+            + f"URDF {self.urdf_file}")
         self.context.on_shutdown(self._stop.set)
         if autostart:
             self.start()
@@ -226,6 +296,9 @@ class FakeBow(Node):
 
     def destroy_node(self) -> None:
         self.stop()
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
         super().destroy_node()
 
     def _every(self, rate: float) -> int:
@@ -236,6 +309,9 @@ class FakeBow(Node):
         state_every = self._every(p.state_rate)
         camera_every = self._every(p.camera_rate)
         diag_every = self._every(1.0 / p.diagnostics_period)
+        strain_every = self._every(p.strain_rate) if self.scene else 0
+        points_every = self._every(p.cloth_points_rate) if self.scene else 0
+        markers_every = self._every(p.markers_rate) if self.scene else 0
         step = 0
         wall0, sim0, rtf0 = time.monotonic(), self.world.time, self._rtf
         try:
@@ -248,8 +324,13 @@ class FakeBow(Node):
                 self.pub_clock.publish(Clock(clock=ros_io.time_msg(self.world.time)))
                 if step % state_every == 0:
                     self._publish_state()
+                if self.renderer is not None:
+                    self._collect_frame(wait=False)
                 if camera_every and step % camera_every == 0:
                     self._publish_camera()
+                if strain_every and step % strain_every == 0:
+                    self._publish_cloth(points=points_every and step % points_every == 0,
+                                        markers=markers_every and step % markers_every == 0)
                 if step % diag_every == 0:
                     self._publish_diagnostics()
                 rtf = self._rtf
@@ -301,16 +382,49 @@ class FakeBow(Node):
         self.pub_odom.publish(odom)
 
     def _publish_camera(self) -> None:
-        t0 = time.perf_counter()
-        rgb, depth = self.world.render(self.camera)
-        stamp = ros_io.time_msg(self.world.time)
+        if self.renderer is None:
+            t0 = time.perf_counter()
+            rgb, depth = self.world.render(self.camera)
+            self._render_time = 0.9 * self._render_time + 0.1 * (time.perf_counter() - t0)
+            return self._publish_frame(self.world.time, rgb, depth)
+        # the previous frame must be out before the next exposure: every frame, at exactly camera_rate
+        self._collect_frame(wait=True)
+        self._render_start = time.perf_counter()
+        self.renderer.submit(snapshot(self.world, self.scene))
+
+    def _collect_frame(self, wait: bool) -> None:
+        frame = self.renderer.result(wait)
+        if frame is not None:
+            self._render_time = 0.9 * self._render_time + 0.1 * (time.perf_counter() - self._render_start)
+            self._publish_frame(*frame)
+
+    def _publish_frame(self, t: float, rgb: np.ndarray, depth: np.ndarray) -> None:
+        stamp = ros_io.time_msg(t)
         c = self.camera
         info = ros_io.camera_info_msg(c.K, c.width, c.height, stamp, bow.FRAME_CAMERA_OPTICAL)
         self.pub_color.publish(ros_io.image_msg(rgb, "rgb8", stamp, bow.FRAME_CAMERA_OPTICAL))
         self.pub_depth.publish(ros_io.image_msg(depth, "32FC1", stamp, bow.FRAME_CAMERA_OPTICAL))
         self.pub_color_info.publish(info)
         self.pub_depth_info.publish(info)
-        self._render_time = 0.9 * self._render_time + 0.1 * (time.perf_counter() - t0)
+
+    def _publish_cloth(self, points: bool, markers: bool) -> None:
+        sc, stamp = self.scene, ros_io.time_msg(self.world.time)
+        p = sc.cloth.positions()
+        s = sc.strain(p)
+        msg = Vector3Stamped()
+        msg.header.stamp, msg.header.frame_id = stamp, bow.FRAME_ODOM
+        msg.vector.x, msg.vector.y, msg.vector.z = s.V, s.max_stretch, s.min_stretch
+        self.pub_strain.publish(msg)
+        person = PoseStamped(pose=ros_io.pose_msg([sc.person.x, sc.person.y, 0.0], ros_io.yaw_quat_xyzw(sc.person.theta)))
+        person.header.stamp, person.header.frame_id = stamp, bow.FRAME_ODOM
+        self.pub_person.publish(person)
+        hands = PoseArray(poses=[ros_io.pose_msg(h, ros_io.yaw_quat_xyzw(sc.person.theta)) for h in sc.hands])
+        hands.header.stamp, hands.header.frame_id = stamp, bow.FRAME_ODOM
+        self.pub_hands.publish(hands)
+        if points:
+            self.pub_points.publish(ros_io.point_cloud_msg(p, stamp, bow.FRAME_ODOM, {"cost": s.node_cost}))
+        if markers:
+            self.pub_markers.publish(cloth_markers(sc.mesh, p, s.node_cost, stamp, bow.FRAME_ODOM))
 
     def _publish_diagnostics(self) -> None:
         with self._lock:
@@ -319,6 +433,9 @@ class FakeBow(Node):
         rejected = counts["arm_rejected"] + counts["base_rejected"]
         status.level = DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK
         status.message = f"{rejected} commands rejected" if rejected else "running"
+        if self.scene is not None:
+            counts["strain_V"] = f"{self.scene.strain().V:.6f}"
+            counts["person_phase"] = self.scene.phase
         values = dict(counts, sim_time_s=f"{self.world.time:.3f}", step_ms=f"{self._step_time * 1e3:.3f}",
                       render_ms=f"{self._render_time * 1e3:.2f}", real_time_factor=f"{self._rtf:g}")
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]

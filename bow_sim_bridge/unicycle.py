@@ -22,6 +22,12 @@ class Pose2D:
 
 def integrate(pose: Pose2D, v: float, omega: float, dt: float) -> Pose2D:
     """The pose after ``dt`` [s] at constant linear ``v`` [m/s] and angular ``omega`` [rad/s]."""
+    return integrate_planar(pose, v, 0.0, omega, dt)
+
+
+def integrate_planar(pose: Pose2D, vx: float, vy: float, omega: float, dt: float) -> Pose2D:
+    """The pose after ``dt`` [s] at a constant body twist: forward ``vx``, leftward ``vy`` [m/s] and
+    ``omega`` [rad/s] (a holonomic body such as a walking person; ``vy = 0`` is the unicycle)."""
     th = pose.theta
     dth = omega * dt
     if abs(dth) < 1e-9:
@@ -31,7 +37,9 @@ def integrate(pose: Pose2D, v: float, omega: float, dt: float) -> Pose2D:
     else:
         c = math.sin(dth) / dth
         s = (1.0 - math.cos(dth)) / dth
-    dist = v * dt
-    x = pose.x + dist * (c * math.cos(th) - s * math.sin(th))
-    y = pose.y + dist * (c * math.sin(th) + s * math.cos(th))
+    # displacement in the start frame: integral of R(omega t) (vx, vy) over dt
+    dx = (c * vx - s * vy) * dt
+    dy = (s * vx + c * vy) * dt
+    x = pose.x + dx * math.cos(th) - dy * math.sin(th)
+    y = pose.y + dx * math.sin(th) + dy * math.cos(th)
     return Pose2D(x, y, math.atan2(math.sin(th + dth), math.cos(th + dth)))

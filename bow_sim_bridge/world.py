@@ -51,12 +51,19 @@ class BowWorld:
     """The robot on a floor, stepped at a fixed ``dt``."""
 
     def __init__(self, client: BulletClient, urdf_path: Path, dt: float, arm_q0: np.ndarray,
-                 base_pose: Pose2D = Pose2D(), head_pan: float = 0.0, base_limits: BaseLimits = BaseLimits()):
+                 base_pose: Pose2D = Pose2D(), head_pan: float = 0.0, base_limits: BaseLimits = BaseLimits(),
+                 physics_every: int = 1):
+        """``dt`` [s] is the robot's integration step; Bullet (the sheet) steps every ``physics_every``-th
+        robot step with a time step of ``physics_every * dt``."""
         self.client = client
         self.dt = float(dt)
         self.base_limits = base_limits
+        if physics_every < 1:
+            raise WorldError(f"physics_every must be >= 1, got {physics_every}")
+        self.physics_every = int(physics_every)
+        self._steps = 0
         client.resetSimulation()
-        client.setTimeStep(self.dt)
+        client.setTimeStep(self.dt * self.physics_every)
         client.setGravity(0.0, 0.0, -9.81)
         client.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.floor = client.loadURDF("plane.urdf")
@@ -101,6 +108,7 @@ class BowWorld:
         self.base = base_pose
         self.base_twist = (0.0, 0.0)  # (v [m/s], omega [rad/s]) achieved in the last step
         self.time = 0.0  # sim time [s]
+        self.before_physics = []  # callables run after the robot moved, before each stepSimulation
         self._write_state()
 
     # --- stepping ---------------------------------------------------------------------------------
@@ -114,9 +122,18 @@ class BowWorld:
         omega = float(np.clip(omega, -self.base_limits.angular, self.base_limits.angular))
         self.base = integrate(self.base, v, omega, self.dt)
         self.base_twist = (v, omega)
-        self._write_state()
-        self.client.stepSimulation()
         self.time += self.dt
+        self._steps += 1
+        self._write_state()
+        if self._steps % self.physics_every == 0:
+            for hook in self.before_physics:
+                hook(self.time)
+            self.client.stepSimulation()
+
+    def set_state(self, q: np.ndarray, base: Pose2D, head_pan: float) -> None:
+        """Place the robot without stepping (a render copy of the world)."""
+        self.q, self.base, self.head_pan = np.asarray(q, dtype=float), base, float(head_pan)
+        self._write_state()
 
     def _write_state(self) -> None:
         c = self.client
@@ -127,6 +144,13 @@ class BowWorld:
         c.resetJointState(self.robot, self._head_idx, self.head_pan, 0.0)
 
     # --- queries ----------------------------------------------------------------------------------
+    def link_transform(self, link: str) -> np.ndarray:
+        """Homogeneous transform (4, 4) of a URDF link frame in the world."""
+        p, R = self.link_pose(link)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, p
+        return T
+
     def link_pose(self, link: str) -> tuple[np.ndarray, np.ndarray]:
         """Position (3,) [m] and rotation (3, 3) of a URDF link frame in the world (= odom)."""
         state = self.client.getLinkState(self.robot, self._links[link], computeForwardKinematics=True)

@@ -18,8 +18,23 @@ fake_bow:
     cmd_vel_stamped: true          # TwistStamped (diff_drive_controller); false: Twist (wheelchair driver)
     base_max_linear_velocity: 1.0  # [m/s]
     base_max_angular_velocity: 1.0 # [rad/s]
-    initial_arm_positions: [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0,   # left s0..w2 [rad] (neutral)
-                            0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0]   # right s0..w2 [rad]
+    # carry pose: gripper tips 0.4 m apart, 0.805 m ahead of base_link, 0.845 m above the floor
+    initial_arm_positions: [-0.9365, -1.7962, 0.0048, 2.0309, 0.1942, 0.5653, -0.2667,   # left s0..w2 [rad]
+                            0.9365, -1.7962, -0.0048, 2.0309, -0.1942, 0.5653, 0.2667]   # right s0..w2 [rad]
     initial_base_pose: [0.0, 0.0, 0.0]   # x [m], y [m], theta [rad] of base_link in odom
     head_pan: 0.0                  # [rad]
     diagnostics_period: 1.0        # [s]
+    camera_process: true           # render in a process of its own (false: on the physics thread)
+    # the sheet (0.6 x 0.4 m, 31 x 31 nodes, 2-neighbourhood links) and the person
+    cloth: true
+    cloth_rate: 240.0              # [Hz] Bullet steps of the sheet; physics_rate / a whole number
+    cloth_mass: 0.5                # [kg]
+    grasp_radius: 0.04             # [m] patch of nodes held with each corner
+    held_edge: short               # the person and the robot each hold a 0.4 m edge; "long": 0.6 m
+    person_path: ""                # backwards_turn | forward_park | rotate_in_place | file.yaml | "" (stand)
+    person_start_delay: 2.0        # [s] the sheet settles before the person walks
+    glove_left_rgb: [0.1, 0.75, 0.2]   # green
+    glove_right_rgb: [0.7, 0.1, 0.8]   # purple
+    strain_rate: 60.0              # [Hz] /cloth/strain and the ground truth of the person
+    cloth_points_rate: 15.0        # [Hz] /cloth/points
+    markers_rate: 2.0              # [Hz] /cloth/markers

@@ -70,7 +70,7 @@ def graph(ros_context):
     nodes = []
 
     def fake_bow(**params):
-        params = {"real_time_factor": 2.0, "camera_rate": 0.0, **params}
+        params = {"real_time_factor": 2.0, "camera_rate": 0.0, "cloth": False, **params}
         node = FakeBow(context=ros_context,
                        parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         ex.add_node(node)

@@ -1,0 +1,212 @@
+"""The sheet: a 31 x 31 node mesh, its strain V(p) (eq. 3), and its Bullet soft-body simulation.
+
+Pure module (numpy + pybullet, no rclpy), used by the fake BOW and by the offline planner.
+
+Mesh (fig. 1). Nodes on a regular grid over ``width`` x ``length`` [m]; each node is linked to its
+whole 2-neighbourhood as the issue and pybullet count it: the 8 surrounding nodes (structural links
+along the grid, shear links along both diagonals). In Bullet each grid quad is written as four
+overlapping triangles, one pair per diagonal, so the soft body's links are exactly these links.
+
+Strain (eq. 3). ``V(p) = sum_i sum_{j in N_i} (|p_i - p_j| - l_ij)^2``: every link appears once from
+each end, so V is twice the sum over links; the cost of node i is its inner sum, and the node costs
+add up to V. Units: m^2.
+
+Simulation. pybullet's legacy ``btSoftBody`` (position-based dynamics; no deformable world). What is
+under our control (measured: the legacy soft body ignores the stiffness and damping arguments) is the
+time step, the mesh and the anchoring. Grasps hold a patch of nodes (every node within
+``grasp_radius`` of a corner) rigidly to their carrier, as the authors' simulation did: the patch
+nodes have zero inverse mass and are placed every step at ``T_world_carrier * p_carrier_node``
+through ``resetMeshData`` (which keeps the other nodes' velocities), so they are exactly where their
+gripper or hand is.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+from dataclasses import dataclass, field
+
+import numpy as np
+
+CORNERS = ("robot_left", "robot_right", "human_left", "human_right")
+
+
+@dataclass(frozen=True)
+class ClothSpec:
+    """Parameters of the sheet. The defaults are the paper's sheet (section IV-A)."""
+
+    width: float = 0.6  # [m] along the grid's u axis
+    length: float = 0.4  # [m] along v
+    nu: int = 31  # nodes along u
+    nv: int = 31  # nodes along v
+    mass: float = 0.5  # [kg] total (the authors' value)
+    grasp_radius: float = 0.04  # [m] nodes this close to a corner are held with it (the authors' value)
+    held_edge: str = "short"  # which edge the person holds: "short" (0.4 m) or "long" (0.6 m)
+    collision_margin: float = 0.002  # [m]
+
+    def __post_init__(self):
+        if self.held_edge not in ("short", "long"):
+            raise ValueError(f"held_edge must be 'short' or 'long', got {self.held_edge!r}")
+        if self.nu < 2 or self.nv < 2 or self.width <= 0 or self.length <= 0 or self.mass <= 0:
+            raise ValueError(f"invalid cloth spec {self}")
+
+    @property
+    def edge_held(self) -> float:
+        """Length [m] of the edge each party holds (the hand and gripper separation of the flat sheet)."""
+        return min(self.width, self.length) if self.held_edge == "short" else max(self.width, self.length)
+
+    @property
+    def span(self) -> float:
+        """Length [m] of the sheet between the robot's edge and the person's edge."""
+        return max(self.width, self.length) if self.held_edge == "short" else min(self.width, self.length)
+
+
+@dataclass(frozen=True)
+class ClothMesh:
+    """The sheet's rest shape in its own frame: x from the robot's edge (x = 0) to the person's
+    (x = span), y along the held edges (robot_left and human_right at y > 0), z up; flat."""
+
+    spec: ClothSpec
+    rest: np.ndarray  # (N, 3) [m]
+    links: np.ndarray  # (E, 2) node indices, each unordered pair once
+    rest_lengths: np.ndarray  # (E,) [m]
+    triangles: np.ndarray  # (T, 3): four per grid quad (both diagonals)
+    corners: dict = field(default_factory=dict)  # corner name -> node index
+    patches: dict = field(default_factory=dict)  # corner name -> node indices held with it
+    grid: np.ndarray | None = None  # (ny, nx) node indices: node (i, j) of the grid is grid[j, i]
+
+    @classmethod
+    def build(cls, spec: ClothSpec = ClothSpec()) -> "ClothMesh":
+        span_is_width = spec.span == spec.width
+        nx, ny = (spec.nu, spec.nv) if span_is_width else (spec.nv, spec.nu)  # nodes along x, along y
+        xs = np.linspace(0.0, spec.span, nx)
+        ys = np.linspace(-spec.edge_held / 2.0, spec.edge_held / 2.0, ny)
+        X, Y = np.meshgrid(xs, ys)  # node (i, j) at index j * nx + i
+        rest = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
+        idx = np.arange(nx * ny).reshape(ny, nx)
+        links = np.concatenate([
+            np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], 1),  # along x
+            np.stack([idx[:-1, :].ravel(), idx[1:, :].ravel()], 1),  # along y
+            np.stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel()], 1),  # diagonal
+            np.stack([idx[1:, :-1].ravel(), idx[:-1, 1:].ravel()], 1),  # other diagonal
+        ])
+        a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+        triangles = np.concatenate([np.stack(t, 1) for t in ((a, b, c), (a, c, d), (a, b, d), (b, c, d))])
+        # the parties face each other: the person's left hand holds the corner across from the robot's right
+        corners = {"robot_right": int(idx[0, 0]), "robot_left": int(idx[-1, 0]),
+                   "human_left": int(idx[0, -1]), "human_right": int(idx[-1, -1])}
+        patches = {name: np.flatnonzero(np.linalg.norm(rest - rest[k], axis=1) <= spec.grasp_radius + 1e-9)
+                   for name, k in corners.items()}
+        rest_lengths = np.linalg.norm(rest[links[:, 0]] - rest[links[:, 1]], axis=1)
+        return cls(spec, rest, links, rest_lengths, triangles, corners, patches, idx)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.rest)
+
+    def grasped(self) -> np.ndarray:
+        """Indices of every grasped node (the set G of fig. 1)."""
+        return np.unique(np.concatenate(list(self.patches.values())))
+
+    def write_obj(self, path: str) -> None:
+        """The mesh as a Wavefront OBJ file (what pybullet's loadSoftBody reads)."""
+        with open(path, "w", encoding="ascii") as f:
+            f.writelines(f"v {x:.9f} {y:.9f} {z:.9f}\n" for x, y, z in self.rest)
+            f.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in self.triangles)
+
+
+@dataclass(frozen=True)
+class Strain:
+    """Eq. 3 evaluated on node positions."""
+
+    V: float  # [m^2]
+    node_cost: np.ndarray  # (N,) [m^2], sums to V
+    max_stretch: float  # max |p_i - p_j| / l_ij over links
+    min_stretch: float  # min of the same (compression)
+
+
+def strain(mesh: ClothMesh, positions: np.ndarray) -> Strain:
+    """V(p) of eq. 3, the per-node costs and the extreme edge stretch ratios for positions (N, 3)."""
+    p = np.asarray(positions, dtype=float)
+    if p.shape != mesh.rest.shape:
+        raise ValueError(f"positions must have shape {mesh.rest.shape}, got {p.shape}")
+    lengths = np.linalg.norm(p[mesh.links[:, 0]] - p[mesh.links[:, 1]], axis=1)
+    e2 = (lengths - mesh.rest_lengths) ** 2
+    cost = np.zeros(len(p))
+    np.add.at(cost, mesh.links[:, 0], e2)
+    np.add.at(cost, mesh.links[:, 1], e2)
+    ratio = lengths / mesh.rest_lengths
+    return Strain(float(cost.sum()), cost, float(ratio.max()), float(ratio.min()))
+
+
+def transform(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Points (n, 3) mapped by a homogeneous transform (4, 4)."""
+    return points @ T[:3, :3].T + T[:3, 3]
+
+
+class BulletCloth:
+    """The sheet as a legacy Bullet soft body in a pybullet client, held by four carriers.
+
+    ``T_world_sheet`` (4, 4) places the flat rest shape at creation. ``attach(corner, T_world_carrier)``
+    fixes the corner's patch to a carrier frame in the pose it has now; ``move(corner,
+    T_world_carrier)`` sets where that carrier is; ``before_step()`` writes the patch nodes (call it
+    before every ``stepSimulation``).
+    """
+
+    def __init__(self, client, mesh: ClothMesh, T_world_sheet: np.ndarray):
+        import pybullet
+
+        self.client = client
+        self.mesh = mesh
+        self._flags = pybullet.MESH_DATA_SIMULATION_MESH
+        start = transform(T_world_sheet, mesh.rest)
+        # loadSoftBody reads a file; write the mesh already placed so node order and positions are exact
+        placed = dataclasses.replace(mesh, rest=start)
+        fd, path = tempfile.mkstemp(suffix=".obj", prefix="bow_cloth_")
+        os.close(fd)
+        try:
+            placed.write_obj(path)
+            self.body = client.loadSoftBody(
+                path, basePosition=[0, 0, 0], scale=1.0, mass=mesh.spec.mass, useNeoHookean=0,
+                useBendingSprings=1, useMassSpring=1, useSelfCollision=0, useFaceContact=1,
+                frictionCoeff=0.5, collisionMargin=mesh.spec.collision_margin)
+        finally:
+            os.unlink(path)
+        n, _ = client.getMeshData(self.body, -1, flags=self._flags)
+        if n != mesh.n_nodes:
+            raise RuntimeError(f"pybullet made {n} nodes of a {mesh.n_nodes}-node mesh")
+        self._carrier_points = {}  # corner -> (patch nodes (k,), their positions in the carrier frame (k, 3))
+        self._carriers = {}  # corner -> T_world_carrier (4, 4)
+        self._dirty = False
+        for idx in mesh.grasped():
+            client.createSoftBodyAnchor(self.body, int(idx), -1, -1)  # inverse mass 0: moved only by us
+
+    def positions(self) -> np.ndarray:
+        """Node positions (N, 3) [m] in the world."""
+        return np.asarray(self.client.getMeshData(self.body, -1, flags=self._flags)[1], dtype=float)
+
+    def attach(self, corner: str, T_world_carrier: np.ndarray) -> None:
+        nodes = self.mesh.patches[corner]
+        T_inv = np.linalg.inv(T_world_carrier)
+        self._carrier_points[corner] = (nodes, transform(T_inv, self.positions()[nodes]))
+        self._carriers[corner] = np.array(T_world_carrier, dtype=float)
+
+    def move(self, corner: str, T_world_carrier: np.ndarray) -> None:
+        T = np.asarray(T_world_carrier, dtype=float)
+        if not np.array_equal(T, self._carriers[corner]):
+            self._carriers[corner] = T
+            self._dirty = True
+
+    def grasp_targets(self) -> dict:
+        """corner -> (patch nodes, where they must be (k, 3)) for the carriers' current poses."""
+        return {c: (nodes, transform(self._carriers[c], pts)) for c, (nodes, pts) in self._carrier_points.items()}
+
+    def before_step(self) -> None:
+        """Place the grasped nodes with their carriers (only when a carrier has moved)."""
+        if not self._dirty:
+            return
+        p = self.positions()
+        for nodes, target in self.grasp_targets().values():
+            p[nodes] = target
+        self.client.resetMeshData(self.body, vertices=p.tolist())
+        self._dirty = False

@@ -1,0 +1,167 @@
+"""The co-transport scene: the robot, the sheet between its grippers and the person's hands, the person
+walking a path, and the path's obstacles, all in one pybullet client.
+
+At start the sheet lies flat at its rest shape from the robot's gripper tips (its robot edge) towards
+the way the base faces; the person stands facing the robot with their gloves on the far corners, hands
+at the grippers' height and the held edge's length apart (so the sheet starts unstrained; the planner
+issue moves this to the optimal pose). The person waits ``start_delay`` seconds (the sheet settles),
+then walks the path. Every physics step the person and the four grasp patches are moved before Bullet
+steps the sheet.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet
+
+from bow_cloth_control.interface import LINK_LEFT_GRIPPER, LINK_RIGHT_GRIPPER
+from bow_sim_bridge.cloth import BulletCloth, ClothMesh, ClothSpec, strain
+from bow_sim_bridge.person import Hands, PersonPath, hand_positions
+from bow_sim_bridge.unicycle import Pose2D
+from bow_sim_bridge.world import BowWorld
+
+SHEET_RGBA = (0.95, 0.85, 0.55, 1.0)
+BODY_RGBA = (0.45, 0.45, 0.5, 1.0)
+OBSTACLE_RGBA = (0.2, 0.65, 0.25, 1.0)
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    cloth: ClothSpec = ClothSpec()
+    path: PersonPath | None = None
+    start_delay: float = 2.0  # [s] before the person starts walking
+    glove_left_rgba: tuple = (0.1, 0.75, 0.2, 1.0)  # green
+    glove_right_rgba: tuple = (0.7, 0.1, 0.8, 1.0)  # purple
+    glove_radius: float = 0.045  # [m]
+    hand_forward: float = 0.35  # [m] hands in front of the person's body centre
+
+
+def yaw_transform(p: np.ndarray, yaw: float) -> np.ndarray:
+    """Homogeneous transform (4, 4): rotation ``yaw`` about z, translation ``p`` (3,)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, 3] = p
+    return T
+
+
+class PersonBody:
+    """The person's visual bodies (no collision): torso, head and two coloured gloves."""
+
+    def __init__(self, client, spec: SceneSpec):
+        self.client = client
+        visual = lambda **kw: client.createVisualShape(**kw)
+        self.torso = client.createMultiBody(0, -1, visual(shapeType=pybullet.GEOM_CYLINDER, radius=0.17,
+                                                          length=1.0, rgbaColor=BODY_RGBA))
+        self.head = client.createMultiBody(0, -1, visual(shapeType=pybullet.GEOM_SPHERE, radius=0.11,
+                                                         rgbaColor=(0.85, 0.7, 0.6, 1.0)))
+        self.gloves = [client.createMultiBody(0, -1, visual(shapeType=pybullet.GEOM_SPHERE, radius=spec.glove_radius,
+                                                            rgbaColor=rgba))
+                       for rgba in (spec.glove_left_rgba, spec.glove_right_rgba)]
+
+    def place(self, body: Pose2D, left: np.ndarray, right: np.ndarray) -> None:
+        c = self.client
+        q = c.getQuaternionFromEuler([0.0, 0.0, body.theta])
+        c.resetBasePositionAndOrientation(self.torso, [body.x, body.y, 0.95], q)
+        c.resetBasePositionAndOrientation(self.head, [body.x, body.y, 1.6], q)
+        for glove, p in zip(self.gloves, (left, right)):
+            c.resetBasePositionAndOrientation(glove, p.tolist(), q)
+
+
+def add_obstacles(client, path: PersonPath | None, T_world_start: np.ndarray) -> list[int]:
+    """The path's boxes as static bodies, placed in the person's start frame ``T_world_start``."""
+    ids = []
+    for o in (path.obstacles if path else ()):
+        half = [s / 2.0 for s in o.size]
+        p = T_world_start @ np.array([o.center[0], o.center[1], 0.0, 1.0])
+        yaw = math.atan2(T_world_start[1, 0], T_world_start[0, 0])
+        ids.append(client.createMultiBody(
+            0, client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half),
+            client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=OBSTACLE_RGBA),
+            basePosition=[p[0], p[1], half[2]], baseOrientation=client.getQuaternionFromEuler([0, 0, yaw])))
+    return ids
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where things start: the sheet's rest pose, the person's start pose and hands."""
+
+    T_world_sheet: np.ndarray
+    person_start: Pose2D
+    hands: Hands
+
+
+def initial_layout(world: BowWorld, spec: SceneSpec) -> Layout:
+    p_left, _ = world.link_pose(LINK_LEFT_GRIPPER)
+    p_right, _ = world.link_pose(LINK_RIGHT_GRIPPER)
+    heading = world.base.theta
+    origin = (p_left + p_right) / 2.0
+    T_world_sheet = yaw_transform(origin, heading)
+    span = spec.cloth.span
+    hands_mid = T_world_sheet @ np.array([span, 0.0, 0.0, 1.0])
+    person = Pose2D(hands_mid[0] + spec.hand_forward * math.cos(heading),
+                    hands_mid[1] + spec.hand_forward * math.sin(heading),
+                    math.atan2(math.sin(heading + math.pi), math.cos(heading + math.pi)))
+    return Layout(T_world_sheet, person, Hands(spec.hand_forward, float(origin[2]), spec.cloth.edge_held))
+
+
+class CoTransportScene:
+    """Sheet, person and obstacles added to a :class:`BowWorld`; steps with it."""
+
+    def __init__(self, world: BowWorld, spec: SceneSpec):
+        self.world, self.spec = world, spec
+        self.layout = initial_layout(world, spec)
+        self.mesh = ClothMesh.build(spec.cloth)
+        self.cloth = BulletCloth(world.client, self.mesh, self.layout.T_world_sheet)
+        world.client.changeVisualShape(self.cloth.body, -1, rgbaColor=SHEET_RGBA)
+        self.person_body = PersonBody(world.client, spec)
+        self.obstacles = add_obstacles(world.client, spec.path, self._start_frame())
+        self.person = self.layout.person_start
+        self.hands = hand_positions(self.person, self.layout.hands)  # (left, right) world [m]
+        self.phase = "wait"
+        self.person_body.place(self.person, *self.hands)
+        for corner, T in self._carriers().items():
+            self.cloth.attach(corner, T)
+        world.before_physics.append(self.before_physics)
+
+    def _start_frame(self) -> np.ndarray:
+        s = self.layout.person_start
+        return yaw_transform(np.array([s.x, s.y, 0.0]), s.theta)
+
+    def _carriers(self) -> dict:
+        w = self.world
+        T_hand = lambda p: yaw_transform(p, self.person.theta)
+        return {"robot_left": w.link_transform(LINK_LEFT_GRIPPER), "robot_right": w.link_transform(LINK_RIGHT_GRIPPER),
+                "human_left": T_hand(self.hands[0]), "human_right": T_hand(self.hands[1])}
+
+    def path_time(self, t: float) -> float:
+        return t - self.spec.start_delay
+
+    def before_physics(self, t: float) -> None:
+        path = self.spec.path
+        tp = self.path_time(t)
+        if path is not None and tp > 0.0:
+            self.person = path.pose_at(tp, self.layout.person_start)
+            self.phase = path.twist_at(tp)[3]
+        self.hands = hand_positions(self.person, self.layout.hands)
+        self.person_body.place(self.person, *self.hands)
+        for corner, T in self._carriers().items():
+            self.cloth.move(corner, T)
+        self.cloth.before_step()
+
+    def person_twist(self, t: float) -> tuple[float, float, float]:
+        """(forward, lateral [m/s], turn [rad/s]) of the person at sim time ``t``."""
+        path = self.spec.path
+        tp = self.path_time(t)
+        return path.twist_at(tp)[:3] if path is not None and tp >= 0 else (0.0, 0.0, 0.0)
+
+    def strain(self, positions: np.ndarray | None = None):
+        return strain(self.mesh, self.cloth.positions() if positions is None else positions)
+
+    def grasp_error(self, positions: np.ndarray | None = None) -> float:
+        """Largest distance [m] of a grasped node from where its carrier holds it."""
+        p = self.cloth.positions() if positions is None else positions
+        return max(float(np.max(np.linalg.norm(p[nodes] - target, axis=1)))
+                   for nodes, target in self.cloth.grasp_targets().values())
