@@ -83,8 +83,9 @@ def run(path: str, out_dir: str, real_time_factor: float = 1.0, domain_id: int |
     frames = []
     wall0 = time.monotonic()
     try:
-        sim = FakeBow(context=ctx, autostart=False,
-                      parameter_overrides=[Parameter("real_time_factor", value=real_time_factor)])
+        sim = FakeBow(context=ctx, autostart=False,  # the robot alone: no sheet, no person
+                      parameter_overrides=[Parameter("real_time_factor", value=real_time_factor),
+                                           Parameter("cloth", value=False)])
         cmd = Node("bringup_commander", context=ctx, parameter_overrides=[Parameter("use_sim_time", value=True)])
         pub_base = cmd.create_publisher(TwistStamped, bow.CMD_VEL.name, ros_io.qos(bow.CMD_VEL))
         pub_arm = cmd.create_publisher(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name,

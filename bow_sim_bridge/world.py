@@ -122,8 +122,8 @@ class BowWorld:
         omega = float(np.clip(omega, -self.base_limits.angular, self.base_limits.angular))
         self.base = integrate(self.base, v, omega, self.dt)
         self.base_twist = (v, omega)
-        self.time += self.dt
         self._steps += 1
+        self.time = self._steps * self.dt  # no drift from adding dt up
         self._write_state()
         if self._steps % self.physics_every == 0:
             for hook in self.before_physics:

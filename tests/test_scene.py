@@ -1,0 +1,133 @@
+"""The co-transport scene: the person walks the path, the sheet stays held by both parties, and the
+fake BOW publishes the sheet, the ground truth and camera frames in which the gloves are where they are."""
+import math
+
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+from bow_cloth_control.resources import urdf_path
+from bow_sim_bridge.fake_bow_node import CARRY_ARMS, FakeBow
+from bow_sim_bridge.person import PATHS, hand_positions
+from bow_sim_bridge.scene import CoTransportScene, SceneSpec
+from bow_sim_bridge.world import BowWorld, new_client
+from conftest import spin_until
+
+
+def _scene(path="backwards_turn", delay=0.5, physics_every=1):
+    world = BowWorld(new_client(), urdf_path(), 1 / 240, np.array(CARRY_ARMS), physics_every=physics_every)
+    return world, CoTransportScene(world, SceneSpec(path=PATHS[path], start_delay=delay))
+
+
+def test_start_layout_holds_the_sheet_flat_between_grippers_and_gloves():
+    world, scene = _scene()
+    p = scene.cloth.positions()
+    assert scene.strain(p).V == pytest.approx(0.0, abs=1e-9)
+    left, right = scene.hands
+    assert np.linalg.norm(left - right) == pytest.approx(0.4, abs=1e-6)
+    g_left, _ = world.link_pose(bow.LINK_LEFT_GRIPPER)
+    assert np.linalg.norm(left - g_left) == pytest.approx(math.hypot(0.6, 0.4), abs=1e-4)  # across the sheet
+    assert p[scene.mesh.corners["human_left"]] == pytest.approx(left, abs=1e-6)
+    assert p[scene.mesh.corners["robot_left"]] == pytest.approx(g_left, abs=1e-4)  # the carry pose is 0.4 m to 0.1 mm
+
+
+@pytest.mark.parametrize("physics_every", [1, 2], ids=["cloth 240 Hz", "cloth 120 Hz"])
+def test_person_walks_the_path_and_the_sheet_follows_when_the_robot_does(physics_every):
+    """The robot drives exactly as the person backs up (the first 8 s of backwards_turn): the sheet
+    stays near its settled strain, and every grasped node stays with its gripper or glove."""
+    world, scene = _scene(physics_every=physics_every)
+    start = scene.layout.person_start
+    worst, values = 0.0, []
+    for k in range(int(5.0 * 240)):
+        moving = world.time >= scene.spec.start_delay
+        world.step(np.zeros(14), 0.25 if moving else 0.0, 0.0)
+        if k % physics_every == physics_every - 1:
+            p = scene.cloth.positions()
+            worst = max(worst, scene.grasp_error(p))
+            if k % 24 == 23:
+                values.append(scene.strain(p).V)
+    t_path = world.time - scene.spec.start_delay
+    expected = PATHS["backwards_turn"].pose_at(t_path, start)
+    assert (scene.person.x, scene.person.y, scene.person.theta) == pytest.approx(
+        (expected.x, expected.y, expected.theta), abs=1e-9)
+    assert np.allclose(scene.hands, hand_positions(expected, scene.layout.hands))
+    assert worst < 5e-3
+    assert max(values) < 0.01 and values[-1] < 5 * values[len(values) // 2] + 1e-4
+
+
+def test_strain_grows_when_the_robot_does_not_follow():
+    world, scene = _scene(delay=0.0)
+    v = []
+    for k in range(int(2.0 * 240)):
+        world.step(np.zeros(14), 0.0, 0.0)
+        if k % 120 == 119:
+            v.append(scene.strain().V)
+    assert v[-1] > 10 * v[0] and all(b > a for a, b in zip(v, v[1:]))
+
+
+def _green(rgb):
+    r, g, b = (rgb[..., i].astype(int) for i in range(3))
+    return (g > 120) & (g > r + 60) & (g > b + 60)
+
+
+def _purple(rgb):
+    r, g, b = (rgb[..., i].astype(int) for i in range(3))
+    return (r > 90) & (b > 110) & (g < 60)
+
+
+class Recorder(Node):
+    def __init__(self, context):
+        super().__init__("recorder", context=context)
+        self.msgs = {t.name: [] for t in (bow.CLOTH_STRAIN, bow.CLOTH_POINTS, bow.CLOTH_MARKERS, bow.GT_HANDS,
+                                          bow.GT_PERSON_POSE, bow.COLOR_IMAGE)}
+        for t in (bow.CLOTH_STRAIN, bow.CLOTH_POINTS, bow.CLOTH_MARKERS, bow.GT_HANDS, bow.GT_PERSON_POSE,
+                  bow.COLOR_IMAGE):
+            self.create_subscription(ros_io.msg_class(t), t.name, self.msgs[t.name].append, ros_io.qos(t))
+
+
+@pytest.mark.parametrize("camera_process", [True, False], ids=["render process", "render in thread"])
+def test_fake_bow_publishes_the_sheet_and_ground_truth(ros_context, camera_process):
+    sim = FakeBow(context=ros_context, parameter_overrides=[
+        Parameter("real_time_factor", value=0.0), Parameter("person_path", value="backwards_turn"),
+        Parameter("person_start_delay", value=0.5), Parameter("camera_process", value=camera_process),
+        Parameter("markers_rate", value=5.0)])
+    rec = Recorder(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(rec)
+    try:
+        assert spin_until(ex, lambda: sim.sim_time > 1.5 and len(rec.msgs[bow.COLOR_IMAGE.name]) >= 3
+                          and rec.msgs[bow.CLOTH_MARKERS.name], 60.0)
+        sim.stop()
+        spin_until(ex, lambda: False, 0.2)
+        strain = rec.msgs[bow.CLOTH_STRAIN.name][-1]
+        cloud = ros_io.point_cloud_from_msg(rec.msgs[bow.CLOTH_POINTS.name][-1])
+        assert len(cloud["x"]) == 961 and np.all(np.isfinite(cloud["z"]))
+        assert strain.vector.x > 0 and strain.vector.y >= 1.0 >= strain.vector.z
+        assert len(rec.msgs[bow.CLOTH_MARKERS.name][-1].markers[0].points) > 0
+        # the ground truth is the scene's, stamped in sim time
+        hands = rec.msgs[bow.GT_HANDS.name][-1]
+        stamp = ros_io.time_from_msg(hands.header.stamp)
+        assert 0 < stamp <= sim.sim_time + 1e-9 and hands.header.frame_id == bow.FRAME_ODOM and len(hands.poses) == 2
+        # the gloves are seen where the ground truth puts them, in a frame rendered at the same sim time
+        by_stamp = {ros_io.time_from_msg(m.header.stamp): m for m in rec.msgs[bow.GT_HANDS.name]}
+        image = rec.msgs[bow.COLOR_IMAGE.name][-1]
+        t_img = ros_io.time_from_msg(image.header.stamp)
+        assert t_img in by_stamp, "camera frames and ground truth share stamps"
+        rgb = ros_io.image_from_msg(image)
+        p_cam, R_cam = sim.world.link_pose(bow.FRAME_CAMERA_OPTICAL)  # the robot has not moved
+        for pose, mask in zip(by_stamp[t_img].poses, (_green(rgb), _purple(rgb))):
+            expected = sim.camera.project(R_cam.T @ (ros_io.position_from_msg(pose) - p_cam))[0]
+            v, u = np.nonzero(mask)
+            assert u.size > 10, "glove not visible"
+            assert np.hypot(u.mean() - expected[0], v.mean() - expected[1]) < 3.0
+    finally:
+        ex.remove_node(rec)
+        ex.remove_node(sim)
+        rec.destroy_node()
+        sim.destroy_node()
+        ex.shutdown()
