@@ -82,6 +82,14 @@ DEPTH_INFO = Topic("/head_camera/depth/camera_info", "sensor_msgs/msg/CameraInfo
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", Qos.STATE,
                     "status of every node: counters of accepted and rejected input, timing")
 
+# --- the person, as the robot perceives them -------------------------------------------------------
+HUMAN_HANDS = Topic("/human/hands", "geometry_msgs/msg/PoseArray", Qos.STATE,
+                    "the person's hands from the head camera, in odom, stamped with the image time: poses[0] "
+                    "left, poses[1] right (orientation identity); published only while both are tracked")
+HUMAN_TASK_FRAME = Topic("/human/task_frame", "geometry_msgs/msg/PoseStamped", Qos.STATE,
+                         "psi_H of eq. 1: position = hand mid-point, orientation = R_OH_t (x outwards, y right "
+                         "to left hand); w = |left - right| of /human/hands with the same stamp")
+
 # --- the simulated world (fake BOW only; evaluation and tests) --------------------------------------
 CLOTH_STRAIN = Topic("/cloth/strain", "geometry_msgs/msg/Vector3Stamped", Qos.STATE,
                      "the sheet's strain: x = V(p) of eq. 3 [m^2], y = largest, z = smallest edge stretch ratio "
@@ -99,4 +107,4 @@ GT_HANDS = Topic("/ground_truth/person/hands", "geometry_msgs/msg/PoseArray", Qo
 
 TOPICS = (CLOCK, ROBOT_DESCRIPTION, JOINT_STATES, ODOM, CMD_VEL, ARM_VELOCITY_COMMAND,
           JOINT_VELOCITY_COMMAND, COLOR_IMAGE, COLOR_INFO, DEPTH_IMAGE, DEPTH_INFO, DIAGNOSTICS,
-          CLOTH_STRAIN, CLOTH_POINTS, CLOTH_MARKERS, GT_PERSON_POSE, GT_HANDS)
+          HUMAN_HANDS, HUMAN_TASK_FRAME, CLOTH_STRAIN, CLOTH_POINTS, CLOTH_MARKERS, GT_PERSON_POSE, GT_HANDS)

@@ -8,11 +8,12 @@ import rclpy
 import yaml
 
 from bow_cloth_control.resources import config_dir
+from bow_cloth_perception.hand_extraction_node import HandExtraction
 from bow_sim_bridge.fake_bow_node import FakeBow
 from conftest import make_context
 
 # node name in a YAML file -> the node class that reads it (later issues add theirs)
-NODES = {"fake_bow": FakeBow}
+NODES = {"fake_bow": FakeBow, "hand_extraction": HandExtraction}
 FILES = sorted(config_dir().glob("*.yaml"))
 
 
@@ -28,7 +29,7 @@ def test_yaml_loads_into_its_node(path: Path, ros_domain):
         params = body["ros__parameters"]
         ctx = make_context(ros_domain, args=["--ros-args", "--params-file", str(path)])
         try:
-            node = NODES[node_name](context=ctx, autostart=False)
+            node = NODES[node_name](context=ctx, **({"autostart": False} if node_name == "fake_bow" else {}))
             try:
                 for name, value in params.items():
                     assert node.has_parameter(name), f"{path.name}: '{name}' is not a parameter of {node_name}"
@@ -40,7 +41,10 @@ def test_yaml_loads_into_its_node(path: Path, ros_domain):
             rclpy.try_shutdown(context=ctx)
 
 
-def test_yaml_covers_every_parameter():
-    from bow_sim_bridge.fake_bow_node import SCHEMA
-    params = yaml.safe_load((config_dir() / "fake_bow.yaml").read_text())["fake_bow"]["ros__parameters"]
-    assert set(params) == {p.name for p in SCHEMA}
+@pytest.mark.parametrize("module,node", [("bow_sim_bridge.fake_bow_node", "fake_bow"),
+                                         ("bow_cloth_perception.hand_extraction_node", "hand_extraction")])
+def test_yaml_covers_every_parameter(module, node):
+    import importlib
+    schema = importlib.import_module(module).SCHEMA
+    params = yaml.safe_load((config_dir() / f"{node}.yaml").read_text())[node]["ros__parameters"]
+    assert set(params) - {"use_sim_time"} == {p.name for p in schema}

@@ -25,8 +25,9 @@ from bow_cloth_control import ros_io
 from conftest import spin_until
 
 PACKAGES = ("bow_cloth_perception", "bow_cloth_planner", "bow_cloth_control", "bow_sim_bridge")
-# package -> node executables (later issues add theirs here)
-EXECUTABLES = {"bow_sim_bridge": ("fake_bow",)}
+# package -> {node executable: node name} (later issues add theirs here)
+EXECUTABLES = {"bow_sim_bridge": {"fake_bow": "fake_bow"},
+               "bow_cloth_perception": {"hand_extraction": "hand_extraction"}}
 
 
 def ros2run_executable(package: str, executable: str) -> Path:
@@ -48,9 +49,34 @@ def test_package_is_registered(package):
 NODES = [(pkg, exe) for pkg, exes in EXECUTABLES.items() for exe in exes]
 
 
+@pytest.mark.parametrize("package,executable", [n for n in NODES if n[1] != "fake_bow"])
+def test_node_starts_like_ros2_run_and_joins_the_graph(package, executable, ros_context):
+    path = ros2run_executable(package, executable)
+    proc = subprocess.Popen([str(path)], env=dict(os.environ), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    node = Node("watcher", context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    name = EXECUTABLES[package][executable]
+    try:
+        assert spin_until(ex, lambda: name in node.get_node_names() or proc.poll() is not None, 20.0)
+        assert proc.poll() is None, proc.communicate()[0]
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            output = proc.communicate(timeout=15)[0]
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            output = proc.communicate()[0]
+        ex.remove_node(node)
+        node.destroy_node()
+        ex.shutdown()
+    assert proc.returncode == 0 and "Traceback" not in output, output
+
+
 @pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-@pytest.mark.parametrize("package,executable", NODES)
-def test_node_starts_like_ros2_run_and_stops_on_a_signal(package, executable, stop_signal, ros_context):
+@pytest.mark.parametrize("package,executable", [("bow_sim_bridge", "fake_bow")])
+def test_fake_bow_starts_like_ros2_run_moves_and_stops_on_a_signal(package, executable, stop_signal, ros_context):
     if stop_signal == signal.SIGINT and signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
         pytest.skip("SIGINT is ignored in this process (started in the background), so in its children too")
     path = ros2run_executable(package, executable)
@@ -105,7 +131,7 @@ def _bin(name: str) -> str:
 
 
 def test_console_scripts_exist():
-    for script in ("bow-cloth", "bow-fake-bow"):
+    for script in ("bow-cloth", "bow-fake-bow", "bow-hand-extraction"):
         assert os.access(_bin(script), os.X_OK), script
 
 
