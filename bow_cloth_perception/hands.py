@@ -75,7 +75,7 @@ def fit_sphere(points: np.ndarray, radius: float, iterations: int = 10) -> tuple
         dist = np.where(dist < 1e-9, 1e-9, dist)
         r = dist - radius
         J = -d / dist[:, None]  # d r / d c
-        step, *_ = np.linalg.lstsq(J, -r, rcond=None)
+        step = np.linalg.solve(J.T @ J + 1e-12 * np.eye(3), -J.T @ r)  # normal equations: 3 x 3
         c = c + step
         if np.linalg.norm(step) < 1e-7:
             break
@@ -87,16 +87,19 @@ def _detect(hsv, depth, K, colour: GloveColour, params: DetectorParams, kernel) 
     mask = _mask(hsv, colour)
     if kernel is not None:
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
-    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    if n <= 1:
+    x0, y0, w, h = cv2.boundingRect(mask)  # label only where the colour is: a glove is small in the image
+    if w == 0 or h == 0:
         return HandObservation(False, reason=f"{colour.name} glove not seen")
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask[y0:y0 + h, x0:x0 + w], connectivity=8)
     best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     area = int(stats[best, cv2.CC_STAT_AREA])
-    centroid = (float(centroids[best][0]), float(centroids[best][1]))
+    centroid = (float(centroids[best][0]) + x0, float(centroids[best][1]) + y0)
     if area < params.min_pixels:
         return HandObservation(False, pixels=area, centroid_px=centroid,
                                reason=f"{colour.name} glove blob too small ({area} < {params.min_pixels} px)")
-    v, u = np.nonzero(labels == best)
+    bx, by, bw, bh = stats[best, :4]
+    v, u = np.nonzero(labels[by:by + bh, bx:bx + bw] == best)
+    u, v = u + bx + x0, v + by + y0
     z = depth[v, u].astype(float)
     ok = np.isfinite(z) & (z >= params.depth_min) & (z <= params.depth_max)
     if np.count_nonzero(ok) < params.min_depth_pixels:
