@@ -45,3 +45,102 @@ class HeadCamera:
     def T_base_camera(self, head_pan: float) -> np.ndarray:
         T = rox.fwdkin(self.robot, np.array([head_pan]))
         return homogeneous(T.R, T.p)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (numpy's np.cross costs ~30 us a call; this ~3 us)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+class ArmChain:
+    """One arm as a product-of-exponentials chain (rox's H, P, R_tool), root ``torso``, tip the gripper.
+
+    ``fk_jacobian(q)`` -> (R (3, 3), p (3,), J (6, 7)) in the torso frame, J in the paper's [omega; v]
+    order for the tool point: the same as ``rox.fwdkin`` / ``rox.robotjacobian``, without their overhead.
+    """
+
+    def __init__(self, robot):
+        self.robot = robot
+        self.H = np.asarray(robot.H, dtype=float)
+        self.P = np.asarray(robot.P, dtype=float)
+        self.R_tool = np.asarray(robot.R_tool, dtype=float) if robot.R_tool is not None else np.eye(3)
+        self.p_tool = np.asarray(robot.p_tool, dtype=float) if robot.p_tool is not None else np.zeros(3)
+        self.lower = np.asarray(robot.joint_lower_limit, dtype=float)
+        self.upper = np.asarray(robot.joint_upper_limit, dtype=float)
+        self.velocity = np.asarray(robot.joint_vel_limit, dtype=float)
+        self.n = self.H.shape[1]
+        h = self.H.T  # (n, 3)
+        self._K = np.zeros((self.n, 3, 3))  # skew(h_i)
+        self._K[:, 0, 1], self._K[:, 0, 2], self._K[:, 1, 2] = -h[:, 2], h[:, 1], -h[:, 0]
+        self._K -= self._K.transpose(0, 2, 1)
+        self._K2 = self._K @ self._K
+        self._Pt = self.P.T.copy()  # (n + 1, 3)
+
+    def fk_jacobian(self, q: np.ndarray):
+        q = np.asarray(q, dtype=float)
+        rot = np.eye(3) + np.sin(q)[:, None, None] * self._K + (1.0 - np.cos(q))[:, None, None] * self._K2
+        R = np.eye(3)
+        p = self._Pt[0].copy()
+        frames, origins = np.empty((self.n, 3, 3)), np.empty((self.n, 3))
+        for i in range(self.n):
+            frames[i] = R  # frame before joint i: its axis is R h_i
+            origins[i] = p
+            R = R @ rot[i]
+            p = p + R @ self._Pt[i + 1]
+        axes = np.einsum("ijk,ik->ij", frames, self.H.T)
+        p_tool = p + R @ self.p_tool
+        R_tool = R @ self.R_tool
+        J = np.empty((6, self.n))
+        J[:3] = axes.T
+        J[3:] = cross(axes, p_tool - origins).T
+        return R_tool, p_tool, J
+
+
+class BowKinematics:
+    """Both gripper tips of the BOW in ``odom`` and their Jacobians with respect to u = [u_L (7), u_R (7),
+    v, omega] (16): the arm columns from the URDF chains, the base columns from the unicycle model (eq. 2).
+    """
+
+    N_U = 16
+
+    def __init__(self, urdf_file: str | None = None):
+        f = str(urdf_file or urdf_path())
+        self.left = ArmChain(_chain(f, "torso", "left_gripper"))
+        self.right = ArmChain(_chain(f, "torso", "right_gripper"))
+        base_to_torso = _chain(f, FRAME_BASE, "torso")  # fixed joints only
+        T = rox.fwdkin(base_to_torso, np.zeros(0))
+        self.T_base_torso = homogeneous(T.R, T.p)
+
+    def grippers(self, q: np.ndarray, base: tuple):
+        """For arm joints q (14,) and base pose (x, y, theta): per gripper (R (3, 3), p (3,), J (6, 16)),
+        in odom, J rows [omega; v] (paper order), so that [omega; v] = J u."""
+        x, y, theta = base
+        T_odom_torso = planar_transform(x, y, theta) @ self.T_base_torso
+        R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
+        p_base = np.array([x, y, 0.0])
+        out = []
+        for k, chain in enumerate((self.left, self.right)):
+            R, p, J = chain.fk_jacobian(q[7 * k:7 * k + 7])
+            R_w, p_w = R0 @ R, R0 @ p + p0
+            Jw = np.zeros((6, self.N_U))
+            Jw[:3, 7 * k:7 * k + 7] = R0 @ J[:3]
+            Jw[3:, 7 * k:7 * k + 7] = R0 @ J[3:]
+            Jw[3:, 14] = [math.cos(theta), math.sin(theta), 0.0]  # v moves everything forward
+            Jw[:3, 15] = [0.0, 0.0, 1.0]  # omega turns everything about the base's vertical axis
+            Jw[3:, 15] = [-(p_w[1] - p_base[1]), p_w[0] - p_base[0], 0.0]  # z x (p - p_base)
+            out.append((R_w, p_w, Jw))
+        return out
+
+    @property
+    def lower(self):
+        return np.concatenate([self.left.lower, self.right.lower])
+
+    @property
+    def upper(self):
+        return np.concatenate([self.left.upper, self.right.upper])
+
+    @property
+    def velocity(self):
+        return np.concatenate([self.left.velocity, self.right.velocity])

@@ -46,16 +46,19 @@ def rotation_from_hands(p_left: np.ndarray, p_right: np.ndarray, min_horizontal:
     w = np.linalg.norm(p_rl)
     if not np.isfinite(w) or w < 1e-9:
         raise TaskFrameError(f"hands {p_left} and {p_right} coincide or are not finite")
-    x = np.cross(p_rl, Z_UP)
+    x = np.array([p_rl[1], -p_rl[0], 0.0])  # p_rl x z
     if np.linalg.norm(x) < min_horizontal * w:
         raise TaskFrameError("the line between the hands is vertical: eq. 1 has no outward axis")
     x /= np.linalg.norm(x)
     y = p_rl / w
-    return np.column_stack([x, y, np.cross(x, y)])
+    z = np.array([x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]])  # x cross y
+    return np.column_stack([x, y, z])
 
 
 def task_frame(p_left: np.ndarray, p_right: np.ndarray) -> TaskFrame:
     """psi of eq. 1 from the left and right hand (or gripper) positions (3,) [m]."""
+    from bow_cloth_control.task_controller import R2q  # fast, same as rox.R2q
+
     R = rotation_from_hands(p_left, p_right)
     p_left, p_right = np.asarray(p_left, dtype=float), np.asarray(p_right, dtype=float)
-    return TaskFrame((p_left + p_right) / 2.0, rox.R2q(R), float(np.linalg.norm(p_left - p_right)))
+    return TaskFrame((p_left + p_right) / 2.0, R2q(R), float(np.linalg.norm(p_left - p_right)))

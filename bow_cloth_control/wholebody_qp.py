@@ -1,0 +1,225 @@
+"""The whole-body QP of section III-B (eqs. 8-11), built by a pure function, solved by proxsuite.
+
+Decision variable u = [u_L (7), u_R (7), v, omega] (16): arm joint velocities [rad/s] and the unicycle
+base command (eq. 2). With J_T the stacked linear Jacobians of the two grippers, J_E the angular ones and
+C the base selector (u_B = C u), the cost is eq. 10 plus two documented regularisers,
+
+    |J_T u - v_T^d|^2 + l1 |N^T (u - u_post)|^2 + l2 |C u|^2 + l3 |u_arm|^2 + eps |u|^2
+
+where N is an orthonormal basis of the null space of [J_T; J_E; C] (the internal motion, J_TEC^perp) and
+u_post = k_p (q_nom - q) on the arms: the internal motion is not only penalised but steered towards the
+carry posture, without disturbing the task (it acts in the null space only). ``l3`` (arm effort) makes the
+base the cheaper way to move the task forward, as the paper observes on the straight segments; it vanishes
+with the task error, so it slows convergence without biasing it. ``eps`` keeps H positive definite.
+
+The orientation law (eq. 7) is an equality constraint, J_E u = omega_E^d, rather than eq. 9's null-space
+parameterisation: the same exact orientation whenever it is feasible, one QP over u with the limits
+written directly on u, and no pseudo-inverse near singularities. When the limits make it infeasible, the
+solver is asked again with the orientation as a heavily weighted cost (the closest feasible command),
+and the result says so.
+
+Inequalities (eq. 11), each row  l <= C u <= u:
+- joint limits as barriers: -gamma (q - q_min - margin) <= u_i <= gamma (q_max - margin - q), within the
+  joint velocity limits; base |v|, |omega| limits;
+- self-collision: each gripper stays ahead of the torso (x_torso >= d_torso) and above the chair
+  (z_torso >= z_chair); the grippers stay d_grippers apart: dh/du u >= -gamma_c h.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import proxsuite
+
+from bow_cloth_control.task_controller import TaskCommand
+
+N_U = 16
+
+
+class QpError(RuntimeError):
+    """The QP could not be solved even relaxed; carries the problem for inspection."""
+
+    def __init__(self, message: str, problem: "QpProblem"):
+        super().__init__(message)
+        self.problem = problem
+
+
+@dataclass(frozen=True)
+class QpWeights:
+    internal: float = 1.0  # l1
+    base: float = 0.1  # l2 (the authors' demo value)
+    arm_effort: float = 0.02  # l3
+    posture_gain: float = 1.0  # k_p [1/s] of u_post
+    damping: float = 1e-6  # eps
+    relaxed_orientation: float = 1e3  # weight of |J_E u - omega_E^d|^2 when the equality is infeasible
+
+
+@dataclass(frozen=True)
+class QpLimits:
+    joint_lower: np.ndarray  # (14,) [rad]
+    joint_upper: np.ndarray
+    joint_velocity: np.ndarray  # (14,) [rad/s]
+    base_linear: float = 1.0  # [m/s]
+    base_angular: float = 1.0  # [rad/s]
+    joint_margin: float = 0.05  # [rad] kept from every limit
+    barrier_gain: float = 5.0  # gamma [1/s]
+    torso_clearance: float = 0.30  # [m] gripper x in the torso frame (the torso's front is at 0.20)
+    chair_clearance: float = -0.05  # [m] gripper z in the torso frame (the chair top is at -0.0615)
+    gripper_clearance: float = 0.10  # [m] between the grippers
+    collision_gain: float = 5.0  # [1/s]
+    max_recovery: float = 0.05  # [m/s] fastest escape demanded when a clearance is already violated
+
+
+@dataclass
+class QpProblem:
+    """min 1/2 u^T H u + g^T u  s.t.  A u = b,  l <= C u <= u_up; the rows of C are named in ``rows``."""
+
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    C: np.ndarray
+    l: np.ndarray
+    u: np.ndarray
+    rows: list = field(default_factory=list)
+
+
+_EYE = np.eye(N_U)
+_BOX_NAMES = [f"joint {i}" for i in range(14)] + ["base v", "base omega"]
+_C_BASE = _EYE[14:16]  # u_B = C u
+
+
+def null_space(M: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Orthonormal basis (n, k) of the null space of M (m, n)."""
+    _, s, Vt = np.linalg.svd(M)
+    rank = int(np.sum(s > tol * max(s[0], 1.0)))
+    return Vt[rank:].T
+
+
+def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.ndarray, cmd: TaskCommand,
+             limits: QpLimits, weights: QpWeights = QpWeights()) -> QpProblem:
+    """The QP for this control tick. ``grippers``: [(R, p, J (6, 16))] left, right in odom (J rows [omega; v])."""
+    (_, p_l, J_l), (_, p_r, J_r) = grippers
+    J_T = np.vstack([J_l[3:], J_r[3:]])  # (6, 16)
+    J_E = np.vstack([J_l[:3], J_r[:3]])  # (6, 16)
+    N = null_space(np.vstack([J_T, J_E, _C_BASE]))
+    v_T = np.concatenate([cmd.v_left, cmd.v_right])
+    u_post = np.zeros(N_U)
+    u_post[:14] = weights.posture_gain * (q_nominal - q)
+    NNt = N @ N.T
+    H = J_T.T @ J_T + weights.internal * NNt + weights.damping * _EYE
+    H[14:, 14:] += weights.base * np.eye(2)
+    H[:14, :14] += weights.arm_effort * np.eye(14)
+    g = -J_T.T @ v_T - weights.internal * NNt @ u_post
+    # eq. 11: joint limits as barriers within the velocity limits, base limits
+    gamma, m = limits.barrier_gain, limits.joint_margin
+    lo = np.maximum(-limits.joint_velocity, -gamma * (q - limits.joint_lower - m))
+    hi = np.minimum(limits.joint_velocity, gamma * (limits.joint_upper - m - q))
+    lo = np.minimum(lo, limits.joint_velocity)  # inside the margin: push out, no faster than allowed
+    hi = np.maximum(hi, -limits.joint_velocity)
+    bad = lo > hi
+    lo[bad] = hi[bad] = 0.5 * (lo[bad] + hi[bad])
+    rows_C, rows_l, rows_u = [_EYE], [np.concatenate([lo, [-limits.base_linear, -limits.base_angular]])], \
+        [np.concatenate([hi, [limits.base_linear, limits.base_angular]])]
+    names = _BOX_NAMES.copy()
+    # self-collision margins, in the torso frame (base motion moves torso and grippers together)
+    R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
+    kc = limits.collision_gain
+    for side, p, J in (("left", p_l, J_l), ("right", p_r, J_r)):
+        p_t = R0.T @ (p - p0)
+        Jv_t = R0.T @ J[3:]
+        Jv_t[:, 14:] = 0.0
+        for axis, name, bound in ((0, "ahead of the torso", limits.torso_clearance),
+                                  (2, "above the chair", limits.chair_clearance)):
+            rows_C.append(Jv_t[axis:axis + 1])
+            rows_l.append([min(-kc * (p_t[axis] - bound), limits.max_recovery)])
+            rows_u.append([np.inf])
+            names.append(f"{side} gripper {name}")
+    d = p_l - p_r
+    dist = np.linalg.norm(d)
+    n = d / max(dist, 1e-9)
+    rows_C.append((n @ (J_l[3:] - J_r[3:]))[None, :])
+    rows_l.append([min(-kc * (dist - limits.gripper_clearance), limits.max_recovery)])
+    rows_u.append([np.inf])
+    names.append("grippers apart")
+    return QpProblem(H, g, J_E, np.concatenate([cmd.omega_left, cmd.omega_right]), np.vstack(rows_C),
+                     np.concatenate(rows_l).astype(float), np.concatenate(rows_u).astype(float), names)
+
+
+@dataclass(frozen=True)
+class QpResult:
+    u: np.ndarray  # (16,)
+    status: str  # "solved", "relaxed" (orientation as a cost) or the failure
+    iterations: int
+    solve_time_us: float
+    residual: float  # largest constraint violation [same units as the rows]
+    y: np.ndarray | None = None  # equality multipliers
+    z: np.ndarray | None = None  # inequality multipliers
+
+
+def _violation(p: QpProblem, u: np.ndarray, with_equality: bool = True) -> float:
+    Cu = p.C @ u
+    v = max(float(np.max(p.l - Cu, initial=0.0)), float(np.max(Cu - p.u, initial=0.0)))
+    if with_equality and len(p.b):
+        v = max(v, float(np.max(np.abs(p.A @ u - p.b))))
+    return v
+
+
+class QpSolver:
+    """One persistent proxsuite dense QP, warm-started from the previous tick; a second one for the
+    relaxed problem (no equality rows) so neither is re-allocated."""
+
+    def __init__(self, n_eq: int, n_in: int, eps_abs: float = 1e-9, max_iter: int = 1000,
+                 relaxed_orientation_weight: float = QpWeights.relaxed_orientation):
+        self.n_eq, self.n_in = n_eq, n_in
+        self.relaxed_weight = relaxed_orientation_weight
+        self._qp = self._make(n_eq, n_in, eps_abs, max_iter)
+        self._relaxed = self._make(0, n_in, eps_abs, max_iter)
+        self._init = {id(self._qp): False, id(self._relaxed): False}
+        self.failures = 0
+        self.relaxations = 0
+
+    @staticmethod
+    def _make(n_eq, n_in, eps_abs, max_iter):
+        qp = proxsuite.proxqp.dense.QP(N_U, n_eq, n_in)
+        qp.settings.eps_abs = eps_abs
+        qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = max_iter
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        qp.settings.verbose = False
+        return qp
+
+    def _run(self, qp, H, g, A, b, C, l, u):
+        lf, uf = np.where(np.isfinite(l), l, -1e20), np.where(np.isfinite(u), u, 1e20)
+        if self._init[id(qp)]:
+            qp.update(H, g, A, b, C, lf, uf)
+        else:
+            qp.init(H, g, A, b, C, lf, uf)
+            self._init[id(qp)] = True
+        qp.solve()
+        return qp.results
+
+    def solve(self, p: QpProblem) -> QpResult:
+        if p.C.shape != (self.n_in, N_U) or p.A.shape != (self.n_eq, N_U):
+            raise ValueError(f"problem of shape {p.A.shape}/{p.C.shape}, solver built for {self.n_eq}/{self.n_in}")
+        if not all(np.all(np.isfinite(m)) for m in (p.H, p.g, p.A, p.b, p.C)):
+            self.failures += 1
+            raise QpError("the QP holds NaN or inf", p)
+        t0 = time.perf_counter()
+        ok = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        r = self._run(self._qp, p.H, p.g, p.A, p.b, p.C, p.l, p.u)
+        if r.info.status == ok and _violation(p, r.x) < 1e-6:
+            return QpResult(r.x.copy(), "solved", r.info.iter, (time.perf_counter() - t0) * 1e6,
+                            _violation(p, r.x), r.y.copy(), r.z.copy())
+        # infeasible with the orientation equality: keep the limits, make the orientation a heavy cost
+        self.relaxations += 1
+        w = self.relaxed_weight
+        H = p.H + w * p.A.T @ p.A
+        g = p.g - w * p.A.T @ p.b
+        r = self._run(self._relaxed, H, g, None, None, p.C, p.l, p.u)
+        if r.info.status == ok and _violation(p, r.x, with_equality=False) < 1e-6:
+            return QpResult(r.x.copy(), "relaxed", r.info.iter, (time.perf_counter() - t0) * 1e6,
+                            _violation(p, r.x, with_equality=False), None, r.z.copy())
+        self.failures += 1
+        raise QpError(f"proxsuite: {r.info.status} (relaxed problem too)", p)
