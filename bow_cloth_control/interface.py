@@ -90,6 +90,17 @@ HUMAN_TASK_FRAME = Topic("/human/task_frame", "geometry_msgs/msg/PoseStamped", Q
                          "psi_H of eq. 1: position = hand mid-point, orientation = R_OH_t (x outwards, y right "
                          "to left hand); w = |left - right| of /human/hands with the same stamp")
 
+# --- the robot's targets and the controllers ---------------------------------------------------------
+DESIRED_TASK_FRAME = Topic("/robot/desired_task_frame", "geometry_msgs/msg/PoseStamped", Qos.STATE,
+                           "psi_R^d: the desired robot task frame in odom (position, orientation of eq. 1); its "
+                           "width is that of /robot/desired_hands with the same stamp")
+DESIRED_HANDS = Topic("/robot/desired_hands", "geometry_msgs/msg/PoseArray", Qos.STATE,
+                      "the desired gripper positions in odom: poses[0] left, poses[1] right (w = their distance)")
+LEFT_GRIPPER_TWIST = Topic("/task_controller/left_gripper_twist", "geometry_msgs/msg/TwistStamped", Qos.COMMAND,
+                           "desired left gripper velocity in odom (eqs. 6, 7): linear [m/s], angular [rad/s]")
+RIGHT_GRIPPER_TWIST = Topic("/task_controller/right_gripper_twist", "geometry_msgs/msg/TwistStamped", Qos.COMMAND,
+                            "desired right gripper velocity in odom, the same stamp as the left one")
+
 # --- the simulated world (fake BOW only; evaluation and tests) --------------------------------------
 CLOTH_STRAIN = Topic("/cloth/strain", "geometry_msgs/msg/Vector3Stamped", Qos.STATE,
                      "the sheet's strain: x = V(p) of eq. 3 [m^2], y = largest, z = smallest edge stretch ratio "
@@ -107,4 +118,5 @@ GT_HANDS = Topic("/ground_truth/person/hands", "geometry_msgs/msg/PoseArray", Qo
 
 TOPICS = (CLOCK, ROBOT_DESCRIPTION, JOINT_STATES, ODOM, CMD_VEL, ARM_VELOCITY_COMMAND,
           JOINT_VELOCITY_COMMAND, COLOR_IMAGE, COLOR_INFO, DEPTH_IMAGE, DEPTH_INFO, DIAGNOSTICS,
-          HUMAN_HANDS, HUMAN_TASK_FRAME, CLOTH_STRAIN, CLOTH_POINTS, CLOTH_MARKERS, GT_PERSON_POSE, GT_HANDS)
+          HUMAN_HANDS, HUMAN_TASK_FRAME, DESIRED_TASK_FRAME, DESIRED_HANDS, LEFT_GRIPPER_TWIST,
+          RIGHT_GRIPPER_TWIST, CLOTH_STRAIN, CLOTH_POINTS, CLOTH_MARKERS, GT_PERSON_POSE, GT_HANDS)

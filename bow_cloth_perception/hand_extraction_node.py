@@ -18,15 +18,14 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray, PoseStamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.kinematics import HeadCamera, planar_transform
+from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates
 from bow_cloth_control.task_frame import TaskFrameError, task_frame
 from bow_cloth_perception.hands import DetectorParams, GloveColour, detect_hands
@@ -284,21 +283,7 @@ class HandExtraction(Node):
 
 def main(args=None) -> int:
     """``ros2 run bow_cloth_perception hand_extraction`` / ``bow-hand-extraction``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = HandExtraction()
-        rclpy.spin(node)
-    except ParameterError as err:
-        print(f"hand_extraction: {err}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run(HandExtraction, "hand_extraction", args)
 
 
 if __name__ == "__main__":

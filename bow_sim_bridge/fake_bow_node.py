@@ -23,14 +23,14 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import CameraInfo, Image, JointState
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates
 from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.camera import PinholeCamera
@@ -446,21 +446,7 @@ class FakeBow(Node):
 
 def main(args=None) -> int:
     """``ros2 run bow_sim_bridge fake_bow`` / ``bow-fake-bow``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = FakeBow()
-        rclpy.spin(node)
-    except ParameterError as err:
-        print(f"fake_bow: {err}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run(FakeBow, "fake_bow", args)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,6 @@ import math
 
 import general_robotics_toolbox as rox
 import numpy as np
-import pytest
 
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.task_controller import R2q, gripper_velocities, quat_multiply, task_velocity, TaskGains
@@ -61,7 +60,6 @@ def _controller():
 def _kkt_exact(p: QpProblem, z: np.ndarray, tol: float = 1e-7):
     """The exact optimum for the active set proxsuite found: the KKT linear system with the active rows as
     equalities; returns x and whether it is a certified optimum (feasible, multipliers of the right sign)."""
-    Cu = p.C @ np.zeros(16)
     active_lo = z < -tol
     active_hi = z > tol
     rows = np.flatnonzero(active_lo | active_hi)

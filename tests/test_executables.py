@@ -27,7 +27,8 @@ from conftest import spin_until
 PACKAGES = ("bow_cloth_perception", "bow_cloth_planner", "bow_cloth_control", "bow_sim_bridge")
 # package -> {node executable: node name} (later issues add theirs here)
 EXECUTABLES = {"bow_sim_bridge": {"fake_bow": "fake_bow"},
-               "bow_cloth_perception": {"hand_extraction": "hand_extraction"}}
+               "bow_cloth_perception": {"hand_extraction": "hand_extraction"},
+               "bow_cloth_control": {"task_controller": "task_controller", "wholebody_qp": "wholebody_qp"}}
 
 
 def ros2run_executable(package: str, executable: str) -> Path:
@@ -60,6 +61,8 @@ def test_node_starts_like_ros2_run_and_joins_the_graph(package, executable, ros_
     name = EXECUTABLES[package][executable]
     try:
         assert spin_until(ex, lambda: name in node.get_node_names() or proc.poll() is not None, 20.0)
+        assert proc.poll() is None, proc.communicate()[0]
+        spin_until(ex, lambda: proc.poll() is not None, 1.0)  # let it finish starting
         assert proc.poll() is None, proc.communicate()[0]
     finally:
         proc.send_signal(signal.SIGTERM)
@@ -131,7 +134,7 @@ def _bin(name: str) -> str:
 
 
 def test_console_scripts_exist():
-    for script in ("bow-cloth", "bow-fake-bow", "bow-hand-extraction"):
+    for script in ("bow-cloth", "bow-fake-bow", "bow-hand-extraction", "bow-task-controller", "bow-wholebody-qp"):
         assert os.access(_bin(script), os.X_OK), script
 
 

@@ -1,0 +1,32 @@
+"""The ``main()`` of every node: the Jazzy init/spin/shutdown idiom, one clear line for bad parameters."""
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+from bow_cloth_control.node_params import ParameterError
+
+
+def run(node_class, name: str, args=None) -> int:
+    """Build ``node_class()`` and spin it until SIGINT/SIGTERM; exit 2 with one line on a bad parameter."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        rclpy.spin(node)
+    except ParameterError as err:
+        print(f"{name}: {err}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # a signal arrived while the node was being built: its context is gone, nothing to report
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

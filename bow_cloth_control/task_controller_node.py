@@ -1,0 +1,192 @@
+"""The task-controller node (eqs. 5-7): desired robot task frame -> desired gripper twists.
+
+Subscribes to ``/robot/desired_task_frame`` + ``/robot/desired_hands`` (paired by stamp), ``/joint_states``
+and ``/odom``; at ``control_rate`` (sim time) publishes ``/task_controller/{left,right}_gripper_twist``
+(odom, one shared stamp) and ``/diagnostics``. At start it captures the grippers' orientation offsets
+q_RtRl, q_RtRr (eq. 7) from the first robot state. Any input older than ``input_timeout``, or rejected,
+makes the published twists zero in the same period.
+
+    ros2 run bow_cloth_control task_controller --ros-args --params-file config/task_controller.yaml
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+from bow_cloth_control.kinematics import BowKinematics
+from bow_cloth_control.node_main import run
+from bow_cloth_control.node_params import Param, declare_all, guard_updates
+from bow_cloth_control.robot_state import RobotStateInput, zero_twist_stamped
+from bow_cloth_control.task_controller import TaskController, TaskGains
+from bow_cloth_control.task_frame import TaskFrame, TaskFrameError, task_frame
+
+SCHEMA = (
+    Param("control_rate", 100.0, "rate of the control loop (sim time)", "Hz", 1.0, 1000.0),
+    Param("input_timeout", 0.1, "inputs older than this (sim time) make the output zero", "s", 0.001, 10.0),
+    Param("gain_orientation", 1.0, "K_t for the task frame's orientation (eq. 5)", "1/s", 1e-3, 100.0),
+    Param("gain_position", 1.0, "K_t for the task frame's position (eq. 5)", "1/s", 1e-3, 100.0),
+    Param("gain_width", 1.0, "K_t for the hand separation (eq. 5)", "1/s", 1e-3, 100.0),
+    Param("gain_keep_orientation", 2.0, "K_E of the grippers' orientation law (eq. 7)", "1/s", 1e-3, 100.0),
+    Param("max_linear_speed", 1.0, "gripper linear speed limit of the output", "m/s", 0.0, 10.0),
+    Param("max_angular_speed", 2.0, "gripper angular speed limit of the output", "rad/s", 0.0, 20.0),
+    Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
+)
+
+
+@dataclass(frozen=True)
+class TaskControllerParams:
+    control_rate: float
+    input_timeout: float
+    gain_orientation: float
+    gain_position: float
+    gain_width: float
+    gain_keep_orientation: float
+    max_linear_speed: float
+    max_angular_speed: float
+    diagnostics_period: float
+
+
+def desired_frame_from_msgs(frame_msg, hands_msg) -> TaskFrame:
+    """psi_R^d from the PoseStamped + PoseArray pair; raises RejectedInput on NaN or inconsistency."""
+    if len(hands_msg.poses) != 2:
+        raise ros_io.RejectedInput(f"desired_hands must hold 2 poses, got {len(hands_msg.poses)}")
+    left, right = (ros_io.position_from_msg(p) for p in hands_msg.poses)
+    o = frame_msg.pose.orientation
+    q = np.array([o.w, o.x, o.y, o.z])
+    p = ros_io.position_from_msg(frame_msg.pose)
+    if not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-3:
+        raise ros_io.RejectedInput("desired orientation is not a unit quaternion")
+    try:
+        implied = task_frame(left, right)
+    except TaskFrameError as err:
+        raise ros_io.RejectedInput(f"desired hands: {err}") from None
+    if np.linalg.norm(implied.p - p) > 1e-3:
+        raise ros_io.RejectedInput("desired frame position is not the mid-point of the desired hands")
+    return TaskFrame(p, q / np.linalg.norm(q), implied.w)
+
+
+def clamp_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v if n <= limit else v * (limit / n)
+
+
+class TaskControllerNode(Node):
+    def __init__(self, *, context=None, node_name: str = "task_controller", **kwargs):
+        super().__init__(node_name, context=context, **kwargs)
+        self.params = TaskControllerParams(**declare_all(self, SCHEMA))
+        p = self.params
+        guard_updates(self, SCHEMA)
+        self.kin = BowKinematics()
+        self.controller = TaskController(TaskGains(p.gain_orientation, p.gain_position, p.gain_width,
+                                                   p.gain_keep_orientation))
+        self.state = RobotStateInput(self, p.input_timeout, self._reject)
+        self._frame_msg = self._hands_msg = None
+        self.desired, self.t_desired = None, -math.inf
+        self.counts = {"ticks": 0, "zero_outputs": 0, "rejected": 0}
+        self.mode, self.reason, self.last = "waiting", "", None
+        self._tick_time = 0.0
+        sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
+        sub(bow.DESIRED_TASK_FRAME, self._on_frame)
+        sub(bow.DESIRED_HANDS, self._on_hands)
+        pub = lambda t: self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+        self.pub_left, self.pub_right = pub(bow.LEFT_GRIPPER_TWIST), pub(bow.RIGHT_GRIPPER_TWIST)
+        self.pub_diag = pub(bow.DIAGNOSTICS)
+        self.create_timer(1.0 / p.control_rate, self._tick)
+        self.create_timer(p.diagnostics_period, self._publish_diagnostics)
+        self.get_logger().info(f"task controller at {p.control_rate:g} Hz, K_t = ({p.gain_orientation}, "
+                               f"{p.gain_position}, {p.gain_width}), K_E = {p.gain_keep_orientation}")
+
+    def _reject(self, reason: str) -> None:
+        self.counts["rejected"] += 1
+        self.reason = reason
+        self.get_logger().warning(reason, throttle_duration_sec=2.0)
+
+    def _on_frame(self, msg) -> None:
+        self._frame_msg = msg
+        self._pair()
+
+    def _on_hands(self, msg) -> None:
+        self._hands_msg = msg
+        self._pair()
+
+    def _pair(self) -> None:
+        f, h = self._frame_msg, self._hands_msg
+        if f is None or h is None or f.header.stamp != h.header.stamp:
+            return
+        self._frame_msg = self._hands_msg = None
+        try:
+            self.desired = desired_frame_from_msgs(f, h)
+        except ros_io.RejectedInput as err:
+            self.desired = None  # never act on an older target once a bad one came
+            return self._reject(f"desired task frame rejected: {err}")
+        self.t_desired = ros_io.time_from_msg(f.header.stamp)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _tick(self) -> None:
+        t0 = time.perf_counter()
+        now = self._now()
+        stamp = ros_io.time_msg(now)
+        self.counts["ticks"] += 1
+        state, why = self.state.latest(now)
+        if state is not None and not self.controller.ready:
+            q, base = state
+            (R_l, p_l, _), (R_r, p_r, _) = self.kin.grippers(q, base)
+            self.controller.capture(R_l, R_r, p_l, p_r)
+        if state is None:
+            return self._zero(stamp, why)
+        if self.desired is None or now - self.t_desired > self.params.input_timeout:
+            return self._zero(stamp, "no desired task frame" if self.desired is None else
+                              f"desired task frame is {now - self.t_desired:.3f} s old")
+        q, base = state
+        (R_l, p_l, _), (R_r, p_r, _) = self.kin.grippers(q, base)
+        cmd = self.controller.command(R_l, p_l, R_r, p_r, self.desired)
+        p = self.params
+        for pub, v, w in ((self.pub_left, cmd.v_left, cmd.omega_left), (self.pub_right, cmd.v_right, cmd.omega_right)):
+            msg = zero_twist_stamped(stamp, bow.FRAME_ODOM)
+            v, w = clamp_norm(v, p.max_linear_speed), clamp_norm(w, p.max_angular_speed)
+            msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z = (float(x) for x in v)
+            msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z = (float(x) for x in w)
+            pub.publish(msg)
+        self.mode, self.reason, self.last = "tracking", "", cmd
+        self._tick_time = 0.9 * self._tick_time + 0.1 * (time.perf_counter() - t0)
+
+    def _zero(self, stamp, reason: str) -> None:
+        for pub in (self.pub_left, self.pub_right):
+            pub.publish(zero_twist_stamped(stamp, bow.FRAME_ODOM))
+        self.counts["zero_outputs"] += 1
+        if self.mode != "holding":
+            self.get_logger().info(f"holding still: {reason}")
+        self.mode, self.reason = "holding", reason
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(name=f"{self.get_name()}: task controller", hardware_id="bow")
+        status.level = DiagnosticStatus.OK if self.mode == "tracking" else DiagnosticStatus.WARN
+        status.message = self.mode + (f": {self.reason}" if self.reason else "")
+        values = dict(self.counts, mode=self.mode, tick_us=f"{self._tick_time * 1e6:.0f}")
+        if self.last is not None:
+            values.update(position_error_m=f"{self.last.position_error:.4f}",
+                          orientation_error_deg=f"{math.degrees(self.last.orientation_error):.3f}",
+                          width_error_m=f"{self.last.width_error:.4f}")
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(msg)
+
+
+def main(args=None) -> int:
+    """``ros2 run bow_cloth_control task_controller`` / ``bow-task-controller``."""
+    return run(TaskControllerNode, "task_controller", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,198 @@
+"""The whole-body QP node (eqs. 8-11): desired gripper twists -> arm joint velocities and /cmd_vel.
+
+Subscribes to ``/task_controller/{left,right}_gripper_twist`` (paired by stamp), ``/joint_states`` and
+``/odom``; at ``control_rate`` (sim time) solves the QP and publishes ``/arm_velocity_controller/commands``
+(14 values, ARM_JOINTS order) and ``/cmd_vel`` (TwistStamped, or Twist with ``cmd_vel_stamped:=false``),
+within the URDF's velocity limits. Stale or rejected input, or a QP that cannot be solved even relaxed,
+gives a zero command in the same period, said in ``/diagnostics`` and counted.
+
+    ros2 run bow_cloth_control wholebody_qp --ros-args --params-file config/wholebody_qp.yaml
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist, TwistStamped
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+from bow_cloth_control.controller import WholeBodyController
+from bow_cloth_control.node_main import run
+from bow_cloth_control.node_params import Param, declare_all, guard_updates
+from bow_cloth_control.robot_state import RobotStateInput
+from bow_cloth_control.task_controller import TaskCommand
+from bow_cloth_control.wholebody_qp import QpError, QpLimits, QpWeights
+
+SCHEMA = (
+    Param("control_rate", 100.0, "rate of the control loop (sim time)", "Hz", 1.0, 1000.0),
+    Param("input_timeout", 0.1, "inputs older than this (sim time) make the command zero", "s", 0.001, 10.0),
+    Param("cmd_vel_stamped", True, "publish /cmd_vel as TwistStamped (diff_drive_controller); false: Twist"),
+    Param("weight_internal", 1.0, "lambda_1: internal (null-space) motion, steered to the posture", "", 0.0, 1e3),
+    Param("weight_base", 0.1, "lambda_2: base motion", "", 0.0, 1e3),
+    Param("weight_arm_effort", 0.02, "lambda_3: arm joint speeds (makes the base lead straight ahead)", "", 0.0, 1e3),
+    Param("posture_gain", 1.0, "k_p of the null-space posture velocity towards the start pose", "1/s", 0.0, 100.0),
+    Param("base_max_linear_velocity", 1.0, "|v| limit", "m/s", 0.0, 5.0),
+    Param("base_max_angular_velocity", 1.0, "|omega| limit", "rad/s", 0.0, 10.0),
+    Param("joint_margin", 0.05, "kept from every joint limit", "rad", 0.0, 0.5),
+    Param("barrier_gain", 5.0, "gamma of the joint-limit barriers", "1/s", 0.01, 100.0),
+    Param("torso_clearance", 0.30, "grippers stay ahead of this x in the torso frame", "m", 0.0, 1.0),
+    Param("gripper_clearance", 0.10, "grippers stay this far apart", "m", 0.0, 1.0),
+    Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
+)
+
+
+@dataclass(frozen=True)
+class WholeBodyParams:
+    control_rate: float
+    input_timeout: float
+    cmd_vel_stamped: bool
+    weight_internal: float
+    weight_base: float
+    weight_arm_effort: float
+    posture_gain: float
+    base_max_linear_velocity: float
+    base_max_angular_velocity: float
+    joint_margin: float
+    barrier_gain: float
+    torso_clearance: float
+    gripper_clearance: float
+    diagnostics_period: float
+
+
+def twist_arrays(msg) -> tuple[np.ndarray, np.ndarray]:
+    v = np.array([msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z])
+    w = np.array([msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z])
+    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(w))):
+        raise ros_io.RejectedInput("gripper twist holds NaN or inf")
+    return v, w
+
+
+class WholeBodyQpNode(Node):
+    def __init__(self, *, context=None, node_name: str = "wholebody_qp", **kwargs):
+        super().__init__(node_name, context=context, **kwargs)
+        self.params = WholeBodyParams(**declare_all(self, SCHEMA))
+        p = self.params
+        guard_updates(self, SCHEMA)
+        self.controller = WholeBodyController(weights=QpWeights(p.weight_internal, p.weight_base, p.weight_arm_effort,
+                                                                p.posture_gain))
+        kin = self.controller.kin
+        self.controller.limits = QpLimits(kin.lower, kin.upper, kin.velocity, p.base_max_linear_velocity,
+                                          p.base_max_angular_velocity, p.joint_margin, p.barrier_gain,
+                                          p.torso_clearance, gripper_clearance=p.gripper_clearance)
+        self.state = RobotStateInput(self, p.input_timeout, self._reject)
+        self._left = self._right = None
+        self.command, self.t_command = None, -math.inf
+        self.counts = {"ticks": 0, "zero_commands": 0, "rejected": 0, "qp_failures": 0, "qp_relaxed": 0}
+        self.mode, self.reason, self.qp_status = "waiting", "", "none"
+        self.solve_us = self.tick_us = 0.0
+        self.margin = math.nan
+        sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
+        sub(bow.LEFT_GRIPPER_TWIST, lambda m: self._on_twist("left", m))
+        sub(bow.RIGHT_GRIPPER_TWIST, lambda m: self._on_twist("right", m))
+        self.pub_arm = self.create_publisher(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name,
+                                             ros_io.qos(bow.ARM_VELOCITY_COMMAND))
+        self.pub_base = self.create_publisher(TwistStamped if p.cmd_vel_stamped else Twist, bow.CMD_VEL.name,
+                                              ros_io.qos(bow.CMD_VEL))
+        self.pub_diag = self.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name,
+                                              ros_io.qos(bow.DIAGNOSTICS))
+        self.create_timer(1.0 / p.control_rate, self._tick)
+        self.create_timer(p.diagnostics_period, self._publish_diagnostics)
+        self.get_logger().info(f"whole-body QP at {p.control_rate:g} Hz (proxsuite, eps_abs 1e-9)")
+
+    def _reject(self, reason: str) -> None:
+        self.counts["rejected"] += 1
+        self.reason = reason
+        self.get_logger().warning(reason, throttle_duration_sec=2.0)
+
+    def _on_twist(self, side: str, msg) -> None:
+        setattr(self, f"_{side}", msg)
+        l, r = self._left, self._right
+        if l is None or r is None or l.header.stamp != r.header.stamp:
+            return
+        self._left = self._right = None
+        try:
+            (v_l, w_l), (v_r, w_r) = twist_arrays(l), twist_arrays(r)
+        except ros_io.RejectedInput as err:
+            self.command = None
+            return self._reject(str(err))
+        self.command = TaskCommand(v_l, v_r, w_l, w_r, np.zeros(7), math.nan, math.nan, math.nan)
+        self.t_command = ros_io.time_from_msg(l.header.stamp)
+
+    def _tick(self) -> None:
+        t0 = time.perf_counter()
+        now = self.get_clock().now().nanoseconds * 1e-9
+        self.counts["ticks"] += 1
+        state, why = self.state.latest(now)
+        if state is None:
+            return self._zero(now, why)
+        q, base = state
+        c = self.controller
+        if c.q_nominal is None:
+            c.capture(q, base)
+        self.margin = float(np.min(np.minimum(q - c.kin.lower, c.kin.upper - q)))
+        if self.command is None or now - self.t_command > self.params.input_timeout:
+            return self._zero(now, "no gripper twists" if self.command is None else
+                              f"gripper twists are {now - self.t_command:.3f} s old")
+        grippers = c.kin.grippers(q, base)
+        try:
+            result = c.tick_qp(q, base, grippers, self.command)
+        except QpError as err:
+            self.counts["qp_failures"] += 1
+            self.qp_status = str(err)
+            return self._zero(now, f"QP failed: {err}")
+        self.qp_status = result.status
+        if result.status == "relaxed":
+            self.counts["qp_relaxed"] += 1
+        u = np.clip(result.u, np.concatenate([-c.kin.velocity, [-c.limits.base_linear, -c.limits.base_angular]]),
+                    np.concatenate([c.kin.velocity, [c.limits.base_linear, c.limits.base_angular]]))
+        self._publish(now, u)
+        self.mode, self.reason = "tracking" if result.status == "solved" else "tracking (orientation relaxed)", ""
+        self.solve_us = result.solve_time_us
+        self.tick_us = (time.perf_counter() - t0) * 1e6
+
+    def _publish(self, now: float, u: np.ndarray) -> None:
+        self.pub_arm.publish(Float64MultiArray(data=[float(x) for x in u[:14]]))
+        if self.params.cmd_vel_stamped:
+            msg = TwistStamped()
+            msg.header.stamp, msg.header.frame_id = ros_io.time_msg(now), bow.FRAME_BASE
+            twist = msg.twist
+        else:
+            msg = twist = Twist()
+        twist.linear.x, twist.angular.z = float(u[14]), float(u[15])
+        self.pub_base.publish(msg)
+
+    def _zero(self, now: float, reason: str) -> None:
+        self._publish(now, np.zeros(16))
+        self.counts["zero_commands"] += 1
+        if self.mode != "holding":
+            self.get_logger().info(f"commanding zero: {reason}")
+        self.mode, self.reason = "holding", reason
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(name=f"{self.get_name()}: whole-body QP", hardware_id="bow")
+        status.level = DiagnosticStatus.OK if self.mode == "tracking" else DiagnosticStatus.WARN
+        if self.counts["qp_failures"]:
+            status.level = max(status.level, DiagnosticStatus.WARN)
+        status.message = self.mode + (f": {self.reason}" if self.reason else "")
+        values = dict(self.counts, mode=self.mode, qp_status=self.qp_status, qp_solve_us=f"{self.solve_us:.0f}",
+                      tick_us=f"{self.tick_us:.0f}", joint_limit_margin_min_rad=f"{self.margin:.4f}")
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(msg)
+
+
+def main(args=None) -> int:
+    """``ros2 run bow_cloth_control wholebody_qp`` / ``bow-wholebody-qp``."""
+    return run(WholeBodyQpNode, "wholebody_qp", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,13 @@
+# Task controller (bow_cloth_control task_controller): eqs. 5-7. Units in brackets.
+task_controller:
+  ros__parameters:
+    use_sim_time: true              # against the fake BOW; false on the real robot
+    control_rate: 100.0             # [Hz] sim time
+    input_timeout: 0.1              # [s] older desired frame / joint_states / odom -> zero twists
+    gain_orientation: 1.0           # [1/s] K_t, task frame orientation (eq. 5)
+    gain_position: 1.0              # [1/s] K_t, task frame position
+    gain_width: 1.0                 # [1/s] K_t, hand separation
+    gain_keep_orientation: 2.0      # [1/s] K_E, gripper orientations (eq. 7)
+    max_linear_speed: 1.0           # [m/s] per gripper
+    max_angular_speed: 2.0          # [rad/s] per gripper
+    diagnostics_period: 1.0         # [s]

@@ -1,0 +1,18 @@
+# Whole-body QP (bow_cloth_control wholebody_qp): eqs. 8-11 with proxsuite. Units in brackets.
+wholebody_qp:
+  ros__parameters:
+    use_sim_time: true              # against the fake BOW; false on the real robot
+    control_rate: 100.0             # [Hz] sim time
+    input_timeout: 0.1              # [s] older twists / joint_states / odom -> zero command
+    cmd_vel_stamped: true           # TwistStamped (diff_drive_controller); false: Twist (wheelchair driver)
+    weight_internal: 1.0            # lambda_1, null-space motion steered to the start posture
+    weight_base: 0.1                # lambda_2, base motion (the authors' demo value)
+    weight_arm_effort: 0.02         # lambda_3, arm joint speeds: the base leads on straight motion
+    posture_gain: 1.0               # [1/s]
+    base_max_linear_velocity: 1.0   # [m/s]
+    base_max_angular_velocity: 1.0  # [rad/s]
+    joint_margin: 0.05              # [rad] kept from every joint limit
+    barrier_gain: 5.0               # [1/s] joint-limit barriers of eq. 11
+    torso_clearance: 0.30           # [m] gripper x in the torso frame
+    gripper_clearance: 0.10         # [m] between the grippers
+    diagnostics_period: 1.0         # [s]
