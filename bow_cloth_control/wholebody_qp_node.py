@@ -4,7 +4,8 @@ Subscribes to ``/task_controller/{left,right}_gripper_twist`` (paired by stamp),
 ``/odom``; at ``control_rate`` (sim time) solves the QP and publishes ``/arm_velocity_controller/commands``
 (14 values, ARM_JOINTS order) and ``/cmd_vel`` (TwistStamped, or Twist with ``cmd_vel_stamped:=false``),
 within the URDF's velocity limits. Stale or rejected input, or a QP that cannot be solved even relaxed,
-gives a zero command in the same period, said in ``/diagnostics`` and counted.
+gives a zero command in the same period, said in ``/diagnostics`` and counted. All-zero gripper twists
+(the task controller holding) give an exactly zero command, without the null-space posture motion.
 
     ros2 run bow_cloth_control wholebody_qp --ros-args --params-file config/wholebody_qp.yaml
 """
@@ -140,6 +141,9 @@ class WholeBodyQpNode(Node):
         if self.command is None or now - self.t_command > self.params.input_timeout:
             return self._zero(now, "no gripper twists" if self.command is None else
                               f"gripper twists are {now - self.t_command:.3f} s old")
+        cmd = self.command
+        if not (np.any(cmd.v_left) or np.any(cmd.v_right) or np.any(cmd.omega_left) or np.any(cmd.omega_right)):
+            return self._zero(now, "the task controller holds (zero twists)")  # exactly zero, no null-space drift
         grippers = c.kin.grippers(q, base)
         try:
             result = c.tick_qp(q, base, grippers, self.command)
