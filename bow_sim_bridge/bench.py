@@ -185,4 +185,71 @@ def perception(seconds: float = 4.0) -> dict:
     return figures
 
 
-BENCHMARKS = {"fake-bow": fake_bow, "cloth": cloth, "perception": perception}
+def controller(seconds: float = 4.0) -> dict:
+    """One control step (FK + Jacobians + task law + QP build + proxsuite solve) on a 60 s closed loop at
+    100 Hz over the kinematic model (a target walking away and turning), against a reference step in the
+    same process: general-robotics-toolbox's own fwdkin/robotjacobian and an exact KKT solve of the same
+    QP on proxsuite's active set. ``reference_ratio`` = our median step / the reference's."""
+    import general_robotics_toolbox as rox
+    import numpy as np
+
+    from bow_cloth_control.controller import WholeBodyController
+    from bow_cloth_control.task_frame import TaskFrame, task_frame
+    from bow_cloth_control.wholebody_qp import build_qp
+    from bow_sim_bridge.fake_bow_node import CARRY_ARMS
+    from bow_sim_bridge.unicycle import Pose2D, integrate
+
+    c = WholeBodyController()
+    q, base = np.array(CARRY_ARMS), Pose2D()
+    c.capture(q, (0.0, 0.0, 0.0))
+    f0 = task_frame(*[g[1] for g in c.kin.grippers(q, (0.0, 0.0, 0.0))])
+    dt = 0.01
+
+    def target(t):
+        yaw = 0.1 * np.sin(0.3 * t)
+        return TaskFrame(f0.p + [0.2 * t, 0.3 * np.sin(0.2 * t), 0.0], rox.R2q(rox.rot([0, 0, 1], yaw)), f0.w)
+
+    def kkt(p, z, tol=1e-7):
+        rows = np.flatnonzero(np.abs(z) > tol)
+        A = np.vstack([p.A, p.C[rows]])
+        b = np.concatenate([p.b, np.where(z[rows] < 0, p.l[rows], p.u[rows])])
+        m = len(b)
+        K = np.block([[p.H, A.T], [A, np.zeros((m, m))]])
+        return np.linalg.solve(K, np.concatenate([-p.g, b]))[:16]
+
+    steps, solves, refs, errors, overruns = [], [], [], [], 0
+    for k in range(6000):
+        b = (base.x, base.y, base.theta)
+        t0 = time.perf_counter()
+        grippers, cmd = c.tick_task(q, b, target(k * dt))
+        problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(b), cmd, c.limits, c.weights)
+        result = c.solver.solve(problem)
+        step = time.perf_counter() - t0
+        steps.append(step)
+        solves.append(result.solve_time_us * 1e-6)
+        overruns += step > dt
+        if k % 20 == 0:  # the reference step, on the same state
+            t1 = time.perf_counter()
+            for chain, qq in ((c.kin.left, q[:7]), (c.kin.right, q[7:])):
+                rox.fwdkin(chain.robot, np.clip(qq, chain.lower, chain.upper))
+                rox.robotjacobian(chain.robot, qq)
+            c.task.command(*[x for g in grippers for x in g[:2]], target(k * dt))
+            ref_problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(b), cmd, c.limits, c.weights)
+            if result.z is not None:
+                x = kkt(ref_problem, result.z)
+                refs.append(time.perf_counter() - t1)
+                errors.append(float(np.max(np.abs(x - result.u))))
+        u = result.u
+        q = np.clip(q + u[:14] * dt, c.kin.lower, c.kin.upper)
+        base = integrate(base, u[14], u[15], dt)
+    med = lambda xs: statistics.median(xs)
+    return {"step_us_median": round(med(steps) * 1e6, 1), "qp_us_median": round(med(solves) * 1e6, 1),
+            "step_us_p99": round(float(np.percentile(steps, 99)) * 1e6, 1),
+            "overruns_100hz_60s": int(overruns), "reference_step_us_median": round(med(refs) * 1e6, 1),
+            "reference_ratio": round(med(steps) / med(refs), 3),
+            "qp_max_error_vs_reference": float(f"{max(errors):.3g}"), "qp_relaxed": c.solver.relaxations,
+            "qp_failures": c.solver.failures,
+            "targets": {"step_us_median": "<= 300", "qp_us_median": "<= 60", "overruns_100hz_60s": "0"}}
+
+
+BENCHMARKS = {"fake-bow": fake_bow, "cloth": cloth, "perception": perception, "controller": controller}
