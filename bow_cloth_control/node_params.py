@@ -121,3 +121,10 @@ def guard_updates(node, schema: Sequence[Param], on_change=None) -> None:
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(callback)
+
+
+def params_dataclass(name: str, schema: Sequence[Param], namespace: dict | None = None) -> type:
+    """A frozen dataclass with one field per parameter of ``schema`` (the names are written once)."""
+    from dataclasses import make_dataclass
+
+    return make_dataclass(name, [(p.name, type(p.default)) for p in schema], frozen=True, namespace=namespace)

@@ -259,3 +259,31 @@ def position_from_msg(pose) -> np.ndarray:
     if not np.all(np.isfinite(p)):
         raise RejectedInput("pose holds NaN or inf")
     return p
+
+
+# --- node helpers ---------------------------------------------------------------------------------
+class StampPair:
+    """Pairs two message streams by header stamp (e.g. a frame and its hands): ``on_pair(a, b)`` is called
+    once both messages of one stamp have arrived; an unmatched message is replaced by the next one."""
+
+    def __init__(self, on_pair):
+        self._on_pair = on_pair
+        self._msgs = [None, None]
+
+    def put(self, index: int, msg) -> None:
+        self._msgs[index] = msg
+        a, b = self._msgs
+        if a is not None and b is not None and a.header.stamp == b.header.stamp:
+            self._msgs = [None, None]
+            self._on_pair(a, b)
+
+
+def status_msg(name: str, hardware_id: str, level, message: str, values: dict, stamp):
+    """A one-status ``DiagnosticArray``."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    status = DiagnosticStatus(name=name, hardware_id=hardware_id, level=level, message=message)
+    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = stamp
+    return msg

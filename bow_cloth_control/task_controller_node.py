@@ -13,17 +13,16 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.node_main import run
-from bow_cloth_control.node_params import Param, declare_all, guard_updates
+from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
 from bow_cloth_control.robot_state import RobotStateInput, zero_twist_stamped
 from bow_cloth_control.task_controller import TaskController, TaskGains
 from bow_cloth_control.task_frame import TaskFrame, TaskFrameError, task_frame
@@ -41,17 +40,7 @@ SCHEMA = (
 )
 
 
-@dataclass(frozen=True)
-class TaskControllerParams:
-    control_rate: float
-    input_timeout: float
-    gain_orientation: float
-    gain_position: float
-    gain_width: float
-    gain_keep_orientation: float
-    max_linear_speed: float
-    max_angular_speed: float
-    diagnostics_period: float
+TaskControllerParams = params_dataclass("TaskControllerParams", SCHEMA)
 
 
 def desired_frame_from_msgs(frame_msg, hands_msg) -> TaskFrame:
@@ -88,14 +77,14 @@ class TaskControllerNode(Node):
         self.controller = TaskController(TaskGains(p.gain_orientation, p.gain_position, p.gain_width,
                                                    p.gain_keep_orientation))
         self.state = RobotStateInput(self, p.input_timeout, self._reject)
-        self._frame_msg = self._hands_msg = None
+        self._pair = ros_io.StampPair(self._on_desired)
         self.desired, self.t_desired = None, -math.inf
         self.counts = {"ticks": 0, "zero_outputs": 0, "rejected": 0}
         self.mode, self.reason, self.last = "waiting", "", None
         self._tick_time = 0.0
         sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
-        sub(bow.DESIRED_TASK_FRAME, self._on_frame)
-        sub(bow.DESIRED_HANDS, self._on_hands)
+        sub(bow.DESIRED_TASK_FRAME, lambda m: self._pair.put(0, m))
+        sub(bow.DESIRED_HANDS, lambda m: self._pair.put(1, m))
         pub = lambda t: self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
         self.pub_left, self.pub_right = pub(bow.LEFT_GRIPPER_TWIST), pub(bow.RIGHT_GRIPPER_TWIST)
         self.pub_diag = pub(bow.DIAGNOSTICS)
@@ -109,19 +98,7 @@ class TaskControllerNode(Node):
         self.reason = reason
         self.get_logger().warning(reason, throttle_duration_sec=2.0)
 
-    def _on_frame(self, msg) -> None:
-        self._frame_msg = msg
-        self._pair()
-
-    def _on_hands(self, msg) -> None:
-        self._hands_msg = msg
-        self._pair()
-
-    def _pair(self) -> None:
-        f, h = self._frame_msg, self._hands_msg
-        if f is None or h is None or f.header.stamp != h.header.stamp:
-            return
-        self._frame_msg = self._hands_msg = None
+    def _on_desired(self, f, h) -> None:
         try:
             self.desired = desired_frame_from_msgs(f, h)
         except ros_io.RejectedInput as err:
@@ -169,18 +146,15 @@ class TaskControllerNode(Node):
         self.mode, self.reason = "holding", reason
 
     def _publish_diagnostics(self) -> None:
-        status = DiagnosticStatus(name=f"{self.get_name()}: task controller", hardware_id="bow")
-        status.level = DiagnosticStatus.OK if self.mode == "tracking" else DiagnosticStatus.WARN
-        status.message = self.mode + (f": {self.reason}" if self.reason else "")
+        level = DiagnosticStatus.OK if self.mode == "tracking" else DiagnosticStatus.WARN
+        message = self.mode + (f": {self.reason}" if self.reason else "")
         values = dict(self.counts, mode=self.mode, tick_us=f"{self._tick_time * 1e6:.0f}")
         if self.last is not None:
             values.update(position_error_m=f"{self.last.position_error:.4f}",
                           orientation_error_deg=f"{math.degrees(self.last.orientation_error):.3f}",
                           width_error_m=f"{self.last.width_error:.4f}")
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(msg)
+        self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: task controller", "bow", level, message,
+                                                values, self.get_clock().now().to_msg()))
 
 
 def main(args=None) -> int:

@@ -14,10 +14,9 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
@@ -26,7 +25,7 @@ from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.node_main import run
-from bow_cloth_control.node_params import Param, declare_all, guard_updates
+from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
 from bow_cloth_control.robot_state import RobotStateInput
 from bow_cloth_control.task_controller import TaskCommand
 from bow_cloth_control.wholebody_qp import QpError, QpLimits, QpWeights
@@ -49,22 +48,7 @@ SCHEMA = (
 )
 
 
-@dataclass(frozen=True)
-class WholeBodyParams:
-    control_rate: float
-    input_timeout: float
-    cmd_vel_stamped: bool
-    weight_internal: float
-    weight_base: float
-    weight_arm_effort: float
-    posture_gain: float
-    base_max_linear_velocity: float
-    base_max_angular_velocity: float
-    joint_margin: float
-    barrier_gain: float
-    torso_clearance: float
-    gripper_clearance: float
-    diagnostics_period: float
+WholeBodyParams = params_dataclass("WholeBodyParams", SCHEMA)
 
 
 def twist_arrays(msg) -> tuple[np.ndarray, np.ndarray]:
@@ -88,15 +72,15 @@ class WholeBodyQpNode(Node):
                                           p.base_max_angular_velocity, p.joint_margin, p.barrier_gain,
                                           p.torso_clearance, gripper_clearance=p.gripper_clearance)
         self.state = RobotStateInput(self, p.input_timeout, self._reject)
-        self._left = self._right = None
+        self._pair = ros_io.StampPair(self._on_twists)
         self.command, self.t_command = None, -math.inf
         self.counts = {"ticks": 0, "zero_commands": 0, "rejected": 0, "qp_failures": 0, "qp_relaxed": 0}
         self.mode, self.reason, self.qp_status = "waiting", "", "none"
         self.solve_us = self.tick_us = 0.0
         self.margin = math.nan
         sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
-        sub(bow.LEFT_GRIPPER_TWIST, lambda m: self._on_twist("left", m))
-        sub(bow.RIGHT_GRIPPER_TWIST, lambda m: self._on_twist("right", m))
+        sub(bow.LEFT_GRIPPER_TWIST, lambda m: self._pair.put(0, m))
+        sub(bow.RIGHT_GRIPPER_TWIST, lambda m: self._pair.put(1, m))
         self.pub_arm = self.create_publisher(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name,
                                              ros_io.qos(bow.ARM_VELOCITY_COMMAND))
         self.pub_base = self.create_publisher(TwistStamped if p.cmd_vel_stamped else Twist, bow.CMD_VEL.name,
@@ -112,12 +96,7 @@ class WholeBodyQpNode(Node):
         self.reason = reason
         self.get_logger().warning(reason, throttle_duration_sec=2.0)
 
-    def _on_twist(self, side: str, msg) -> None:
-        setattr(self, f"_{side}", msg)
-        l, r = self._left, self._right
-        if l is None or r is None or l.header.stamp != r.header.stamp:
-            return
-        self._left = self._right = None
+    def _on_twists(self, l, r) -> None:
         try:
             (v_l, w_l), (v_r, w_r) = twist_arrays(l), twist_arrays(r)
         except ros_io.RejectedInput as err:
@@ -180,17 +159,13 @@ class WholeBodyQpNode(Node):
         self.mode, self.reason = "holding", reason
 
     def _publish_diagnostics(self) -> None:
-        status = DiagnosticStatus(name=f"{self.get_name()}: whole-body QP", hardware_id="bow")
-        status.level = DiagnosticStatus.OK if self.mode == "tracking" else DiagnosticStatus.WARN
-        if self.counts["qp_failures"]:
-            status.level = max(status.level, DiagnosticStatus.WARN)
-        status.message = self.mode + (f": {self.reason}" if self.reason else "")
+        ok = self.mode == "tracking" and not self.counts["qp_failures"]
+        level = DiagnosticStatus.OK if ok else DiagnosticStatus.WARN
+        message = self.mode + (f": {self.reason}" if self.reason else "")
         values = dict(self.counts, mode=self.mode, qp_status=self.qp_status, qp_solve_us=f"{self.solve_us:.0f}",
                       tick_us=f"{self.tick_us:.0f}", joint_limit_margin_min_rad=f"{self.margin:.4f}")
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(msg)
+        self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: whole-body QP", "bow", level, message,
+                                                values, self.get_clock().now().to_msg()))
 
 
 def main(args=None) -> int:

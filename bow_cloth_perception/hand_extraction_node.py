@@ -18,7 +18,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.node import Node
 
@@ -261,13 +261,12 @@ class HandExtraction(Node):
         c = self.counts
         frames = max(c["frames"], 1)
         lost = [s for s, tr in self.tracks.items() if not tr.tracking]
-        status = DiagnosticStatus(name=f"{self.get_name()}: hand extraction", hardware_id="head_camera")
         if c["frames"] == 0:
-            status.level, status.message = DiagnosticStatus.WARN, "no images"
+            level, message = DiagnosticStatus.WARN, "no images"
         elif lost:
-            status.level, status.message = DiagnosticStatus.WARN, f"hand lost: {', '.join(lost)} ({self.last_reason})"
+            level, message = DiagnosticStatus.WARN, f"hand lost: {', '.join(lost)} ({self.last_reason})"
         else:
-            status.level, status.message = DiagnosticStatus.OK, "tracking both hands"
+            level, message = DiagnosticStatus.OK, "tracking both hands"
         ms = lambda xs: f"{np.median(xs) * 1e3:.2f}" if xs else "nan"
         values = dict(c, detection_rate_left=f"{c['detected_left'] / frames:.3f}",
                       detection_rate_right=f"{c['detected_right'] / frames:.3f}",
@@ -275,10 +274,8 @@ class HandExtraction(Node):
                       dropouts_left=self.tracks["left"].losses, dropouts_right=self.tracks["right"].losses,
                       outliers=self.tracks["left"].outliers + self.tracks["right"].outliers,
                       last_reason=self.last_reason)
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(msg)
+        self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: hand extraction", "head_camera", level, message,
+                                                values, self.get_clock().now().to_msg()))
 
 
 def main(args=None) -> int:

@@ -11,10 +11,11 @@ step uphill) and a backtracking line search, warm-started from the previous solu
 flat at its four corners equals the soft body's (:func:`calibrate_stiffness`: k = 1574 N/m for the
 soft body's 3.5 cm at 1/240 s).
 
-Status (planner issue, in progress): the solver is exact (tests: gradient and Hessian against finite
-differences, force balance at the solution) and solves a cold start in ~0.6 s. Not done yet: warm starts
-after large grasp moves must carry the displacement over to the free nodes (moving a patch by more than
-a node spacing folds the sheet into a local minimum), the eq. 4 optimiser, the table and the node.
+Not used by the table: measured against the soft body, the spring model's V falls monotonically as the
+sheet slackens (its optimum is always on a constraint), while the soft body's V has an interior minimum
+about 1.5 cm short of taut; and slack configurations buckle, where Newton needs many damped steps. The
+planner therefore evaluates V in the soft body itself (:mod:`bow_cloth_planner.optimal_pose`). Kept, with
+its tests (gradient and Hessian against finite differences, force balance), as the spring reference.
 """
 from __future__ import annotations
 

@@ -2,6 +2,8 @@
 
     bow-cloth run [PATH] [--out DIR]    a simulated run that writes its plots and summary
     bow-cloth bench NAME                a benchmark; its last line is one JSON object of figures
+    bow-cloth build-lookup              the optimal relative pose table of eq. 4
+    bow-cloth plot-lookup               its pictures
 
 Each subcommand imports what it needs only when it runs, so ``bow-cloth --help`` is instant.
 """
@@ -38,6 +40,32 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _build_lookup(args: argparse.Namespace) -> int:
+    from bow_cloth_planner.optimal_pose import PlannerSettings
+    from bow_cloth_planner.table import build
+
+    if args.jobs < 1:
+        print("bow-cloth build-lookup: --jobs must be >= 1", file=sys.stderr)
+        return 2
+    build(args.out, settings=PlannerSettings(max_evaluations=args.max_evaluations), jobs=args.jobs)
+    return 0
+
+
+def _plot_lookup(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from bow_cloth_planner.pictures import plot_cell, plot_grid
+    from bow_cloth_planner.table import PoseTable
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = PoseTable.load(args.table)
+    print(plot_grid(table, out / "V_over_grid.png"))
+    for w, a in (args.cell or [(0.4, 0.0)]):
+        print(plot_cell(table, w, a, out / f"optimum_w{w:.2f}_tilt{a:+g}.png"))
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     from bow_sim_bridge.bench import BENCHMARKS  # light: no rclpy or pybullet at import
     from bow_sim_bridge.bringup_demo import PATHS
@@ -62,7 +90,29 @@ def parser() -> argparse.ArgumentParser:
     bench.add_argument("name", choices=sorted(BENCHMARKS))
     bench.add_argument("--seconds", type=float, default=4.0, help="wall time per measured case (default 4)")
     bench.set_defaults(func=_bench)
+
+    lookup = sub.add_parser("build-lookup", help="optimise eq. 4 over the grid of human configurations",
+                            description="Build the optimal relative pose table (eq. 4) over hand separation x hand "
+                                        "tilt, rows in parallel, resumable (partial results beside --out).")
+    lookup.add_argument("--out", default=_default_table(), help="table file (default: the shipped config one)")
+    lookup.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="processes (default: the cores)")
+    lookup.add_argument("--max-evaluations", type=int, default=30, help="COBYLA's V evaluations per cell (default 30)")
+    lookup.set_defaults(func=_build_lookup)
+
+    plot = sub.add_parser("plot-lookup", help="pictures of the pose table: V over the grid, optimal sheets",
+                          description="Write V_over_grid.png and, per --cell, the optimal sheet coloured by node cost.")
+    plot.add_argument("--table", default=_default_table(), help="table file (default: the shipped one)")
+    plot.add_argument("--cell", nargs=2, type=float, action="append", metavar=("W_H", "TILT_DEG"),
+                      help="a configuration to draw (repeatable; default 0.4 0)")
+    plot.add_argument("--out", default="results/lookup", help="folder (default results/lookup)")
+    plot.set_defaults(func=_plot_lookup)
     return p
+
+
+def _default_table() -> str:
+    from bow_cloth_control.resources import config_dir
+
+    return str(config_dir() / "pose_lookup.json")
 
 
 def main(argv=None) -> int:

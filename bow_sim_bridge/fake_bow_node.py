@@ -16,11 +16,10 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -31,7 +30,7 @@ from std_msgs.msg import Float64MultiArray, String
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.node_main import run
-from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates
+from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates, params_dataclass
 from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.camera import PinholeCamera
 from bow_sim_bridge.cloth import ClothSpec
@@ -92,40 +91,7 @@ SCHEMA = (
 )
 
 
-@dataclass(frozen=True)
-class FakeBowParams:
-    urdf_path: str
-    physics_rate: float
-    real_time_factor: float
-    state_rate: float
-    camera_rate: float
-    camera_width: int
-    camera_height: int
-    camera_fov_y: float
-    depth_min: float
-    depth_max: float
-    arm_command_timeout: float
-    base_command_timeout: float
-    cmd_vel_stamped: bool
-    base_max_linear_velocity: float
-    base_max_angular_velocity: float
-    initial_arm_positions: list
-    initial_base_pose: list
-    head_pan: float
-    diagnostics_period: float
-    camera_process: bool
-    cloth: bool
-    cloth_rate: float
-    cloth_mass: float
-    grasp_radius: float
-    held_edge: str
-    person_path: str
-    person_start_delay: float
-    glove_left_rgb: list
-    glove_right_rgb: list
-    strain_rate: float
-    cloth_points_rate: float
-    markers_rate: float
+FakeBowParams = params_dataclass("FakeBowParams", SCHEMA)
 
 
 class _Command:
@@ -429,19 +395,16 @@ class FakeBow(Node):
     def _publish_diagnostics(self) -> None:
         with self._lock:
             counts = dict(self.counts)
-        status = DiagnosticStatus(name=f"{self.get_name()}: fake BOW", hardware_id="bow_sim_bridge")
         rejected = counts["arm_rejected"] + counts["base_rejected"]
-        status.level = DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK
-        status.message = f"{rejected} commands rejected" if rejected else "running"
+        level = DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK
+        message = f"{rejected} commands rejected" if rejected else "running"
         if self.scene is not None:
             counts["strain_V"] = f"{self.scene.strain().V:.6f}"
             counts["person_phase"] = self.scene.phase
         values = dict(counts, sim_time_s=f"{self.world.time:.3f}", step_ms=f"{self._step_time * 1e3:.3f}",
                       render_ms=f"{self._render_time * 1e3:.2f}", real_time_factor=f"{self._rtf:g}")
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = ros_io.time_msg(self.world.time)
-        self.pub_diag.publish(msg)
+        self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: fake BOW", "bow_sim_bridge", level, message,
+                                                values, ros_io.time_msg(self.world.time)))
 
 
 def main(args=None) -> int:

@@ -11,12 +11,13 @@ from bow_cloth_control.resources import config_dir
 from bow_cloth_control.task_controller_node import TaskControllerNode
 from bow_cloth_control.wholebody_qp_node import WholeBodyQpNode
 from bow_cloth_perception.hand_extraction_node import HandExtraction
+from bow_cloth_planner.lookup_node import PoseLookup
 from bow_sim_bridge.fake_bow_node import FakeBow
 from conftest import make_context
 
 # node name in a YAML file -> the node class that reads it (later issues add theirs)
 NODES = {"fake_bow": FakeBow, "hand_extraction": HandExtraction, "task_controller": TaskControllerNode,
-         "wholebody_qp": WholeBodyQpNode}
+         "wholebody_qp": WholeBodyQpNode, "pose_lookup": PoseLookup}
 FILES = sorted(config_dir().glob("*.yaml"))
 
 
@@ -47,7 +48,8 @@ def test_yaml_loads_into_its_node(path: Path, ros_domain):
 @pytest.mark.parametrize("module,node", [("bow_sim_bridge.fake_bow_node", "fake_bow"),
                                          ("bow_cloth_perception.hand_extraction_node", "hand_extraction"),
                                          ("bow_cloth_control.task_controller_node", "task_controller"),
-                                         ("bow_cloth_control.wholebody_qp_node", "wholebody_qp")])
+                                         ("bow_cloth_control.wholebody_qp_node", "wholebody_qp"),
+                                         ("bow_cloth_planner.lookup_node", "pose_lookup")])
 def test_yaml_covers_every_parameter(module, node):
     import importlib
     schema = importlib.import_module(module).SCHEMA

@@ -28,7 +28,18 @@ PACKAGES = ("bow_cloth_perception", "bow_cloth_planner", "bow_cloth_control", "b
 # package -> {node executable: node name} (later issues add theirs here)
 EXECUTABLES = {"bow_sim_bridge": {"fake_bow": "fake_bow"},
                "bow_cloth_perception": {"hand_extraction": "hand_extraction"},
-               "bow_cloth_control": {"task_controller": "task_controller", "wholebody_qp": "wholebody_qp"}}
+               "bow_cloth_control": {"task_controller": "task_controller", "wholebody_qp": "wholebody_qp"},
+               "bow_cloth_planner": {"pose_lookup": "pose_lookup"}}
+
+
+def stop(proc: subprocess.Popen, sig=signal.SIGTERM) -> str:
+    """Signal a node process and collect its output (killed if it does not exit in 15 s)."""
+    proc.send_signal(sig)
+    try:
+        return proc.communicate(timeout=15)[0]
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        return proc.communicate()[0]
 
 
 def ros2run_executable(package: str, executable: str) -> Path:
@@ -65,12 +76,7 @@ def test_node_starts_like_ros2_run_and_joins_the_graph(package, executable, ros_
         spin_until(ex, lambda: proc.poll() is not None, 1.0)  # let it finish starting
         assert proc.poll() is None, proc.communicate()[0]
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            output = proc.communicate(timeout=15)[0]
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            output = proc.communicate()[0]
+        output = stop(proc)
         ex.remove_node(node)
         node.destroy_node()
         ex.shutdown()
@@ -106,12 +112,7 @@ def test_fake_bow_starts_like_ros2_run_moves_and_stops_on_a_signal(package, exec
         assert spin_until(ex, lambda: odom[-1].twist.twist.linear.x == 0.3, 5.0)
         assert odom[-1].twist.twist.angular.z == 0.2 and odom[-1].pose.pose.position.x > 0.0
     finally:
-        proc.send_signal(stop_signal)
-        try:
-            output = proc.communicate(timeout=15)[0]
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            output = proc.communicate()[0]
+        output = stop(proc, stop_signal)
         ex.remove_node(node)
         node.destroy_node()
         ex.shutdown()
@@ -134,15 +135,23 @@ def _bin(name: str) -> str:
 
 
 def test_console_scripts_exist():
-    for script in ("bow-cloth", "bow-fake-bow", "bow-hand-extraction", "bow-task-controller", "bow-wholebody-qp"):
+    for script in ("bow-cloth", "bow-fake-bow", "bow-hand-extraction", "bow-task-controller", "bow-wholebody-qp",
+                   "bow-pose-lookup", "bow-build-lookup"):
         assert os.access(_bin(script), os.X_OK), script
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["run", "--help"], ["bench", "--help"]])
+@pytest.mark.parametrize("argv", [["--help"], ["run", "--help"], ["bench", "--help"], ["build-lookup", "--help"],
+                                  ["plot-lookup", "--help"]])
 def test_front_door_help(argv):
     proc = subprocess.run([_bin("bow-cloth"), *argv], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert "usage: bow-cloth" in proc.stdout
+
+
+def test_build_lookup_is_reachable_with_ros2_run():
+    path = ros2run_executable("bow_cloth_planner", "build_lookup")
+    proc = subprocess.run([str(path), "--help"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "build-lookup" in proc.stdout
 
 
 def test_front_door_rejects_unknown_path(ros_domain):

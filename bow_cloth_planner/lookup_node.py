@@ -1,0 +1,118 @@
+"""The pose-lookup node: psi_H -> psi_R^d through the table of eq. 4's optima.
+
+Subscribes to ``/human/task_frame`` + ``/human/hands`` (paired by stamp); for each new pair publishes
+``/robot/desired_task_frame`` + ``/robot/desired_hands`` with the *input's* stamp: the table's relative pose
+for the person's hand separation and tilt, composed with their measured frame. Nothing is published
+without new input (a stale target is never re-stamped as fresh); an input older than the last one, or with
+NaN, is rejected; one outside the table is clamped to its edge and flagged in ``/diagnostics``.
+
+    ros2 run bow_cloth_planner pose_lookup --ros-args --params-file config/pose_lookup.yaml
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseArray, PoseStamped
+from rclpy.node import Node
+
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+from bow_cloth_control.node_main import run
+from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates, params_dataclass
+from bow_cloth_control.resources import config_dir
+from bow_cloth_control.task_controller_node import desired_frame_from_msgs
+from bow_cloth_planner.table import PoseTable, desired_robot_frame
+
+SCHEMA = (
+    Param("table_path", "", "the pose table (JSON); empty: the shipped config/pose_lookup.json"),
+    Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
+)
+
+
+LookupParams = params_dataclass("LookupParams", SCHEMA)
+
+
+def frame_msgs(frame, stamp):
+    """(PoseStamped, PoseArray) of a TaskFrame in odom with ``stamp`` (the shared encoding of psi)."""
+    q = frame.quat_wxyz
+    pose = PoseStamped(pose=ros_io.pose_msg(frame.p, (q[1], q[2], q[3], q[0])))
+    pose.header.stamp, pose.header.frame_id = stamp, bow.FRAME_ODOM
+    left, right = frame.hands()
+    hands = PoseArray(poses=[ros_io.pose_msg(left), ros_io.pose_msg(right)])
+    hands.header.stamp, hands.header.frame_id = stamp, bow.FRAME_ODOM
+    return pose, hands
+
+
+class PoseLookup(Node):
+    def __init__(self, *, context=None, node_name: str = "pose_lookup", **kwargs):
+        super().__init__(node_name, context=context, **kwargs)
+        self.params = LookupParams(**declare_all(self, SCHEMA))
+        guard_updates(self, SCHEMA)
+        path = self.params.table_path or str(config_dir() / "pose_lookup.json")
+        try:
+            self.table = PoseTable.load(path)
+        except (OSError, ValueError, KeyError) as err:
+            raise ParameterError(f"parameter 'table_path' = {path!r}: cannot load the table ({err})") from None
+        self._pair = ros_io.StampPair(self._on_human)
+        self.t_last = -math.inf
+        self.counts = {"published": 0, "clamped": 0, "rejected": 0}
+        self.reason, self.last_clamped = "", False
+        sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
+        sub(bow.HUMAN_TASK_FRAME, lambda m: self._pair.put(0, m))
+        sub(bow.HUMAN_HANDS, lambda m: self._pair.put(1, m))
+        pub = lambda t: self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+        self.pub_frame, self.pub_hands, self.pub_diag = pub(bow.DESIRED_TASK_FRAME), pub(bow.DESIRED_HANDS), \
+            pub(bow.DIAGNOSTICS)
+        self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
+        g = self.table.metadata["grid"]
+        self.get_logger().info(f"pose lookup: {path}, w_H {g['w_h'][0]}..{g['w_h'][-1]} m, "
+                               f"tilt {g['alpha_deg'][0]}..{g['alpha_deg'][-1]} deg")
+
+    def _reject(self, reason: str) -> None:
+        self.counts["rejected"] += 1
+        self.reason = reason
+        self.get_logger().warning(reason, throttle_duration_sec=2.0)
+
+    def _on_human(self, f, h) -> None:
+        t = ros_io.time_from_msg(f.header.stamp)
+        if t <= self.t_last:
+            return self._reject(f"human frame stamped {t:.3f} s is not newer than the last ({self.t_last:.3f} s)")
+        try:
+            human = desired_frame_from_msgs(f, h)
+            desired, clamped = desired_robot_frame(human, self.table)
+        except (ros_io.RejectedInput, ValueError) as err:
+            return self._reject(f"human task frame rejected: {err}")
+        self.t_last = t
+        if clamped:
+            self.counts["clamped"] += 1
+        self.last_clamped = clamped
+        pose, hands = frame_msgs(desired, f.header.stamp)
+        self.pub_frame.publish(pose)
+        self.pub_hands.publish(hands)
+        self.counts["published"] += 1
+
+    def _publish_diagnostics(self) -> None:
+        level = DiagnosticStatus.WARN if self.last_clamped else DiagnosticStatus.OK
+        message = ("human configuration outside the table: clamped to its edge" if self.last_clamped
+                          else "ok" if self.counts["published"] else "waiting for the human task frame")
+        self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: pose lookup", "planner", level, message,
+                                                dict(self.counts, last_reason=self.reason),
+                                                self.get_clock().now().to_msg()))
+
+
+def main(args=None) -> int:
+    """``ros2 run bow_cloth_planner pose_lookup`` / ``bow-pose-lookup``."""
+    return run(PoseLookup, "pose_lookup", args)
+
+
+def build_lookup_main() -> int:
+    """``ros2 run bow_cloth_planner build_lookup`` / ``bow-build-lookup``: ``bow-cloth build-lookup``."""
+    from bow_sim_bridge.cli import main as cli
+
+    return cli(["build-lookup", *sys.argv[1:]])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,235 @@
+"""Eq. 4: the robot task frame that minimises the sheet's strain for a given human task frame (pure).
+
+    min_{psi_R} V(p(psi_R, psi_H))   s.t.   h_I(psi_R, psi_H) >= 0
+
+V is evaluated in the same Bullet soft body as the fake BOW's (:class:`~bow_sim_bridge.cloth.BulletCloth`,
+same mesh, mass, grasp patches and 1/240 s step), at static equilibrium: the carriers move to the
+candidate pose in ``move_steps`` and the sheet settles for ``settle_steps``; each evaluation starts from the
+previous one's sheet (warm start), and results are cached.
+
+Reduction by symmetry. Gravity is the only external field, so V is unchanged by horizontal translations
+and by rotations about the vertical: everything is expressed in the person's *level frame* L (origin at the
+hands' mid-point, x horizontal towards the robot, z up). The person is then described by two numbers, the
+hand separation w_H and the tilt alpha of the hand line about x (the hands' height changes V not at all and
+enters only the reach constraint, fixed at the fake BOW's 0.845 m). The robot frame faces the person
+(yaw pi in L) on the line through the person's frame (d_y = 0): a square stance, an assumption of ours,
+checked by the tests' brute-force search. What is optimised: the distance d_x, the height offset d_z, the
+gripper separation w_R and the tilt beta of the robot's hand line; with alpha = 0 the problem is mirror
+symmetric about the vertical plane through both frames and beta = 0, so three variables. Mirror symmetry
+also gives the cells of -alpha from those of +alpha (beta -> -beta).
+
+Constraints h_I (each >= 0): no two grasped corners closer than ``min_corner_distance``; gripper separation
+and tilt and height within the BOW's reach; the robot frame at least ``min_distance`` in front of the
+person's. scipy's COBYLA (derivative-free: V from a simulation is slightly noisy) handles them; a
+compass search (poll +-step along each variable, halve the step when nothing improves) then polishes the
+result, since COBYLA's linear models stall on the flat, noisy parts of V.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize
+
+from bow_sim_bridge.cloth import BulletCloth, ClothMesh, ClothSpec, strain
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    move_steps: int = 30  # Bullet steps to bring the carriers to a candidate pose
+    settle_steps: int = 120  # then to settle (0.5 s at 1/240 s)
+    average_steps: int = 4  # V is averaged over this many samples, 10 steps apart, at the end
+    dt: float = 1.0 / 240.0
+    min_corner_distance: float = 0.15  # [m]
+    min_distance: float = 0.30  # [m] robot frame in front of the person's (d_x)
+    w_robot: tuple = (0.20, 0.70)  # [m] gripper separation the BOW can hold
+    tilt_robot_deg: float = 30.0  # [deg] largest tilt of the robot's hand line
+    hand_height: float = 0.845  # [m] the person's hands above the floor
+    gripper_height: tuple = (0.55, 1.15)  # [m] the grippers' reach above the floor
+    max_evaluations: int = 30  # COBYLA's budget
+    rhobeg: float = 0.03
+    polish_step: float = 0.04  # then a compass search from this step ...
+    polish_min_step: float = 0.01  # ... halved down to this one
+    polish_evaluations: int = 30
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+ROT_Z_PI = np.diag([-1.0, -1.0, 1.0])
+
+
+@dataclass(frozen=True)
+class RobotPose:
+    """The robot task frame in the person's level frame L: d_x, d_z [m], w_R [m], beta [rad] (yaw pi, d_y 0)."""
+
+    d_x: float
+    d_z: float
+    w: float
+    beta: float = 0.0
+
+    def frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """(p (3,), R (3, 3)) of psi_R in L: x towards the person, y from the right to the left gripper."""
+        return np.array([self.d_x, 0.0, self.d_z]), ROT_Z_PI @ rot_x(self.beta)
+
+    def grippers(self) -> tuple[np.ndarray, np.ndarray]:
+        p, R = self.frame()
+        return p + 0.5 * self.w * R[:, 1], p - 0.5 * self.w * R[:, 1]
+
+
+def human_hands(w_h: float, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """The person's (left, right) hands in L."""
+    y = rot_x(alpha)[:, 1]
+    return 0.5 * w_h * y, -0.5 * w_h * y
+
+
+def carriers(w_h: float, alpha: float, robot: RobotPose) -> dict:
+    """corner -> T_L_carrier (4, 4): each corner's patch carried by a frame at its hand or gripper."""
+    out = {}
+    R_h = rot_x(alpha)
+    left, right = human_hands(w_h, alpha)
+    _, R_r = robot.frame()
+    g_left, g_right = robot.grippers()
+    for corner, R, p in (("human_left", R_h, left), ("human_right", R_h, right),
+                         ("robot_left", R_r, g_left), ("robot_right", R_r, g_right)):
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, p
+        out[corner] = T
+    return out
+
+
+def constraints(w_h: float, alpha: float, robot: RobotPose, s: PlannerSettings) -> dict:
+    """h_I: name -> margin (>= 0 satisfied) [m or rad]."""
+    corners = [*human_hands(w_h, alpha), *robot.grippers()]
+    names = ["human_left", "human_right", "robot_left", "robot_right"]
+    h = {}
+    for i in range(4):
+        for j in range(i + 1, 4):
+            h[f"{names[i]}-{names[j]} apart"] = float(np.linalg.norm(corners[i] - corners[j]) - s.min_corner_distance)
+    h["in front of the person"] = robot.d_x - s.min_distance
+    h["gripper separation min"] = robot.w - s.w_robot[0]
+    h["gripper separation max"] = s.w_robot[1] - robot.w
+    h["gripper tilt"] = math.radians(s.tilt_robot_deg) - abs(robot.beta)
+    for name, g in zip(("left", "right"), robot.grippers()):
+        z = s.hand_height + g[2]
+        h[f"{name} gripper height min"] = z - s.gripper_height[0]
+        h[f"{name} gripper height max"] = s.gripper_height[1] - z
+    return h
+
+
+class SheetEvaluator:
+    """V(p) at equilibrium for carrier poses, in a Bullet soft body of its own (warm-started, cached)."""
+
+    def __init__(self, spec: ClothSpec = ClothSpec(), settings: PlannerSettings = PlannerSettings()):
+        from bow_sim_bridge.world import new_client
+
+        self.mesh = ClothMesh.build(spec)
+        self.settings = settings
+        self.client = new_client()
+        self.client.setGravity(0.0, 0.0, -9.81)
+        self.client.setTimeStep(settings.dt)
+        span = spec.span
+        T = np.eye(4)  # the flat sheet from the robot's edge (x = span in L) to the person's (x = 0)
+        T[:3, :3], T[:3, 3] = ROT_Z_PI, [span, 0.0, 0.0]
+        self.cloth = BulletCloth(self.client, self.mesh, T)
+        self.current = carriers(spec.edge_held, 0.0, RobotPose(span, 0.0, spec.edge_held))
+        for corner, Tc in self.current.items():
+            self.cloth.attach(corner, Tc)
+        self._step(self.settings.settle_steps)
+        self.cache = {}
+        self.evaluations = 0
+
+    def _step(self, n: int) -> None:
+        for _ in range(n):
+            self.cloth.before_step()
+            self.client.stepSimulation()
+
+    def evaluate(self, w_h: float, alpha: float, robot: RobotPose) -> float:
+        key = (round(w_h, 6), round(alpha, 6), round(robot.d_x, 5), round(robot.d_z, 5), round(robot.w, 5),
+               round(robot.beta, 5))
+        if key in self.cache:
+            return self.cache[key]
+        target = carriers(w_h, alpha, robot)
+        start = self.current
+        s = self.settings
+        for k in range(1, s.move_steps + 1):
+            a = k / s.move_steps
+            for corner in target:  # interpolate position and (small) rotation elementwise, then re-orthonormalise
+                T = (1 - a) * start[corner] + a * target[corner]
+                u, _, vt = np.linalg.svd(T[:3, :3])
+                T[:3, :3] = u @ vt
+                self.cloth.move(corner, T)
+            self._step(1)
+        self.current = target
+        self._step(s.settle_steps - 10 * s.average_steps)
+        values = []
+        for _ in range(s.average_steps):
+            self._step(10)
+            values.append(strain(self.mesh, self.cloth.positions()).V)
+        self.evaluations += 1
+        v = float(np.mean(values))
+        self.cache[key] = v
+        return v
+
+
+@dataclass
+class CellResult:
+    w_h: float
+    alpha: float
+    robot: RobotPose
+    V: float
+    margins: dict
+    evaluations: int
+    seconds: float
+    converged: bool
+    message: str = ""
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["robot"] = asdict(self.robot)
+        return d
+
+
+def optimise_cell(w_h: float, alpha: float, evaluator: SheetEvaluator, start: RobotPose | None = None) -> CellResult:
+    """The optimum of eq. 4 for one human configuration (w_H [m], alpha [rad])."""
+    import time
+
+    s = evaluator.settings
+    span = evaluator.mesh.spec.span
+    start = start or RobotPose(span - 0.02, 0.0, w_h, -alpha)
+    symmetric = abs(alpha) < 1e-12
+    x0 = np.array([start.d_x, start.d_z, start.w] + ([] if symmetric else [start.beta]))
+    pose = lambda x: RobotPose(x[0], x[1], x[2], 0.0 if symmetric else x[3])
+    t0, n0 = time.perf_counter(), evaluator.evaluations
+    cons = [{"type": "ineq", "fun": (lambda x, k=k: constraints(w_h, alpha, pose(x), s)[k])}
+            for k in constraints(w_h, alpha, start, s)]
+    res = minimize(lambda x: 1e3 * evaluator.evaluate(w_h, alpha, pose(x)), x0, method="COBYLA", constraints=cons,
+                   options={"maxiter": s.max_evaluations, "rhobeg": s.rhobeg, "tol": 1e-4})
+    x = np.array(res.x)
+    feasible = lambda z: min(constraints(w_h, alpha, pose(z), s).values()) >= 0.0
+    if not feasible(x):
+        x = x0
+    v, step, used = evaluator.evaluate(w_h, alpha, pose(x)), s.polish_step, 0
+    while step >= s.polish_min_step and used < s.polish_evaluations:
+        improved = False
+        for i in range(len(x)):
+            for sign in (1.0, -1.0):
+                z = x.copy()
+                z[i] += sign * step * (2.0 if i == 3 else 1.0)  # the tilt in rad: twice the step
+                if not feasible(z) or used >= s.polish_evaluations:
+                    continue
+                vz = evaluator.evaluate(w_h, alpha, pose(z))
+                used += 1
+                if vz < v:
+                    x, v, improved = z, vz, True
+        if not improved:
+            step /= 2.0
+    best = pose(x)
+    margins = constraints(w_h, alpha, best, s)
+    return CellResult(w_h, alpha, best, evaluator.evaluate(w_h, alpha, best), margins,
+                      evaluator.evaluations - n0, time.perf_counter() - t0,
+                      bool(min(margins.values()) >= -1e-6), str(res.message))

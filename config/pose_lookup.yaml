@@ -1,0 +1,6 @@
+# Pose lookup (bow_cloth_planner pose_lookup): psi_H -> psi_R^d through the table of eq. 4.
+pose_lookup:
+  ros__parameters:
+    use_sim_time: true          # against the fake BOW; false on the real robot
+    table_path: ""              # empty: the shipped config/pose_lookup.json (bow-cloth build-lookup)
+    diagnostics_period: 1.0     # [s]
