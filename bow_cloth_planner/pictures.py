@@ -22,9 +22,12 @@ def _plt():
 
 def plot_grid(table: PoseTable, out: Path) -> Path:
     plt = _plt()
+    from matplotlib.colors import LogNorm
+
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    im = ax.pcolormesh(np.degrees(table.alpha), table.w, table.V * 1e6, shading="nearest", cmap="viridis")
-    fig.colorbar(im, ax=ax, label="V at the optimum [mm^2]")
+    im = ax.pcolormesh(np.degrees(table.alpha), table.w, table.V * 1e6, shading="nearest", cmap="viridis",
+                       norm=LogNorm())  # hands wider than the sheet's edge stretch it: orders of magnitude more
+    fig.colorbar(im, ax=ax, label="V at the optimum [mm^2] (log)")
     ax.set_xlabel("tilt of the person's hand line alpha [deg]")
     ax.set_ylabel("person's hand separation w_H [m]")
     ax.set_title("eq. 4: least strain over the table")
