@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import general_robotics_toolbox as rox
 import numpy as np
 
+from bow_cloth_control.quaternions import R2q
+
 Z_UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -57,8 +59,6 @@ def rotation_from_hands(p_left: np.ndarray, p_right: np.ndarray, min_horizontal:
 
 def task_frame(p_left: np.ndarray, p_right: np.ndarray) -> TaskFrame:
     """psi of eq. 1 from the left and right hand (or gripper) positions (3,) [m]."""
-    from bow_cloth_control.task_controller import R2q  # fast, same as rox.R2q
-
     R = rotation_from_hands(p_left, p_right)
     p_left, p_right = np.asarray(p_left, dtype=float), np.asarray(p_right, dtype=float)
     return TaskFrame((p_left + p_right) / 2.0, R2q(R), float(np.linalg.norm(p_left - p_right)))

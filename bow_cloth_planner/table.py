@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bow_cloth_control.quaternions import R2q
 from bow_cloth_control.task_frame import TaskFrame
 from bow_cloth_planner.optimal_pose import PlannerSettings, RobotPose, rot_x, ROT_Z_PI
 from bow_sim_bridge.cloth import ClothSpec
@@ -152,8 +153,6 @@ def level_frame(human: TaskFrame) -> tuple[np.ndarray, float]:
 
 def desired_robot_frame(human: TaskFrame, table: PoseTable) -> tuple[TaskFrame, bool]:
     """psi_R^d: the table's relative pose for this person, composed with their measured frame."""
-    from bow_cloth_control.task_controller import R2q
-
     R_ol, alpha = level_frame(human)
     pose, clamped = table.lookup(human.w, alpha)
     p_l, R_l = pose.frame()

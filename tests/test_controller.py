@@ -5,7 +5,8 @@ import general_robotics_toolbox as rox
 import numpy as np
 
 from bow_cloth_control.controller import WholeBodyController
-from bow_cloth_control.task_controller import R2q, gripper_velocities, quat_multiply, task_velocity, TaskGains
+from bow_cloth_control.quaternions import R2q, quat_multiply
+from bow_cloth_control.task_controller import TaskGains, gripper_velocities, task_velocity
 from bow_cloth_control.task_frame import TaskFrame, task_frame
 from bow_cloth_control.wholebody_qp import QpProblem
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
