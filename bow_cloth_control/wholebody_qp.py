@@ -35,6 +35,7 @@ import proxsuite
 from bow_cloth_control.task_controller import TaskCommand
 
 N_U = 16
+UNBOUNDED = 1e20  # proxsuite's "no bound" (it takes no inf)
 
 
 class QpError(RuntimeError):
@@ -134,14 +135,14 @@ def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.nd
                                   (2, "above the chair", limits.chair_clearance)):
             rows_C.append(Jv_t[axis:axis + 1])
             rows_l.append([min(-kc * (p_t[axis] - bound), limits.max_recovery)])
-            rows_u.append([np.inf])
+            rows_u.append([UNBOUNDED])
             names.append(f"{side} gripper {name}")
     d = p_l - p_r
     dist = np.linalg.norm(d)
     n = d / max(dist, 1e-9)
     rows_C.append((n @ (J_l[3:] - J_r[3:]))[None, :])
     rows_l.append([min(-kc * (dist - limits.gripper_clearance), limits.max_recovery)])
-    rows_u.append([np.inf])
+    rows_u.append([UNBOUNDED])
     names.append("grippers apart")
     return QpProblem(H, g, J_E, np.concatenate([cmd.omega_left, cmd.omega_right]), np.vstack(rows_C),
                      np.concatenate(rows_l).astype(float), np.concatenate(rows_u).astype(float), names)
@@ -152,7 +153,8 @@ class QpResult:
     u: np.ndarray  # (16,)
     status: str  # "solved", "relaxed" (orientation as a cost) or the failure
     iterations: int
-    solve_time_us: float
+    solve_time_us: float  # proxsuite's own setup + solve time
+    wall_time_us: float  # the whole solve() call, checks included
     residual: float  # largest constraint violation [same units as the rows]
     y: np.ndarray | None = None  # equality multipliers
     z: np.ndarray | None = None  # inequality multipliers
@@ -188,14 +190,14 @@ class QpSolver:
         qp.settings.max_iter = max_iter
         qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         qp.settings.verbose = False
+        qp.settings.compute_timings = True
         return qp
 
     def _run(self, qp, H, g, A, b, C, l, u):
-        lf, uf = np.where(np.isfinite(l), l, -1e20), np.where(np.isfinite(u), u, 1e20)
         if self._init[id(qp)]:
-            qp.update(H, g, A, b, C, lf, uf)
+            qp.update(H, g, A, b, C, l, u)
         else:
-            qp.init(H, g, A, b, C, lf, uf)
+            qp.init(H, g, A, b, C, l, u)
             self._init[id(qp)] = True
         qp.solve()
         return qp.results
@@ -209,17 +211,21 @@ class QpSolver:
         t0 = time.perf_counter()
         ok = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         r = self._run(self._qp, p.H, p.g, p.A, p.b, p.C, p.l, p.u)
-        if r.info.status == ok and _violation(p, r.x) < 1e-6:
-            return QpResult(r.x.copy(), "solved", r.info.iter, (time.perf_counter() - t0) * 1e6,
-                            _violation(p, r.x), r.y.copy(), r.z.copy())
+        if r.info.status == ok:
+            violation = _violation(p, r.x)
+            if violation < 1e-6:
+                return QpResult(r.x.copy(), "solved", r.info.iter, r.info.setup_time + r.info.solve_time,
+                                (time.perf_counter() - t0) * 1e6, violation, r.y.copy(), r.z.copy())
         # infeasible with the orientation equality: keep the limits, make the orientation a heavy cost
         self.relaxations += 1
         w = self.relaxed_weight
         H = p.H + w * p.A.T @ p.A
         g = p.g - w * p.A.T @ p.b
         r = self._run(self._relaxed, H, g, None, None, p.C, p.l, p.u)
-        if r.info.status == ok and _violation(p, r.x, with_equality=False) < 1e-6:
-            return QpResult(r.x.copy(), "relaxed", r.info.iter, (time.perf_counter() - t0) * 1e6,
-                            _violation(p, r.x, with_equality=False), None, r.z.copy())
+        if r.info.status == ok:
+            violation = _violation(p, r.x, with_equality=False)
+            if violation < 1e-6:
+                return QpResult(r.x.copy(), "relaxed", r.info.iter, r.info.setup_time + r.info.solve_time,
+                                (time.perf_counter() - t0) * 1e6, violation, None, r.z.copy())
         self.failures += 1
         raise QpError(f"proxsuite: {r.info.status} (relaxed problem too)", p)

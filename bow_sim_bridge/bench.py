@@ -217,7 +217,7 @@ def controller(seconds: float = 4.0) -> dict:
         K = np.block([[p.H, A.T], [A, np.zeros((m, m))]])
         return np.linalg.solve(K, np.concatenate([-p.g, b]))[:16]
 
-    steps, solves, refs, errors, overruns = [], [], [], [], 0
+    steps, solves, adapter, refs, errors, overruns = [], [], [], [], [], 0
     for k in range(6000):
         b = (base.x, base.y, base.theta)
         t0 = time.perf_counter()
@@ -227,6 +227,7 @@ def controller(seconds: float = 4.0) -> dict:
         step = time.perf_counter() - t0
         steps.append(step)
         solves.append(result.solve_time_us * 1e-6)
+        adapter.append(result.wall_time_us * 1e-6)
         overruns += step > dt
         if k % 20 == 0:  # the reference step, on the same state
             t1 = time.perf_counter()
@@ -244,6 +245,7 @@ def controller(seconds: float = 4.0) -> dict:
         base = integrate(base, u[14], u[15], dt)
     med = lambda xs: statistics.median(xs)
     return {"step_us_median": round(med(steps) * 1e6, 1), "qp_us_median": round(med(solves) * 1e6, 1),
+            "qp_call_us_median": round(med(adapter) * 1e6, 1),
             "step_us_p99": round(float(np.percentile(steps, 99)) * 1e6, 1),
             "overruns_100hz_60s": int(overruns), "reference_step_us_median": round(med(refs) * 1e6, 1),
             "reference_ratio": round(med(steps) / med(refs), 3),
