@@ -3,8 +3,9 @@
 Subscribes to ``/robot/desired_task_frame`` + ``/robot/desired_hands`` (paired by stamp), ``/joint_states``
 and ``/odom``; at ``control_rate`` (sim time) publishes ``/task_controller/{left,right}_gripper_twist``
 (odom, one shared stamp) and ``/diagnostics``. At start it captures the grippers' orientation offsets
-q_RtRl, q_RtRr (eq. 7) from the first robot state. Any input older than ``input_timeout``, or rejected,
-makes the published twists zero in the same period.
+q_RtRl, q_RtRr (eq. 7) from the first robot state. Robot state older than ``input_timeout``, a desired
+frame older than ``target_timeout`` (it carries its camera image's stamp), or rejected input makes the
+published twists zero in the same period.
 
     ros2 run bow_cloth_control task_controller --ros-args --params-file config/task_controller.yaml
 """
@@ -29,7 +30,9 @@ from bow_cloth_control.task_frame import TaskFrame, TaskFrameError, task_frame
 
 SCHEMA = (
     Param("control_rate", 100.0, "rate of the control loop (sim time)", "Hz", 1.0, 1000.0),
-    Param("input_timeout", 0.1, "inputs older than this (sim time) make the output zero", "s", 0.001, 10.0),
+    Param("input_timeout", 0.1, "joint_states/odom older than this (sim time) make the output zero", "s", 0.001, 10.0),
+    Param("target_timeout", 0.3, "a desired task frame older than this (by its stamp: the camera image it came "
+          "from, 15 Hz plus processing) makes the output zero", "s", 0.001, 10.0),
     Param("gain_orientation", 1.0, "K_t for the task frame's orientation (eq. 5)", "1/s", 1e-3, 100.0),
     Param("gain_position", 1.0, "K_t for the task frame's position (eq. 5)", "1/s", 1e-3, 100.0),
     Param("gain_width", 1.0, "K_t for the hand separation (eq. 5)", "1/s", 1e-3, 100.0),
@@ -121,7 +124,7 @@ class TaskControllerNode(Node):
             self.controller.capture(R_l, R_r, p_l, p_r)
         if state is None:
             return self._zero(stamp, why)
-        if self.desired is None or now - self.t_desired > self.params.input_timeout:
+        if self.desired is None or now - self.t_desired > self.params.target_timeout:
             return self._zero(stamp, "no desired task frame" if self.desired is None else
                               f"desired task frame is {now - self.t_desired:.3f} s old")
         q, base = state

@@ -3,7 +3,8 @@ task_controller:
   ros__parameters:
     use_sim_time: true              # against the fake BOW; false on the real robot
     control_rate: 100.0             # [Hz] sim time
-    input_timeout: 0.1              # [s] older desired frame / joint_states / odom -> zero twists
+    input_timeout: 0.1              # [s] older joint_states / odom -> zero twists
+    target_timeout: 0.3             # [s] older desired frame (stamped with its camera image) -> zero twists
     gain_orientation: 1.0           # [1/s] K_t, task frame orientation (eq. 5)
     gain_position: 1.0              # [1/s] K_t, task frame position
     gain_width: 1.0                 # [1/s] K_t, hand separation

@@ -103,11 +103,11 @@ def test_stale_or_bad_target_gives_zero_within_one_period(graph):
     _drive(ex, sim, target, goal, 1.0)
     assert any(abs(m.twist.linear.x) > 0.01 for _, m in target.base[-5:])
     t_last = sim.sim_time
-    spin_until(ex, lambda: sim.sim_time > t_last + 0.4, 10.0)  # the target stops coming
-    # within input_timeout (0.1 s) + one task period + one QP period of sim time, everything is zero
-    late = [(t, m) for t, m in target.base if t > t_last + 0.1 + 0.02 + 0.02]
+    spin_until(ex, lambda: sim.sim_time > t_last + 0.6, 10.0)  # the target stops coming
+    # within target_timeout (0.3 s) + one task period + one QP period of sim time, everything is zero
+    late = [(t, m) for t, m in target.base if t > t_last + 0.3 + 0.02 + 0.02]
     assert late and all(m.twist.linear.x == 0.0 and m.twist.angular.z == 0.0 for _, m in late)
-    assert all(not any(m.data) for t, m in target.arm if t > t_last + 0.14)
+    assert all(not any(m.data) for t, m in target.arm if t > t_last + 0.34)
     assert task.mode == "holding" and "old" in task.reason
     # a NaN target is rejected and never acted on
     before = task.counts["rejected"]
