@@ -156,3 +156,11 @@ def test_joint_limit_is_held():
     q_end, _, log = _rollout(c, q, Pose2D(), lambda t: target, 5.0)
     margin = np.min(np.minimum(q_end - c.kin.lower, c.kin.upper - q_end))
     assert margin >= 0.0 and margin < 0.2  # pressed against a limit, not across it
+
+
+def test_null_projector_matches_the_svd_basis():
+    from bow_cloth_control.wholebody_qp import null_projector, null_space
+    for _ in range(50):
+        M = RNG.normal(size=(14, 16))
+        N = null_space(M)
+        np.testing.assert_allclose(null_projector(M), N @ N.T, atol=1e-8)
