@@ -18,7 +18,7 @@ import numpy as np
 
 from bow_cloth_control.quaternions import R2q
 from bow_cloth_control.task_frame import TaskFrame
-from bow_cloth_planner.optimal_pose import PlannerSettings, RobotPose, rot_x, ROT_Z_PI
+from bow_cloth_planner.optimal_pose import PlannerSettings, RobotPose
 from bow_sim_bridge.cloth import ClothSpec
 
 W_GRID = tuple(round(0.20 + 0.05 * k, 2) for k in range(8))  # [m] 0.20 ... 0.55
@@ -166,5 +166,3 @@ def mirror_check(table: PoseTable) -> float:
     mirrored[..., 3] *= -1
     return float(np.max(np.abs(v - mirrored)))
 
-
-__all__ = ["W_GRID", "ALPHA_GRID_DEG", "build", "PoseTable", "desired_robot_frame", "level_frame", "rot_x", "ROT_Z_PI"]
