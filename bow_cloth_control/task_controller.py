@@ -9,6 +9,11 @@ From the measured gripper poses and the desired robot task frame psi_R^d = (p^d,
   offsets q_RtRl, q_RtRr captured at start-up: omega_Rl^d = -K_E e_ql0 e_qlv, e_ql = q_ORl (x)
   conj(q_RtRl) (x) conj(q^d).
 
+Beyond the paper (its "future work"): a feed-forward of the desired frame's own velocity,
+[omega; v; w_dot]^d = psi_dot^d_ff - K_t e, with psi_dot^d_ff estimated by :class:`TargetPredictor` from the
+recent stamped desired frames (a least-squares line over a short window), which also extrapolates the
+desired frame from its camera stamp to the control time.
+
 Quaternions are scalar-first (w, x, y, z), as in general-robotics-toolbox (the tests check ours against it).
 """
 from __future__ import annotations
@@ -54,11 +59,86 @@ class TaskCommand:
     width_error: float  # [m]
 
 
-def task_velocity(current: TaskFrame, desired: TaskFrame, gains: TaskGains) -> np.ndarray:
-    """Eq. 5: (7,) [omega (3), v (3), w_dot]."""
+def task_velocity(current: TaskFrame, desired: TaskFrame, gains: TaskGains,
+                  feed_forward: np.ndarray | None = None) -> np.ndarray:
+    """Eq. 5: (7,) [omega (3), v (3), w_dot], plus the desired frame's velocity (7,) if given."""
     e = quat_multiply(current.quat_wxyz, quat_conj(desired.quat_wxyz))
-    return -np.concatenate([gains.orientation * quat_error_term(e), gains.position * (current.p - desired.p),
-                            [gains.width * (current.w - desired.w)]])
+    u = -np.concatenate([gains.orientation * quat_error_term(e), gains.position * (current.p - desired.p),
+                         [gains.width * (current.w - desired.w)]])
+    return u if feed_forward is None else u + feed_forward
+
+
+def rotation_vector(q: np.ndarray) -> np.ndarray:
+    """The rotation vector (axis times angle, short way) of a unit quaternion (w, x, y, z)."""
+    q = q if q[0] >= 0 else -q
+    s = float(np.sqrt(q[1] ** 2 + q[2] ** 2 + q[3] ** 2))
+    if s < 1e-12:
+        return 2.0 * q[1:]
+    return (2.0 * np.arctan2(s, q[0]) / s) * q[1:]
+
+
+def rotation_quat(r: np.ndarray) -> np.ndarray:
+    """The unit quaternion of a rotation vector."""
+    angle = float(np.sqrt(r @ r))
+    if angle < 1e-12:
+        return np.array([1.0, 0.5 * r[0], 0.5 * r[1], 0.5 * r[2]]) / np.sqrt(1.0 + 0.25 * angle ** 2)
+    return np.concatenate([[np.cos(0.5 * angle)], np.sin(0.5 * angle) / angle * r])
+
+
+class TargetPredictor:
+    """The desired frame's velocity from its recent stamped samples, and the frame extrapolated to now.
+
+    Keeps the samples of the last ``window`` seconds; the velocity is the least-squares slope of position,
+    width and rotation vector (relative to the newest sample, in odom) over them. Fewer than 3 samples, or a
+    sample older than ``window`` when asked, give no feed-forward. A sample whose stamp does not advance
+    replaces the newest one; one that goes back in time restarts the history.
+    """
+
+    def __init__(self, window: float = 0.3, max_horizon: float = 0.3):
+        if window <= 0 or max_horizon < 0:
+            raise ValueError("window must be positive and max_horizon non-negative")
+        self.window, self.max_horizon = window, max_horizon
+        self.samples: list[tuple[float, TaskFrame]] = []
+
+    def reset(self) -> None:
+        self.samples.clear()
+
+    def add(self, t: float, frame: TaskFrame) -> None:
+        if self.samples and t < self.samples[-1][0]:
+            self.samples.clear()
+        if self.samples and t == self.samples[-1][0]:
+            self.samples[-1] = (t, frame)
+        else:
+            self.samples.append((t, frame))
+        while self.samples[0][0] < t - self.window:
+            self.samples.pop(0)
+
+    def velocity(self) -> np.ndarray | None:
+        """(7,) [omega (3), v (3), w_dot] of the desired frame in odom, or None without enough samples."""
+        if len(self.samples) < 3:
+            return None
+        t = np.array([s[0] for s in self.samples])
+        t = t - t.mean()
+        den = float(t @ t)
+        if den <= 0.0:
+            return None
+        newest = self.samples[-1][1]
+        q_inv = quat_conj(newest.quat_wxyz)
+        y = np.array([np.concatenate([rotation_vector(quat_multiply(f.quat_wxyz, q_inv)), f.p, [f.w]])
+                      for _, f in self.samples])
+        return t @ (y - y.mean(axis=0)) / den
+
+    def predict(self, now: float) -> tuple[TaskFrame, np.ndarray] | None:
+        """(the newest desired frame moved to ``now`` at the estimated velocity, that velocity), or None."""
+        if not self.samples:
+            return None
+        t_new, newest = self.samples[-1]
+        v = self.velocity()
+        if v is None or now - t_new > self.window + self.max_horizon:
+            return None
+        dt = min(max(now - t_new, 0.0), self.max_horizon)
+        q = quat_multiply(rotation_quat(v[:3] * dt), newest.quat_wxyz)
+        return TaskFrame(newest.p + v[3:6] * dt, q / np.linalg.norm(q), newest.w + v[6] * dt), v
 
 
 def gripper_velocities(frame: TaskFrame, psi_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -88,17 +168,20 @@ class TaskController:
         self.q_t_left = quat_multiply(q_inv, R2q(R_left))
         self.q_t_right = quat_multiply(q_inv, R2q(R_right))
 
-    def command(self, R_left, p_left, R_right, p_right, desired: TaskFrame) -> TaskCommand:
+    def command(self, R_left, p_left, R_right, p_right, desired: TaskFrame,
+                feed_forward: np.ndarray | None = None) -> TaskCommand:
+        """Eqs. 5-7; ``feed_forward`` (7,) is the desired frame's own velocity [omega; v; w_dot] (or None)."""
         if not self.ready:
             raise RuntimeError("capture() the gripper orientation offsets first")
         current = task_frame(p_left, p_right)
-        psi_dot = task_velocity(current, desired, self.gains)
+        psi_dot = task_velocity(current, desired, self.gains, feed_forward)
+        omega_ff = np.zeros(3) if feed_forward is None else feed_forward[:3]
         v_left, v_right = gripper_velocities(current, psi_dot)
         q_d_inv = quat_conj(desired.quat_wxyz)
         omegas = []
         for R, q_off in ((R_left, self.q_t_left), (R_right, self.q_t_right)):
             e = quat_multiply(quat_multiply(R2q(R), quat_conj(q_off)), q_d_inv)
-            omegas.append(-self.gains.keep_orientation * quat_error_term(e))
+            omegas.append(omega_ff - self.gains.keep_orientation * quat_error_term(e))
         e_frame = quat_multiply(current.quat_wxyz, q_d_inv)
         angle = 2.0 * float(np.arctan2(np.linalg.norm(e_frame[1:]), abs(e_frame[0])))
         return TaskCommand(v_left, v_right, omegas[0], omegas[1], psi_dot,

@@ -25,7 +25,7 @@ from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
 from bow_cloth_control.robot_state import RobotStateInput, zero_twist_stamped
-from bow_cloth_control.task_controller import TaskController, TaskGains
+from bow_cloth_control.task_controller import TargetPredictor, TaskController, TaskGains
 from bow_cloth_control.task_frame import TaskFrame, TaskFrameError, task_frame
 
 SCHEMA = (
@@ -37,6 +37,10 @@ SCHEMA = (
     Param("gain_position", 1.0, "K_t for the task frame's position (eq. 5)", "1/s", 1e-3, 100.0),
     Param("gain_width", 1.0, "K_t for the hand separation (eq. 5)", "1/s", 1e-3, 100.0),
     Param("gain_keep_orientation", 2.0, "K_E of the grippers' orientation law (eq. 7)", "1/s", 1e-3, 100.0),
+    Param("feed_forward", True, "add the desired frame's own velocity (estimated from its recent stamped samples) "
+          "to eq. 5 and extrapolate it from its camera stamp to now (beyond the paper)"),
+    Param("feed_forward_window", 0.3, "samples of the desired frame this recent estimate its velocity", "s",
+          0.05, 5.0),
     Param("max_linear_speed", 1.0, "gripper linear speed limit of the output", "m/s", 0.0, 10.0),
     Param("max_angular_speed", 2.0, "gripper angular speed limit of the output", "rad/s", 0.0, 20.0),
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
@@ -82,6 +86,7 @@ class TaskControllerNode(Node):
         self.state = RobotStateInput(self, p.input_timeout, self._reject)
         self._pair = ros_io.StampPair(self._on_desired)
         self.desired, self.t_desired = None, -math.inf
+        self.predictor = TargetPredictor(p.feed_forward_window, p.target_timeout)
         self.counts = {"ticks": 0, "zero_outputs": 0, "rejected": 0}
         self.mode, self.reason, self.last = "waiting", "", None
         self._tick_time = 0.0
@@ -94,7 +99,8 @@ class TaskControllerNode(Node):
         self.create_timer(1.0 / p.control_rate, self._tick)
         self.create_timer(p.diagnostics_period, self._publish_diagnostics)
         self.get_logger().info(f"task controller at {p.control_rate:g} Hz, K_t = ({p.gain_orientation}, "
-                               f"{p.gain_position}, {p.gain_width}), K_E = {p.gain_keep_orientation}")
+                               f"{p.gain_position}, {p.gain_width}), K_E = {p.gain_keep_orientation}, "
+                               f"feed-forward {'on' if p.feed_forward else 'off'}")
 
     def _reject(self, reason: str) -> None:
         self.counts["rejected"] += 1
@@ -106,8 +112,10 @@ class TaskControllerNode(Node):
             self.desired = desired_frame_from_msgs(f, h)
         except ros_io.RejectedInput as err:
             self.desired = None  # never act on an older target once a bad one came
+            self.predictor.reset()
             return self._reject(f"desired task frame rejected: {err}")
         self.t_desired = ros_io.time_from_msg(f.header.stamp)
+        self.predictor.add(self.t_desired, self.desired)
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -129,8 +137,13 @@ class TaskControllerNode(Node):
                               f"desired task frame is {now - self.t_desired:.3f} s old")
         q, base = state
         (R_l, p_l, _), (R_r, p_r, _) = self.kin.grippers(q, base)
-        cmd = self.controller.command(R_l, p_l, R_r, p_r, self.desired)
         p = self.params
+        desired, feed_forward = self.desired, None
+        if p.feed_forward:
+            predicted = self.predictor.predict(now)
+            if predicted is not None:
+                desired, feed_forward = predicted
+        cmd = self.controller.command(R_l, p_l, R_r, p_r, desired, feed_forward)
         for pub, v, w in ((self.pub_left, cmd.v_left, cmd.omega_left), (self.pub_right, cmd.v_right, cmd.omega_right)):
             msg = zero_twist_stamped(stamp, bow.FRAME_ODOM)
             v, w = clamp_norm(v, p.max_linear_speed), clamp_norm(w, p.max_angular_speed)

@@ -9,6 +9,8 @@ task_controller:
     gain_position: 1.0              # [1/s] K_t, task frame position
     gain_width: 1.0                 # [1/s] K_t, hand separation
     gain_keep_orientation: 2.0      # [1/s] K_E, gripper orientations (eq. 7)
+    feed_forward: true              # add the desired frame's estimated velocity to eq. 5 (beyond the paper)
+    feed_forward_window: 0.3        # [s] samples this recent estimate that velocity
     max_linear_speed: 1.0           # [m/s] per gripper
     max_angular_speed: 2.0          # [rad/s] per gripper
     diagnostics_period: 1.0         # [s]
