@@ -5,7 +5,9 @@ and ``/odom``; at ``control_rate`` (sim time) publishes ``/task_controller/{left
 (odom, one shared stamp) and ``/diagnostics``. At start it captures the grippers' orientation offsets
 q_RtRl, q_RtRr (eq. 7) from the first robot state. Robot state older than ``input_timeout``, a desired
 frame older than ``target_timeout`` (it carries its camera image's stamp), or rejected input makes the
-published twists zero in the same period.
+published twists zero in the same period. A tracking error that stays above ``give_up_*`` for
+``give_up_time`` latches the node in ``stopped`` (zero twists, diagnostics ERROR, the reason logged) until
+the error falls below half its limit: the robot stops instead of contorting when it cannot follow.
 
     ros2 run bow_cloth_control task_controller --ros-args --params-file config/task_controller.yaml
 """
@@ -41,6 +43,10 @@ SCHEMA = (
           "to eq. 5 and extrapolate it from its camera stamp to now (beyond the paper)"),
     Param("feed_forward_window", 0.3, "samples of the desired frame this recent estimate its velocity", "s",
           0.05, 5.0),
+    Param("give_up_position_error", 0.35, "a task-frame position error above this for give_up_time stops the "
+          "robot (it cannot follow: the person went where the robot cannot reach)", "m", 0.01, 10.0),
+    Param("give_up_orientation_error", 45.0, "the same for the task-frame orientation error", "deg", 1.0, 180.0),
+    Param("give_up_time", 1.0, "how long the error must stay above its limit (sim time)", "s", 0.0, 60.0),
     Param("max_linear_speed", 1.0, "gripper linear speed limit of the output", "m/s", 0.0, 10.0),
     Param("max_angular_speed", 2.0, "gripper angular speed limit of the output", "rad/s", 0.0, 20.0),
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
@@ -87,8 +93,10 @@ class TaskControllerNode(Node):
         self._pair = ros_io.StampPair(self._on_desired)
         self.desired, self.t_desired = None, -math.inf
         self.predictor = TargetPredictor(p.feed_forward_window, p.target_timeout)
-        self.counts = {"ticks": 0, "zero_outputs": 0, "rejected": 0}
+        self.counts = {"ticks": 0, "zero_outputs": 0, "rejected": 0, "give_ups": 0}
         self.mode, self.reason, self.last = "waiting", "", None
+        self.t_error_since = None  # sim time the error first exceeded its give-up limit
+        self.gave_up = ""  # the reason while latched in "stopped"
         self._tick_time = 0.0
         sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
         sub(bow.DESIRED_TASK_FRAME, lambda m: self._pair.put(0, m))
@@ -144,6 +152,8 @@ class TaskControllerNode(Node):
             if predicted is not None:
                 desired, feed_forward = predicted
         cmd = self.controller.command(R_l, p_l, R_r, p_r, desired, feed_forward)
+        if self._give_up(now, cmd):
+            return self._zero(stamp, self.gave_up, mode="stopped")
         for pub, v, w in ((self.pub_left, cmd.v_left, cmd.omega_left), (self.pub_right, cmd.v_right, cmd.omega_right)):
             msg = zero_twist_stamped(stamp, bow.FRAME_ODOM)
             v, w = clamp_norm(v, p.max_linear_speed), clamp_norm(w, p.max_angular_speed)
@@ -153,16 +163,44 @@ class TaskControllerNode(Node):
         self.mode, self.reason, self.last = "tracking", "", cmd
         self._tick_time = 0.9 * self._tick_time + 0.1 * (time.perf_counter() - t0)
 
-    def _zero(self, stamp, reason: str) -> None:
+    def _give_up(self, now: float, cmd) -> bool:
+        """Whether the error has been beyond its limit for give_up_time (latched until it halves)."""
+        p = self.params
+        ratio = max(cmd.position_error / p.give_up_position_error,
+                    math.degrees(cmd.orientation_error) / p.give_up_orientation_error)
+        if self.gave_up:
+            if ratio < 0.5:
+                self.get_logger().info("tracking error back within limits: following again")
+                self.gave_up, self.t_error_since = "", None
+                return False
+            return True
+        if ratio <= 1.0:
+            self.t_error_since = None
+            return False
+        if self.t_error_since is None:
+            self.t_error_since = now
+        if now - self.t_error_since < p.give_up_time:
+            return False
+        self.gave_up = (f"cannot follow: task frame {cmd.position_error:.3f} m / "
+                        f"{math.degrees(cmd.orientation_error):.1f} deg from the desired one for "
+                        f"{now - self.t_error_since:.2f} s (limits {p.give_up_position_error} m, "
+                        f"{p.give_up_orientation_error} deg)")
+        self.counts["give_ups"] += 1
+        self.last = cmd
+        self.get_logger().error(f"stopping the robot: {self.gave_up}")
+        return True
+
+    def _zero(self, stamp, reason: str, mode: str = "holding") -> None:
         for pub in (self.pub_left, self.pub_right):
             pub.publish(zero_twist_stamped(stamp, bow.FRAME_ODOM))
         self.counts["zero_outputs"] += 1
-        if self.mode != "holding":
+        if self.mode != mode and mode == "holding":
             self.get_logger().info(f"holding still: {reason}")
-        self.mode, self.reason = "holding", reason
+        self.mode, self.reason = mode, reason
 
     def _publish_diagnostics(self) -> None:
-        level = DiagnosticStatus.OK if self.mode == "tracking" else DiagnosticStatus.WARN
+        level = {"tracking": DiagnosticStatus.OK, "stopped": DiagnosticStatus.ERROR}.get(self.mode,
+                                                                                    DiagnosticStatus.WARN)
         message = self.mode + (f": {self.reason}" if self.reason else "")
         values = dict(self.counts, mode=self.mode, tick_us=f"{self._tick_time * 1e6:.0f}")
         if self.last is not None:

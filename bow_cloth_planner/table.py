@@ -125,20 +125,30 @@ class PoseTable:
     def load(cls, path: str | os.PathLike) -> "PoseTable":
         return cls(json.loads(Path(path).read_text()))
 
-    def lookup(self, w_h: float, alpha: float) -> tuple[RobotPose, bool]:
-        """(the interpolated optimum, whether the input was clamped to the table's edge)."""
-        if not (math.isfinite(w_h) and math.isfinite(alpha)):
-            raise ValueError("w_H and alpha must be finite")
+    def _cell(self, w_h: float, alpha: float):
         wc = min(max(w_h, self.w[0]), self.w[-1])
         ac = min(max(alpha, self.alpha[0]), self.alpha[-1])
-        clamped = wc != w_h or ac != alpha
         i = min(int(np.searchsorted(self.w, wc, side="right")) - 1, len(self.w) - 2)
         j = min(int(np.searchsorted(self.alpha, ac, side="right")) - 1, len(self.alpha) - 2)
         tw = (wc - self.w[i]) / (self.w[i + 1] - self.w[i])
         ta = (ac - self.alpha[j]) / (self.alpha[j + 1] - self.alpha[j])
-        v = ((1 - tw) * (1 - ta) * self.values[i, j] + tw * (1 - ta) * self.values[i + 1, j]
-             + (1 - tw) * ta * self.values[i, j + 1] + tw * ta * self.values[i + 1, j + 1])
-        return RobotPose(*v), clamped
+        weights = ((i, j, (1 - tw) * (1 - ta)), (i + 1, j, tw * (1 - ta)), (i, j + 1, (1 - tw) * ta),
+                   (i + 1, j + 1, tw * ta))
+        return weights, wc != w_h or ac != alpha
+
+    def optimum_V(self, w_h: float, alpha: float) -> float:
+        """V* of eq. 4 for this configuration, interpolated like the pose (clamped to the table's edge)."""
+        if not (math.isfinite(w_h) and math.isfinite(alpha)):
+            raise ValueError("w_H and alpha must be finite")
+        weights, _ = self._cell(w_h, alpha)
+        return float(sum(c * self.V[i, j] for i, j, c in weights))
+
+    def lookup(self, w_h: float, alpha: float) -> tuple[RobotPose, bool]:
+        """(the interpolated optimum, whether the input was clamped to the table's edge)."""
+        if not (math.isfinite(w_h) and math.isfinite(alpha)):
+            raise ValueError("w_H and alpha must be finite")
+        weights, clamped = self._cell(w_h, alpha)
+        return RobotPose(*sum(c * self.values[i, j] for i, j, c in weights)), clamped
 
 
 def level_frame(human: TaskFrame) -> tuple[np.ndarray, float]:

@@ -1,6 +1,9 @@
 """``bow-cloth``: the project's front door.
 
-    bow-cloth run [PATH] [--out DIR]    a simulated run that writes its plots and summary
+    bow-cloth run [PATH] [--all] [--out DIR]   the co-transport run: plots, summary and recording
+    bow-cloth results                   docs/results.md from the results of `run --all`
+    bow-cloth check                     bring-up check against a running robot (fake or real)
+    bow-cloth bringup                   the robot alone through a scripted motion (issue 2's demo)
     bow-cloth bench NAME                a benchmark; its last line is one JSON object of figures
     bow-cloth build-lookup              the optimal relative pose table of eq. 4
     bow-cloth plot-lookup               its pictures
@@ -22,14 +25,53 @@ def _prepare_environment() -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from bow_sim_bridge.cotransport import PATH_NAMES, RunConfig, run
+    from bow_sim_bridge.person import PathError, load_path
+
+    paths = list(PATH_NAMES) if args.all else [args.path]
+    for p in paths:
+        try:
+            load_path(p)
+        except PathError as err:
+            print(f"bow-cloth run: {err}", file=sys.stderr)
+            return 2
+    base = args.out or ("results" if args.all or args.path in PATH_NAMES else os.path.join("results", "run"))
+    status = 0
+    for p in paths:
+        out = os.path.join(base, p) if (args.all or not args.out) else base
+        try:
+            config = RunConfig(path=p, out=out, real_time_factor=args.real_time_factor, perception=args.perception,
+                               feed_forward=not args.no_feed_forward, processes=args.processes,
+                               duration=args.duration, domain_id=args.domain_id)
+        except ValueError as err:
+            print(f"bow-cloth run: {err}", file=sys.stderr)
+            return 2
+        summary = run(config)
+        expected = summary["completed"] if p != "rotate_in_place" else summary["task_controller_stopped"] is not None \
+            or summary["completed"]
+        if not (expected and summary["stopped_safely"]):
+            status = 1
+    return status
+
+
+def _bringup(args: argparse.Namespace) -> int:
     from bow_sim_bridge import bringup_demo
 
-    if args.path not in bringup_demo.PATHS:
-        print(f"bow-cloth run: unknown path '{args.path}' (known: {', '.join(bringup_demo.PATHS)})", file=sys.stderr)
-        return 2
-    summary = bringup_demo.run(args.path, args.out or os.path.join("results", args.path),
-                               real_time_factor=args.real_time_factor, domain_id=args.domain_id)
+    summary = bringup_demo.run("bringup", args.out, real_time_factor=args.real_time_factor, domain_id=args.domain_id)
     return 0 if summary["completed"] and summary["stopped_safely"] else 1
+
+
+def _results(args: argparse.Namespace) -> int:
+    from bow_sim_bridge.results_doc import write_results
+
+    print(write_results(args.results, args.out))
+    return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from bow_sim_bridge.bringup_check import check
+
+    return 0 if check(timeout=args.timeout, domain_id=args.domain_id) else 1
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -68,21 +110,46 @@ def _plot_lookup(args: argparse.Namespace) -> int:
 
 def parser() -> argparse.ArgumentParser:
     from bow_sim_bridge.bench import BENCHMARKS  # light: no rclpy or pybullet at import
-    from bow_sim_bridge.bringup_demo import PATHS
 
     p = argparse.ArgumentParser(prog="bow-cloth", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    run = sub.add_parser("run", help="run the fake BOW through a scripted scenario and write plots and a summary",
-                         description="Bring the fake BOW up in this process, run a scenario on sim time and write "
-                                     "summary.json, plots and a camera key frame to --out.")
-    run.add_argument("path", nargs="?", default=next(iter(PATHS)), help=f"scenario: {', '.join(PATHS)}")
+    run = sub.add_parser("run", help="the co-transport run: the whole graph carries the sheet with the person",
+                         description="Bring up fake BOW, hand extraction, pose lookup, task controller and whole-body "
+                                     "QP, let the simulated person walk PATH and write summary.json, strain.png, "
+                                     "paths.png, key frames and recording.mcap to --out.")
+    run.add_argument("path", nargs="?", default="backwards_turn",
+                     help="backwards_turn (default), forward_park, rotate_in_place or a path .yaml file")
+    run.add_argument("--all", action="store_true", help="run the three paper paths into --out/<path>")
     run.add_argument("--out", help="results folder (default: results/PATH)")
-    run.add_argument("--real-time-factor", type=float, default=1.0,
-                     help="sim seconds per wall second (default 1)")
-    run.add_argument("--domain-id", type=int, default=None,
-                     help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
+    run.add_argument("--processes", action="store_true",
+                     help="start every node as its own process, as `ros2 run` does (default: one process)")
+    run.add_argument("--perception", choices=("camera", "ground_truth"), default="camera",
+                     help="hands from the camera (default) or the person's true hands")
+    run.add_argument("--no-feed-forward", action="store_true", help="eq. 5 as in the paper, without feed-forward")
+    run.add_argument("--duration", type=float, default=None, help="sim seconds of the path to run (default: all)")
+    run.add_argument("--real-time-factor", type=float, default=1.0, help="sim seconds per wall second (default 1)")
+    run.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
     run.set_defaults(func=_run)
+
+    bringup = sub.add_parser("bringup", help="the fake BOW alone through a scripted drive, turn and arm motion",
+                             description="Issue 2's bring-up scenario: summary.json, bringup.png, camera.png.")
+    bringup.add_argument("--out", default="results/bringup")
+    bringup.add_argument("--real-time-factor", type=float, default=1.0)
+    bringup.add_argument("--domain-id", type=int, default=None)
+    bringup.set_defaults(func=_bringup)
+
+    results = sub.add_parser("results", help="write docs/results.md from the results of `run --all`",
+                             description="Compare the three runs in RESULTS with the paper, figure by figure.")
+    results.add_argument("--results", default="results", help="folder holding <path>/summary.json (default results)")
+    results.add_argument("--out", default="docs/results.md")
+    results.set_defaults(func=_results)
+
+    check = sub.add_parser("check", help="bring-up check of a running robot: topics, rates, joints, camera, clock",
+                           description="Listen to a running robot (fake BOW or real) and print a pass/fail list.")
+    check.add_argument("--timeout", type=float, default=5.0, help="seconds to listen (default 5)")
+    check.add_argument("--domain-id", type=int, default=None)
+    check.set_defaults(func=_check)
 
     bench = sub.add_parser("bench", help="run a benchmark; prints its figures as JSON on the last line",
                            description="Benchmarks: " + "; ".join(f"{k}: {v.__doc__.splitlines()[0]}"

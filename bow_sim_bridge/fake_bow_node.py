@@ -87,6 +87,8 @@ SCHEMA = (
     Param("glove_right_rgb", [0.7, 0.1, 0.8], "colour of the right glove", "0..1", 0.0, 1.0, length=3),
     Param("strain_rate", 60.0, "rate of /cloth/strain", "Hz", 1.0, 1000.0),
     Param("cloth_points_rate", 15.0, "rate of /cloth/points; 0 = off", "Hz", 0.0, 240.0),
+    Param("wait_for_nodes", "", "comma-separated node names that must be up before the clock starts (a "
+          "launched graph starts together); empty: start at once"),
     Param("markers_rate", 2.0, "rate of /cloth/markers (~20 ms each to build); 0 = off", "Hz", 0.0, 60.0),
 )
 
@@ -199,7 +201,11 @@ class FakeBow(Node):
             + (f"sheet at {p.cloth_rate:g} Hz, person path '{p.person_path or 'none'}', " if self.scene else "no sheet, ")
             + f"URDF {self.urdf_file}")
         self.context.on_shutdown(self._stop.set)
-        if autostart:
+        self._waiting_for = [n.strip().lstrip("/") for n in p.wait_for_nodes.split(",") if n.strip()]
+        if autostart and self._waiting_for:
+            self._wait_since = time.monotonic()
+            self._wait_timer = self.create_timer(0.1, self._check_nodes)
+        elif autostart:
             self.start()
 
     # --- commands (executor thread) ---------------------------------------------------------------
@@ -253,6 +259,17 @@ class FakeBow(Node):
     # --- the physics thread -----------------------------------------------------------------------
     def start(self) -> None:
         self._thread.start()
+
+    def _check_nodes(self) -> None:
+        """Wall-time timer: start the clock once every node in wait_for_nodes is in the graph."""
+        missing = sorted(set(self._waiting_for) - set(self.get_node_names()))
+        if not missing:
+            self.destroy_timer(self._wait_timer)
+            self.get_logger().info(f"all of {', '.join(self._waiting_for)} are up: starting the clock")
+            self.start()
+        else:
+            self.get_logger().info(f"waiting for {', '.join(missing)} before starting the clock",
+                                   throttle_duration_sec=5.0)
 
     def stop(self) -> None:
         """Stop stepping (the robot holds still); idempotent."""

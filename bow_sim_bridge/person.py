@@ -185,6 +185,20 @@ def parse_path(data: dict, source: str = "path") -> PersonPath:
     return PersonPath(name, tuple(segments), tuple(obstacles), str(description))
 
 
+def path_to_yaml(path: PersonPath, until: float | None = None) -> dict:
+    """The YAML form of ``path`` (as :func:`parse_path` reads it), cut at path time ``until`` if given: the
+    person stands still from then on."""
+    segments = []
+    for s in path.segments:
+        if until is not None and s.start >= until:
+            break
+        segments.append({"from": s.start, "until": s.end if until is None else min(s.end, until),
+                         "forward": s.forward, "lateral": s.lateral, "turn_deg_s": math.degrees(s.turn),
+                         "phase": s.phase})
+    return {"name": path.name, "description": path.description, "segments": segments,
+            "obstacles": [{"center": list(o.center), "size": list(o.size)} for o in path.obstacles]}
+
+
 def load_path(name_or_file: str) -> PersonPath:
     """A library path by name, or a path from a YAML file."""
     if name_or_file in PATHS:

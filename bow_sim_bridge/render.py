@@ -78,7 +78,10 @@ def _serve(fd: int) -> None:
         copy = RenderCopy(conn.recv())
         conn.send("ready")
         while True:
-            snap = conn.recv()
+            try:
+                snap = conn.recv()
+            except (EOFError, ConnectionResetError):
+                break  # the parent is gone (or closed without a goodbye): nothing left to render for
             if snap is None:
                 break
             rgb, depth = copy.render(snap)

@@ -38,3 +38,4 @@ fake_bow:
     strain_rate: 60.0              # [Hz] /cloth/strain and the ground truth of the person
     cloth_points_rate: 15.0        # [Hz] /cloth/points
     markers_rate: 2.0              # [Hz] /cloth/markers
+    wait_for_nodes: ""              # comma-separated node names to wait for before the clock starts

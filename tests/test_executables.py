@@ -26,7 +26,7 @@ from conftest import spin_until
 
 PACKAGES = ("bow_cloth_perception", "bow_cloth_planner", "bow_cloth_control", "bow_sim_bridge")
 # package -> {node executable: node name} (later issues add theirs here)
-EXECUTABLES = {"bow_sim_bridge": {"fake_bow": "fake_bow"},
+EXECUTABLES = {"bow_sim_bridge": {"fake_bow": "fake_bow", "ground_truth_hands": "ground_truth_hands"},
                "bow_cloth_perception": {"hand_extraction": "hand_extraction"},
                "bow_cloth_control": {"task_controller": "task_controller", "wholebody_qp": "wholebody_qp"},
                "bow_cloth_planner": {"pose_lookup": "pose_lookup"}}

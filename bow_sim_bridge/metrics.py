@@ -1,0 +1,300 @@
+"""The metrics of a co-transport run, from what its topics carried (pure: numpy arrays in, a dict out).
+
+:class:`RunTrace` holds the time series a run's monitor collected; :func:`compute` turns them into the
+``summary.json`` figures, over the whole run and per path phase:
+
+- strain V(p) (eq. 3) and its ratio to the lookup's optimum V* for the person's *true* configuration
+  (hand separation and tilt from the ground truth, interpolated in the pose table);
+- robot task-frame tracking error against psi_R^d computed from the ground-truth hands through the same
+  table (so it contains the perception's latency and error as the robot experiences them), and against the
+  desired frame the controller actually received;
+- hand-extraction error against ground truth at the camera stamps;
+- share of the grippers' linear motion done by the base vs the arms (|J_base u_base| vs |J_arm u_arm|);
+- joint-limit margin; end-to-end latency from a camera image to the first base command after it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bow_cloth_control.quaternions import quat_conj, quat_multiply
+from bow_cloth_control.task_frame import TaskFrame, task_frame
+
+
+@dataclass
+class Series:
+    """Rows appended as they arrive; ``array()`` stacks them."""
+
+    rows: list = field(default_factory=list)
+
+    def add(self, *values) -> None:
+        self.rows.append(np.hstack([np.asarray(v, dtype=float).ravel() for v in values]))
+
+    def array(self, width: int) -> np.ndarray:
+        return np.array(self.rows) if self.rows else np.zeros((0, width))
+
+
+@dataclass
+class RunTrace:
+    strain: Series = field(default_factory=Series)  # t, V, max stretch, min stretch
+    gt_hands: Series = field(default_factory=Series)  # t, left (3), right (3)
+    gt_person: Series = field(default_factory=Series)  # t, x, y, theta
+    hands: Series = field(default_factory=Series)  # t (image stamp), left (3), right (3): perception
+    desired: Series = field(default_factory=Series)  # t stamp, t arrival, p (3), q wxyz (4), w
+    joints: Series = field(default_factory=Series)  # t, q (14), qd (14)
+    odom: Series = field(default_factory=Series)  # t, x, y, theta, v, omega
+    twist_arrivals: Series = field(default_factory=Series)  # t arrival of the task controller's left twist
+    cmd_vel: Series = field(default_factory=Series)  # t arrival, v, omega
+
+    WIDTHS = {"strain": 4, "gt_hands": 7, "gt_person": 4, "hands": 7, "desired": 10, "joints": 29, "odom": 6,
+              "twist_arrivals": 1, "cmd_vel": 3}
+
+    def arrays(self) -> dict:
+        return {k: getattr(self, k).array(w) for k, w in self.WIDTHS.items()}
+
+
+def trace_from_recording(path, keyframe_times=()) -> tuple[RunTrace, dict, tuple | None]:
+    """(the series, key frames {t: {"image": (t, rgb), "points": (t, fields)}}, the person's first pose) from a
+    run's MCAP recording. Arrival times are the recording's log times (the recorder's sim clock)."""
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+
+    from bow_cloth_control import interface as bow
+    from bow_cloth_control import ros_io
+
+    classes = {t.name: ros_io.msg_class(t) for t in bow.TOPICS}
+    wanted = {bow.CLOTH_STRAIN.name, bow.GT_HANDS.name, bow.GT_PERSON_POSE.name, bow.HUMAN_HANDS.name,
+              bow.DESIRED_TASK_FRAME.name, bow.DESIRED_HANDS.name, bow.JOINT_STATES.name, bow.ODOM.name,
+              bow.LEFT_GRIPPER_TWIST.name, bow.CMD_VEL.name, bow.COLOR_IMAGE.name, bow.CLOTH_POINTS.name}
+    tr = RunTrace()
+    keyframes = {t: {} for t in keyframe_times}
+    first_person, index, desired_pose, desired_w = None, None, {}, {}
+    stamp = lambda m: ros_io.time_from_msg(m.header.stamp)
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=sorted(wanted), log_time_order=True):
+            topic, arrival = channel.topic, message.log_time * 1e-9
+            if topic in (bow.COLOR_IMAGE.name, bow.CLOTH_POINTS.name):
+                slots = [s for tk, s in keyframes.items() if arrival >= tk and topic not in s]
+                if not slots:
+                    continue
+            m = deserialize_message(message.data, classes[topic])
+            if topic == bow.CLOTH_STRAIN.name:
+                tr.strain.add(stamp(m), m.vector.x, m.vector.y, m.vector.z)
+            elif topic == bow.GT_HANDS.name and len(m.poses) == 2:
+                tr.gt_hands.add(stamp(m), *(ros_io.position_from_msg(p) for p in m.poses))
+            elif topic == bow.GT_PERSON_POSE.name:
+                q = m.pose.orientation
+                row = (stamp(m), m.pose.position.x, m.pose.position.y, 2 * math.atan2(q.z, q.w))
+                tr.gt_person.add(*row)
+                first_person = first_person or row
+            elif topic == bow.HUMAN_HANDS.name and len(m.poses) == 2:
+                tr.hands.add(stamp(m), *(ros_io.position_from_msg(p) for p in m.poses))
+            elif topic == bow.DESIRED_TASK_FRAME.name:
+                o = m.pose.orientation
+                desired_pose[stamp(m)] = (arrival, ros_io.position_from_msg(m.pose), [o.w, o.x, o.y, o.z])
+            elif topic == bow.DESIRED_HANDS.name and len(m.poses) == 2:
+                a, b = (ros_io.position_from_msg(p) for p in m.poses)
+                desired_w[stamp(m)] = float(np.linalg.norm(a - b))
+            elif topic == bow.JOINT_STATES.name:
+                if index is None:
+                    index = [list(m.name).index(j) for j in bow.ARM_JOINTS]
+                pos, vel = np.asarray(m.position), np.asarray(m.velocity)
+                tr.joints.add(stamp(m), pos[index], vel[index] if len(vel) == len(pos) else np.zeros(len(index)))
+            elif topic == bow.ODOM.name:
+                q = m.pose.pose.orientation
+                tr.odom.add(stamp(m), m.pose.pose.position.x, m.pose.pose.position.y, 2 * math.atan2(q.z, q.w),
+                            m.twist.twist.linear.x, m.twist.twist.angular.z)
+            elif topic == bow.LEFT_GRIPPER_TWIST.name:
+                tr.twist_arrivals.add(arrival)
+            elif topic == bow.CMD_VEL.name:
+                tr.cmd_vel.add(arrival, m.twist.linear.x, m.twist.angular.z)
+            elif topic == bow.COLOR_IMAGE.name:
+                for s in slots:
+                    s[topic] = True
+                    s["image"] = (stamp(m), ros_io.image_from_msg(m).copy())
+            elif topic == bow.CLOTH_POINTS.name:
+                for s in slots:
+                    s[topic] = True
+                    s["points"] = (stamp(m), {k: v.copy() for k, v in ros_io.point_cloud_from_msg(m).items()})
+    for t in sorted(desired_pose):
+        if t in desired_w:
+            arrival, p, q = desired_pose[t]
+            tr.desired.add(t, arrival, p, q, desired_w[t])
+    return tr, keyframes, first_person
+
+
+def _stats(x: np.ndarray) -> dict:
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"mean": None, "max": None, "rms": None, "n": 0}
+    return {"mean": float(np.mean(x)), "max": float(np.max(x)), "rms": float(np.sqrt(np.mean(x ** 2))),
+            "n": int(x.size)}
+
+
+def _interp_rows(t_query: np.ndarray, t: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Linear interpolation of each column of ``rows`` (n, k) sampled at ``t`` onto ``t_query``."""
+    return np.column_stack([np.interp(t_query, t, rows[:, j]) for j in range(rows.shape[1])])
+
+
+def human_frames(hands: np.ndarray) -> list[TaskFrame | None]:
+    out = []
+    for row in hands:
+        try:
+            out.append(task_frame(row[1:4], row[4:7]))
+        except ValueError:
+            out.append(None)
+    return out
+
+
+def quat_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle [rad] of the rotation between two unit quaternions (short way; exact near zero)."""
+    e = quat_multiply(a, quat_conj(b))
+    return 2.0 * math.atan2(float(np.linalg.norm(e[1:])), abs(float(e[0])))
+
+
+def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, float, float]],
+            start_delay: float) -> dict:
+    """All metrics; ``phases`` are (name, start, end) in sim time; ``limits`` has ``lower``/``upper`` (14,)."""
+    from bow_cloth_planner.table import desired_robot_frame, level_frame
+
+    a = trace.arrays()
+    out: dict = {}
+
+    # --- strain and its optimum for the true human configuration ---------------------------------
+    s, g = a["strain"], a["gt_hands"]
+    v_opt = np.full(len(s), np.nan)
+    if len(g):
+        gi = _interp_rows(s[:, 0], g[:, 0], g[:, 1:]) if len(s) else np.zeros((0, 6))
+        for k, row in enumerate(gi):
+            try:
+                human = task_frame(row[:3], row[3:])
+            except ValueError:
+                continue
+            _, alpha = level_frame(human)
+            v_opt[k] = table.optimum_V(human.w, alpha)
+    ratio = s[:, 1] / v_opt if len(s) else np.zeros(0)
+    series = {"t": s[:, 0] if len(s) else np.zeros(0), "V": s[:, 1] if len(s) else np.zeros(0),
+              "V_opt": v_opt, "ratio": ratio, "max_stretch": s[:, 2] if len(s) else np.zeros(0)}
+
+    # --- tracking: the robot's task frame at every joint state ------------------------------------
+    j, o = a["joints"], a["odom"]
+    n = min(len(j), len(o))
+    j, o = j[:n], o[:n]
+    track = np.full((n, 6), np.nan)  # pos err, ori err, width err (vs GT-derived psi_R^d); the same vs received
+    base_arm = np.zeros((n, 2))
+    grippers = np.full((n, 6), np.nan)
+    d = a["desired"]
+    gt_at_j = _interp_rows(j[:, 0], g[:, 0], g[:, 1:]) if len(g) and n else np.zeros((n, 6))
+    for k in range(n):
+        q, qd = j[k, 1:15], j[k, 15:29]
+        base = tuple(o[k, 1:4])
+        (R_l, p_l, J_l), (R_r, p_r, J_r) = kinematics.grippers(q, base)
+        grippers[k] = np.concatenate([p_l, p_r])
+        current = task_frame(p_l, p_r)
+        u_base = o[k, 4:6]
+        for J in (J_l, J_r):
+            base_arm[k, 0] += float(np.linalg.norm(J[3:, 14:] @ u_base))
+            base_arm[k, 1] += float(np.linalg.norm(J[3:, :14] @ qd))
+        if len(g) and j[k, 0] >= g[0, 0]:
+            try:
+                human = task_frame(gt_at_j[k, :3], gt_at_j[k, 3:])
+                want, _ = desired_robot_frame(human, table)
+                track[k, :3] = (np.linalg.norm(current.p - want.p), quat_angle(current.quat_wxyz, want.quat_wxyz),
+                                abs(current.w - want.w))
+            except ValueError:
+                pass
+        if len(d):
+            i = int(np.searchsorted(d[:, 1], j[k, 0], side="right")) - 1  # the newest received by then
+            if i >= 0:
+                got = TaskFrame(d[i, 2:5], d[i, 5:9], d[i, 9])
+                track[k, 3:] = (np.linalg.norm(current.p - got.p), quat_angle(current.quat_wxyz, got.quat_wxyz),
+                                abs(current.w - got.w))
+    series.update(t_robot=j[:, 0] if n else np.zeros(0), tracking=track, grippers=grippers, base=o[:, 1:4],
+                  base_arm=base_arm)
+
+    margin = (np.minimum(j[:, 1:15] - limits.lower, limits.upper - j[:, 1:15]) if n else np.zeros((0, 14)))
+    out["joint_limit_margin_min_rad"] = float(np.min(margin)) if n else None
+    if n:
+        worst = np.unravel_index(np.argmin(margin), margin.shape)
+        out["joint_limit_margin_min_at"] = {"t_s": float(j[worst[0], 0]), "joint": int(worst[1])}
+
+    # --- perception error ----------------------------------------------------------------------------
+    h = a["hands"]
+    hand_err = np.full(len(h), np.nan)
+    if len(h) and len(g):
+        gh = _interp_rows(h[:, 0], g[:, 0], g[:, 1:])
+        ok = (h[:, 0] >= g[0, 0]) & (h[:, 0] <= g[-1, 0])
+        e = np.concatenate([np.linalg.norm(h[:, 1:4] - gh[:, :3], axis=1),
+                            np.linalg.norm(h[:, 4:7] - gh[:, 3:], axis=1)])
+        hand_err = np.where(np.concatenate([ok, ok]), e, np.nan)
+    out["hand_error_m_rms"] = _stats(hand_err)["rms"]
+    out["hand_error_m_max"] = _stats(hand_err)["max"]
+
+    # --- latency: camera image -> desired frame arrival -> first base command after it --------------
+    lat_frame = d[:, 1] - d[:, 0] if len(d) else np.zeros(0)
+    cmd = a["cmd_vel"]
+    lat_cmd = []
+    tw = a["twist_arrivals"][:, 0] if len(a["twist_arrivals"]) else np.zeros(0)
+    if len(d) and len(cmd) and len(tw):
+        for ts, ta in d[:, :2]:
+            i = np.searchsorted(tw, ta, side="left")
+            if i >= len(tw):
+                continue
+            k = np.searchsorted(cmd[:, 0], tw[i], side="left")
+            if k < len(cmd):
+                lat_cmd.append(cmd[k, 0] - ts)
+    out["latency_s"] = {
+        "image_to_desired_frame_median": _median(lat_frame), "image_to_desired_frame_p95": _pct(lat_frame, 95),
+        "image_to_base_command_median": _median(np.array(lat_cmd)),
+        "image_to_base_command_p95": _pct(np.array(lat_cmd), 95)}
+
+    # --- whole run and per phase ----------------------------------------------------------------------
+    def window(t0: float, t1: float) -> dict:
+        ms = (series["t"] >= t0) & (series["t"] < t1)
+        mr = (series["t_robot"] >= t0) & (series["t_robot"] < t1)
+        ba = base_arm[mr].sum(axis=0)
+        V, r = series["V"][ms], ratio[ms]
+        return {
+            "strain": {"mean": _f(np.mean(V)) if V.size else None, "max": _f(np.max(V)) if V.size else None,
+                       "optimum_mean": _f(np.nanmean(v_opt[ms])) if np.any(np.isfinite(v_opt[ms])) else None,
+                       "ratio_to_optimum_mean": _f(np.nanmean(r)) if np.any(np.isfinite(r)) else None,
+                       "ratio_to_optimum_max": _f(np.nanmax(r)) if np.any(np.isfinite(r)) else None,
+                       "max_stretch": _f(np.max(series["max_stretch"][ms])) if V.size else None},
+            "tracking_error": _tracking(track[mr]),
+            "base_share_of_gripper_motion": _f(ba[0] / ba.sum()) if ba.sum() > 1e-9 else None,
+        }
+
+    t_end = max(series["t"][-1] if len(series["t"]) else 0.0, series["t_robot"][-1] if n else 0.0)
+    whole = window(-math.inf, math.inf)
+    out["strain"] = whole["strain"]
+    out["strain_after_start"] = window(start_delay, math.inf)["strain"]
+    out["tracking_error"] = whole["tracking_error"]
+    out["base_share_of_gripper_motion"] = whole["base_share_of_gripper_motion"]
+    out["phases"] = [dict(name=name, start_s=t0, end_s=min(t1, t_end), **window(t0, t1))
+                     for name, t0, t1 in phases if t0 < t_end]
+    return out, series
+
+
+def _tracking(track: np.ndarray) -> dict:
+    names = ("position_m", "orientation_rad", "width_m")
+    out = {}
+    for k, name in enumerate(names):
+        st = _stats(track[:, k]) if len(track) else _stats(np.zeros(0))
+        sr = _stats(track[:, 3 + k]) if len(track) else _stats(np.zeros(0))
+        out[name] = {"mean": st["mean"], "max": st["max"], "rms": st["rms"]}
+        out[f"{name}_vs_received"] = {"mean": sr["mean"], "max": sr["max"], "rms": sr["rms"]}
+    return out
+
+
+def _f(x) -> float | None:
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
+def _median(x: np.ndarray):
+    return float(np.median(x)) if x.size else None
+
+
+def _pct(x: np.ndarray, q: float):
+    return float(np.percentile(x, q)) if x.size else None

@@ -1,0 +1,112 @@
+"""The main job end to end: the whole graph carries the sheet with the simulated person (short runs).
+
+One camera run in this process is the reference; a run with ground-truth perception, one at another
+real-time factor and one with every node in its own process (``ros2 run``-style, over loopback DDS)
+must give the same metrics within tolerance. Everything asserted comes from the sim's ground truth or
+from an independent recomputation, not from the controllers' own reports.
+"""
+import json
+import math
+import shutil
+
+import domain_coordinator
+import numpy as np
+import pytest
+
+from bow_sim_bridge.cotransport import RunConfig, run
+from bow_sim_bridge.metrics import trace_from_recording
+from bow_sim_bridge.recording import RecordingError, check_recording
+
+SHORT = dict(path="backwards_turn", start_delay=2.0, duration=3.0, tail=0.5, quiet=True, keyframes=(1.0,))
+
+
+def _run(tmp_path_factory, name, **kw):
+    with domain_coordinator.domain_id() as domain:
+        out = tmp_path_factory.mktemp(name)
+        return run(RunConfig(out=str(out), domain_id=domain, **{**SHORT, **kw})), out
+
+
+@pytest.fixture(scope="module")
+def camera_run(tmp_path_factory):
+    return _run(tmp_path_factory, "camera")
+
+
+@pytest.fixture(scope="module")
+def ground_truth_run(tmp_path_factory):
+    return _run(tmp_path_factory, "ground_truth", perception="ground_truth")
+
+
+def _final_base(out):
+    trace, _, _ = trace_from_recording(out / "recording.mcap")
+    return trace.arrays()["odom"][-1, 1:4]
+
+
+def test_short_run_follows_the_person_and_holds_the_sheet(camera_run):
+    s, out = camera_run
+    assert s["completed"] and s["stopped_safely"], s["reason"]
+    assert s["sheet_held"]
+    assert s["qp_failures"] == 0
+    assert s["joint_limit_margin_min_rad"] > 0.0
+    assert s["strain"]["max"] < 0.1  # a sheet pulled apart or exploded has V of order 1
+    assert s["strain"]["ratio_to_optimum_mean"] < 40.0
+    assert s["hand_error_m_rms"] < 0.02
+    assert s["tracking_error"]["position_m"]["mean"] < 0.05
+    trace, keyframes, first_person = trace_from_recording(out / "recording.mcap")
+    a = trace.arrays()
+    # the robot followed: the base moved as far as the person did (backing up at 0.25 m/s for 3 s)
+    person = a["gt_person"]
+    walked = np.hypot(*(person[-1, 1:3] - person[0, 1:3]))
+    moved = np.hypot(*(a["odom"][-1, 1:3] - a["odom"][0, 1:3]))
+    assert walked == pytest.approx(0.75, abs=0.02)
+    assert moved == pytest.approx(walked, abs=0.1)
+    # the robot is at rest after the controllers stopped, by the sim's own joint states
+    assert np.all(a["joints"][-1, 15:] == 0.0) and np.all(a["odom"][-1, 4:] == 0.0)
+    for name in ("summary.json", "strain.png", "paths.png", "keyframe_01.0s.png", "recording.mcap"):
+        assert (out / name).stat().st_size > 0, name
+    assert json.loads((out / "summary.json").read_text())["path"] == "backwards_turn"
+    for key in ("path", "completed", "stopped_safely", "reason", "sim_time_s", "wall_time_s", "real_time_factor",
+                "strain", "tracking_error", "hand_error_m_rms", "joint_limit_margin_min_rad", "qp_failures", "phases"):
+        assert key in s
+    assert [p["name"] for p in s["phases"]][:2] == ["settle", "back up"]
+
+
+def test_recording_is_complete_and_a_truncated_one_is_reported(camera_run, tmp_path):
+    s, out = camera_run
+    info = check_recording(out / "recording.mcap")
+    assert info.topics["/clock"] > 0 and info.topics["/joint_states"] > 0 and info.topics["/cmd_vel"] > 0
+    assert info.topics["/head_camera/color/image_raw"] > 0
+    data = (out / "recording.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(RecordingError):
+        check_recording(cut)
+
+
+def test_ground_truth_perception_gives_the_same_control_metrics(camera_run, ground_truth_run):
+    cam, gt = camera_run[0], ground_truth_run[0]
+    assert gt["completed"] and gt["stopped_safely"]
+    assert gt["hand_error_m_rms"] == pytest.approx(0.0, abs=1e-9)  # the ground truth is the truth
+    e_cam, e_gt = cam["tracking_error"]["position_m"]["mean"], gt["tracking_error"]["position_m"]["mean"]
+    assert abs(e_cam - e_gt) < 0.015
+    assert np.linalg.norm(_final_base(camera_run[1])[:2] - _final_base(ground_truth_run[1])[:2]) < 0.03
+
+
+def test_results_do_not_depend_on_the_real_time_factor(ground_truth_run, tmp_path_factory):
+    slow, out = _run(tmp_path_factory, "slow", perception="ground_truth", real_time_factor=0.1)
+    fast = ground_truth_run[0]
+    assert slow["real_time_factor"] < 0.12 and fast["real_time_factor"] > 1.5 * slow["real_time_factor"]
+    assert np.linalg.norm(_final_base(out)[:2] - _final_base(ground_truth_run[1])[:2]) < 0.02
+    assert slow["strain"]["mean"] == pytest.approx(fast["strain"]["mean"], rel=0.3)
+    assert slow["tracking_error"]["position_m"]["mean"] == pytest.approx(
+        fast["tracking_error"]["position_m"]["mean"], abs=0.01)
+
+
+def test_separate_processes_give_the_same_run(ground_truth_run, tmp_path_factory):
+    procs, out = _run(tmp_path_factory, "processes", perception="ground_truth", processes=True)
+    assert procs["completed"] and procs["stopped_safely"], procs["reason"]
+    assert procs["mode"] == "processes"
+    assert set(procs["cpu_share"]) >= {"fake_bow", "ground_truth_hands", "pose_lookup", "task_controller",
+                                       "wholebody_qp"}
+    assert np.linalg.norm(_final_base(out)[:2] - _final_base(ground_truth_run[1])[:2]) < 0.03
+    assert procs["tracking_error"]["position_m"]["mean"] == pytest.approx(
+        ground_truth_run[0]["tracking_error"]["position_m"]["mean"], abs=0.015)
