@@ -62,8 +62,10 @@ def _bringup(args: argparse.Namespace) -> int:
 
 
 def _results(args: argparse.Namespace) -> int:
-    from bow_sim_bridge.results_doc import write_results
+    from bow_sim_bridge.results_doc import run_all, write_results
 
+    if args.run:
+        run_all(args.results)
     print(write_results(args.results, args.out))
     return 0
 
@@ -143,6 +145,8 @@ def parser() -> argparse.ArgumentParser:
                              description="Compare the three runs in RESULTS with the paper, figure by figure.")
     results.add_argument("--results", default="results", help="folder holding <path>/summary.json (default results)")
     results.add_argument("--out", default="docs/results.md")
+    results.add_argument("--run", action="store_true", help="make the runs first (the three paths and two "
+                         "comparisons of the backwards turn; ~15 min)")
     results.set_defaults(func=_results)
 
     check = sub.add_parser("check", help="bring-up check of a running robot: topics, rates, joints, camera, clock",

@@ -350,12 +350,18 @@ def run(config: RunConfig) -> dict:
     j, o = trace["joints"], trace["odom"]
     at_rest = bool(len(j) and len(o) and j[-1, 0] > t_stop + 0.5 and np.all(j[-1, 15:29] == 0.0)
                    and o[-1, 4] == 0.0 and o[-1, 5] == 0.0)
+    max_stretch = figures["strain"]["max_stretch"]
+    # the grippers and hands pin their patches of the sheet, so it cannot slip out; "held" means no link of
+    # the mesh ever stretched to twice its rest length (a sheet torn apart, or a robot that ran off)
+    sheet_held = bool(max_stretch is not None and max_stretch < 2.0)
+    if completed and not sheet_held:
+        reason = f"path '{config.path}' ran to its end but the sheet was pulled apart (max stretch {max_stretch:.2f})"
     qp = statuses.get("wholebody_qp: whole-body QP", (None, "", {}))[2]
     qp_failures = int(qp.get("qp_failures", -1)) if qp else None
     sim_time = float(j[-1, 0]) if len(j) else 0.0
     summary = {
         "path": config.path,
-        "completed": completed and bool(len(j)),
+        "completed": completed and bool(len(j)) and sheet_held,
         "stopped_safely": at_rest,
         "reason": reason + ("; then the robot came to rest on the fake BOW's command timeouts" if at_rest
                             else "; the robot did NOT come to rest after the controllers stopped"),
@@ -366,9 +372,7 @@ def run(config: RunConfig) -> dict:
         "mode": "processes" if config.processes else "one process",
         "perception": config.perception,
         "feed_forward": config.feed_forward,
-        # the grippers and hands pin their patches of the sheet, so it cannot slip out; "held" means no link of
-        # the mesh ever stretched to twice its rest length (a sheet torn apart, or a robot that ran off)
-        "sheet_held": bool(figures["strain"]["max_stretch"] is not None and figures["strain"]["max_stretch"] < 2.0),
+        "sheet_held": sheet_held,
         "qp_failures": qp_failures,
         "qp_relaxed": int(qp.get("qp_relaxed", 0)) if qp else None,
         "task_controller_stopped": (None if not monitor.task_stopped else
