@@ -46,6 +46,8 @@ SCHEMA = (
     Param("depth_max", 4.0, "farthest valid depth", "m", 0.1, 20.0),
     Param("sync_slop", 0.02, "largest stamp difference of a colour/depth pair", "s", 0.0, 1.0),
     Param("max_dropout", 0.5, "a hand unseen this long is lost", "s", 0.0, 10.0),
+    Param("pair_timeout", 3.0, "a hidden hand is placed at its last seen offset from the other for this long "
+          "after both were last measured; 0: off", "s", 0.0, 30.0),
     Param("gate", 0.3, "a measurement this far from the prediction is an outlier", "m", 0.01, 10.0),
     Param("measurement_noise", 0.005, "position noise of a detection", "m", 1e-5, 1.0),
     Param("accel_noise", 2.0, "hand acceleration noise of the constant-velocity model", "m/s^2", 1e-3, 100.0),
@@ -67,6 +69,7 @@ class HandExtractionParams:
     depth_max: float
     sync_slop: float
     max_dropout: float
+    pair_timeout: float
     gate: float
     measurement_noise: float
     accel_noise: float
@@ -145,7 +148,8 @@ class HandExtraction(Node):
         self.head_pan = PoseHistory()
         self._colour, self._depth = deque(maxlen=8), deque(maxlen=8)
         self._info = None
-        self.counts = {"frames": 0, "detected_left": 0, "detected_right": 0, "published": 0, "rejected": 0,
+        self._pair = None  # (t, right - left) when both hands were last measured
+        self.counts = {"paired": 0, "frames": 0, "detected_left": 0, "detected_right": 0, "published": 0, "rejected": 0,
                        "no_robot_state": 0}
         self.last_reason = ""
         self._latency = deque(maxlen=100)  # wall time from image arrival to publication [s]
@@ -240,14 +244,26 @@ class HandExtraction(Node):
                 track.predict(t)
         self._process.append(time.perf_counter() - t0)
         left, right = self.tracks["left"].estimate(), self.tracks["right"].estimate()
-        if left is None or right is None:
+        p_left, p_right = (None if e is None else e.position for e in (left, right))
+        if p_left is not None and p_right is not None and not (left.bridged or right.bridged):
+            self._pair = (t, p_right - p_left)  # the hands' offset while both are seen
+        elif (p_left is None) != (p_right is None) and self._pair is not None \
+                and t - self._pair[0] <= self.params.pair_timeout:
+            # one glove hidden (an arm in front of it): the person holds the sheet with a steady grip, so the
+            # hidden hand keeps its last seen offset from the one still tracked
+            if p_left is None:
+                p_left = p_right - self._pair[1]
+            else:
+                p_right = p_left + self._pair[1]
+            self.counts["paired"] += 1
+        if p_left is None or p_right is None:
             return
         try:
-            frame = task_frame(left.position, right.position)
+            frame = task_frame(p_left, p_right)
         except TaskFrameError as err:
             return self._reject(f"no task frame: {err}")
         stamp = colour_msg.header.stamp
-        hands = PoseArray(poses=[ros_io.pose_msg(left.position), ros_io.pose_msg(right.position)])
+        hands = PoseArray(poses=[ros_io.pose_msg(p_left), ros_io.pose_msg(p_right)])
         hands.header.stamp, hands.header.frame_id = stamp, bow.FRAME_ODOM
         q = frame.quat_wxyz
         pose = PoseStamped(pose=ros_io.pose_msg(frame.p, (q[1], q[2], q[3], q[0])))

@@ -5,9 +5,9 @@ task_controller:
     control_rate: 100.0             # [Hz] sim time
     input_timeout: 0.1              # [s] older joint_states / odom -> zero twists
     target_timeout: 0.3             # [s] older desired frame (stamped with its camera image) -> zero twists
-    gain_orientation: 1.0           # [1/s] K_t, task frame orientation (eq. 5)
-    gain_position: 1.0              # [1/s] K_t, task frame position
-    gain_width: 1.0                 # [1/s] K_t, hand separation
+    gain_orientation: 3.0           # [1/s] K_t, task frame orientation (eq. 5)
+    gain_position: 3.0              # [1/s] K_t, task frame position
+    gain_width: 3.0                 # [1/s] K_t, hand separation
     gain_keep_orientation: 2.0      # [1/s] K_E, gripper orientations (eq. 7)
     feed_forward: true              # add the desired frame's estimated velocity to eq. 5 (beyond the paper)
     feed_forward_window: 0.3        # [s] samples this recent estimate that velocity

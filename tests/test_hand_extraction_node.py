@@ -136,10 +136,14 @@ def test_bad_input_is_rejected_and_counted(ros_context, executor):
     assert np.linalg.norm(est[0] - LEFT) < 5e-3 and np.linalg.norm(est[1] - RIGHT) < 5e-3
 
 
-def test_a_glove_leaving_the_view_is_reported_lost(ros_context, executor):
+@pytest.mark.parametrize("pair_timeout", [0.0, 3.0])
+def test_a_glove_leaving_the_view_is_reported_lost(ros_context, executor, pair_timeout):
+    """Lost after max_dropout; without pairing nothing more is published, with it the hidden hand keeps its
+    last seen offset from the tracked one (the gloves here stand still: it is exactly where it was)."""
     ex, add = executor
     node = add(HandExtraction(context=ros_context, parameter_overrides=[
-        Parameter("max_dropout", value=0.3), Parameter("diagnostics_period", value=0.1)]))
+        Parameter("max_dropout", value=0.3), Parameter("diagnostics_period", value=0.1),
+        Parameter("pair_timeout", value=pair_timeout)]))
     cam = add(Camera(ros_context))
     listener = add(Listener(ros_context))
     assert spin_until(ex, lambda: cam.colour.get_subscription_count() > 0, 10.0)
@@ -152,7 +156,12 @@ def test_a_glove_leaving_the_view_is_reported_lost(ros_context, executor):
         cam.send([(LEFT, 0.045, GREEN)])
         spin_until(ex, lambda: False, 0.03)
     spin_until(ex, lambda: False, 0.3)
-    assert 1 <= len(listener.hands) - published <= 5
+    if pair_timeout == 0.0:
+        assert 1 <= len(listener.hands) - published <= 5
+    else:
+        assert len(listener.hands) - published >= 8 and node.counts["paired"] >= 4
+        est = [ros_io.position_from_msg(p) for p in listener.hands[-1].poses]
+        assert np.linalg.norm(est[0] - LEFT) < 5e-3 and np.linalg.norm(est[1] - RIGHT) < 5e-3
     assert not node.tracks["right"].tracking and node.tracks["left"].tracking
     status = listener.diag[-1].status[0]
     assert "hand lost: right" in status.message and status.level == status.WARN
