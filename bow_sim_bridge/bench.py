@@ -290,5 +290,30 @@ def planner(seconds: float = 4.0) -> dict:
             "targets": {"table_build_s": "<= 900", "lookup_us": "<= 50"}}
 
 
+def cotransport(seconds: float = 4.0) -> dict:
+    """The whole graph on the backwards corner turn (26 s of path): real-time factor in one process and as
+    separate processes, with each process's CPU share. ``seconds`` is unused: the run is the path.
+
+    Target: less wall time than sim time (real-time factor > 1) with every node running.
+    """
+    import tempfile
+
+    from bow_sim_bridge.cotransport import RunConfig, run
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for mode, processes in (("one_process", False), ("processes", True)):
+            s = run(RunConfig(path="backwards_turn", out=f"{tmp}/{mode}", processes=processes, quiet=True,
+                              real_time_factor=2.0))
+            out[f"{mode}_real_time_factor"] = s["real_time_factor"]
+            out[f"{mode}_wall_time_s"] = s["wall_time_s"]
+            out[f"{mode}_sim_time_s"] = s["sim_time_s"]
+            out[f"{mode}_completed"] = s["completed"]
+            out[f"{mode}_cpu_share"] = s["cpu_share"]
+            print(f"{mode}: RTF {s['real_time_factor']}, {s['sim_time_s']} s sim in {s['wall_time_s']} s wall, "
+                  f"CPU share {s['cpu_share']}", flush=True)
+    return out
+
+
 BENCHMARKS = {"fake-bow": fake_bow, "cloth": cloth, "perception": perception, "controller": controller,
-              "planner": planner}
+              "planner": planner, "cotransport": cotransport}

@@ -50,6 +50,7 @@ class RunConfig:
     start_delay: float = 3.0  # [s] the sheet settles before the person walks
     duration: float | None = None  # [s] of path time to run; None: the whole path
     tail: float = 1.0  # [s] after the path (or after the robot stopped)
+    max_hold: float = 2.0  # [s] the run ends when the robot has held still this long after following
     cloth_rate: float = 240.0  # [Hz] the rate the pose table was optimised at (120 sags 50 % more)
     executor: str = "single"  # of this process: events (rclpy's EventsExecutor), multi, single
     keyframes: tuple | None = None  # path times; None: the paper's
@@ -109,6 +110,7 @@ class Monitor:
         self.node = Node("run_monitor", context=context, parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.status: dict[str, tuple] = {}  # diagnostics name -> (level, message, values)
         self.task_stopped: tuple[float, str] | None = None
+        self.tracked, self.holding_since = False, None  # (sim time, why) the task controller began to hold
         self.last_V = math.nan
         self.recorder = McapRecorder(self.node, record_path, bow.TOPICS)
         sub = lambda topic, cb: self.node.create_subscription(ros_io.msg_class(topic), topic.name, cb,
@@ -121,8 +123,14 @@ class Monitor:
             for s in m.status:
                 values = {kv.key: kv.value for kv in s.values}
                 self.status[s.name] = (s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message, values)
-                if s.name.startswith("task_controller") and values.get("mode") == "stopped" and not self.task_stopped:
-                    self.task_stopped = (self.sim_time, s.message)
+                if s.name.startswith("task_controller"):
+                    mode = values.get("mode")
+                    if mode == "stopped" and not self.task_stopped:
+                        self.task_stopped = (self.sim_time, s.message)
+                    if mode == "tracking":
+                        self.tracked, self.holding_since = True, None
+                    elif mode == "holding" and self.tracked and self.holding_since is None:
+                        self.holding_since = (self.sim_time, s.message)
 
         sub(bow.CLOTH_STRAIN, on_strain)
         sub(bow.DIAGNOSTICS, on_diag)
@@ -134,6 +142,26 @@ class Monitor:
     def close(self) -> None:
         self.recorder.close()
         self.node.destroy_node()
+
+
+class _Interrupt:
+    """SIGINT/SIGTERM end the run like its other endings (controllers stopped, recording closed, summary
+    written) instead of killing it half-way; restore() puts the previous handlers back."""
+
+    def __init__(self):
+        self.signal = None
+        self._old = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.signal = signal.Signals(signum).name
+
+    def restore(self) -> None:
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+        self._old = {}
 
 
 class Spinner:
@@ -256,7 +284,9 @@ def run(config: RunConfig) -> dict:
     names = ["fake_bow", "hand_extraction" if config.perception == "camera" else "ground_truth_hands",
              "pose_lookup", "task_controller", "wholebody_qp"]
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=config.domain_id)
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(context=ctx, domain_id=config.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     wall0 = time.monotonic()
     cpu0 = _cpu_times()
     graph, nodes, monitor = None, {}, None
@@ -277,8 +307,12 @@ def run(config: RunConfig) -> dict:
         if nodes:
             nodes["fake_bow"].start()
         last_print, last_advance, last_t = -1.0, time.monotonic(), -1.0
+        interrupted = _Interrupt()
         while True:
             time.sleep(0.02)
+            if interrupted.signal:
+                reason = f"interrupted by {interrupted.signal} at t = {monitor.sim_time:.1f} s"
+                break
             t = monitor.sim_time
             if t > last_t:
                 last_t, last_advance = t, time.monotonic()
@@ -292,6 +326,11 @@ def run(config: RunConfig) -> dict:
                 reason = f"the task controller stopped the robot at t = {monitor.task_stopped[0]:.1f} s: " \
                          f"{monitor.task_stopped[1]}"
                 break
+            held = monitor.holding_since
+            if held and t >= held[0] + config.max_hold:
+                reason = f"the robot held still for {config.max_hold:g} s from t = {held[0]:.1f} s because its " \
+                         f"inputs were not trustworthy ({held[1]})"
+                break
             if graph is not None and graph.dead():
                 reason = "a node died: " + ", ".join(graph.dead())
                 break
@@ -301,6 +340,7 @@ def run(config: RunConfig) -> dict:
             if time.monotonic() - last_advance > (60.0 if t == 0 else 20.0):
                 reason = f"sim time stopped advancing at {t:.2f} s"
                 break
+        interrupted.restore()  # a second Ctrl-C during the shutdown below is the user's to give
         # shut the controllers down: the fake BOW's own command timeouts must bring the robot to rest
         t_stop = monitor.sim_time
         statuses = dict(monitor.status)

@@ -6,8 +6,10 @@ must give the same metrics within tolerance. Everything asserted comes from the 
 from an independent recomputation, not from the controllers' own reports.
 """
 import json
-import math
-import shutil
+import os
+import signal
+import subprocess
+import sys
 
 import domain_coordinator
 import numpy as np
@@ -110,3 +112,25 @@ def test_separate_processes_give_the_same_run(ground_truth_run, tmp_path_factory
     assert np.linalg.norm(_final_base(out)[:2] - _final_base(ground_truth_run[1])[:2]) < 0.03
     assert procs["tracking_error"]["position_m"]["mean"] == pytest.approx(
         ground_truth_run[0]["tracking_error"]["position_m"]["mean"], abs=0.015)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_run_still_writes_its_summary_and_a_complete_recording(tmp_path, sig):
+    """The main job as a user starts it; a signal mid-run ends it like any other ending."""
+    with domain_coordinator.domain_id() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+        proc = subprocess.Popen([sys.executable, "-m", "bow_sim_bridge.cli", "run", "--perception", "ground_truth",
+                                 "--out", str(tmp_path)], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+        lines = []
+        for line in proc.stdout:  # wait until the run is under way
+            lines.append(line)
+            if line.startswith("t =   2."):
+                break
+        proc.send_signal(sig)
+        out = proc.communicate(timeout=120)[0]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert f"interrupted by {signal.Signals(sig).name}" in summary["reason"], "".join(lines) + out
+    assert not summary["completed"] and summary["stopped_safely"]
+    assert summary["recording"]["complete"]
+    assert check_recording(tmp_path / "recording.mcap").topics["/joint_states"] > 100
