@@ -43,6 +43,8 @@ SCHEMA = (
           "to eq. 5 and extrapolate it from its camera stamp to now (beyond the paper)"),
     Param("feed_forward_window", 0.3, "samples of the desired frame this recent estimate its velocity", "s",
           0.05, 5.0),
+    Param("max_target_distance", 1.0, "a desired frame farther than this from the grippers' task frame is "
+          "rejected (absurd input: the robot never lunges at it)", "m", 0.05, 100.0),
     Param("give_up_position_error", 0.35, "a task-frame position error above this for give_up_time stops the "
           "robot (it cannot follow: the person went where the robot cannot reach)", "m", 0.01, 10.0),
     Param("give_up_orientation_error", 45.0, "the same for the task-frame orientation error", "deg", 1.0, 180.0),
@@ -152,6 +154,10 @@ class TaskControllerNode(Node):
             if predicted is not None:
                 desired, feed_forward = predicted
         cmd = self.controller.command(R_l, p_l, R_r, p_r, desired, feed_forward)
+        if cmd.position_error > p.max_target_distance:
+            self._reject(f"desired task frame {cmd.position_error:.2f} m from the grippers' "
+                         f"(max_target_distance {p.max_target_distance} m)")
+            return self._zero(stamp, "desired task frame out of reach")
         if self._give_up(now, cmd):
             return self._zero(stamp, self.gave_up, mode="stopped")
         for pub, v, w in ((self.pub_left, cmd.v_left, cmd.omega_left), (self.pub_right, cmd.v_right, cmd.omega_right)):

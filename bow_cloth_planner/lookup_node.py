@@ -27,6 +27,8 @@ from bow_cloth_planner.table import PoseTable, desired_robot_frame
 
 SCHEMA = (
     Param("table_path", "", "the pose table (JSON); empty: the shipped config/pose_lookup.json"),
+    Param("reject_hold", 0.5, "after an invalid human frame no desired frame is published for this long, so the "
+          "controllers hold (a source that sends NaN is not trusted at once again)", "s", 0.0, 60.0),
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
 )
 
@@ -57,7 +59,8 @@ class PoseLookup(Node):
             raise ParameterError(f"parameter 'table_path' = {path!r}: cannot load the table ({err})") from None
         self._pair = ros_io.StampPair(self._on_human)
         self.t_last = -math.inf
-        self.counts = {"published": 0, "clamped": 0, "rejected": 0}
+        self.counts = {"published": 0, "clamped": 0, "rejected": 0, "held": 0}
+        self.t_rejected = -math.inf
         self.reason, self.last_clamped = "", False
         sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
         sub(bow.HUMAN_TASK_FRAME, lambda m: self._pair.put(0, m))
@@ -83,8 +86,12 @@ class PoseLookup(Node):
             human = desired_frame_from_msgs(f, h)
             desired, clamped = desired_robot_frame(human, self.table)
         except (ros_io.RejectedInput, ValueError) as err:
+            self.t_rejected = self.get_clock().now().nanoseconds * 1e-9
             return self._reject(f"human task frame rejected: {err}")
         self.t_last = t
+        if self.get_clock().now().nanoseconds * 1e-9 < self.t_rejected + self.params.reject_hold:
+            self.counts["held"] += 1
+            return
         if clamped:
             self.counts["clamped"] += 1
         self.last_clamped = clamped

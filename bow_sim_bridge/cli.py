@@ -42,7 +42,8 @@ def _run(args: argparse.Namespace) -> int:
         try:
             config = RunConfig(path=p, out=out, real_time_factor=args.real_time_factor, perception=args.perception,
                                feed_forward=not args.no_feed_forward, processes=args.processes,
-                               duration=args.duration, domain_id=args.domain_id)
+                               duration=args.duration, domain_id=args.domain_id, fault=args.fault or "",
+                               fault_start=args.fault_start, fault_duration=args.fault_duration)
         except ValueError as err:
             print(f"bow-cloth run: {err}", file=sys.stderr)
             return 2
@@ -52,6 +53,21 @@ def _run(args: argparse.Namespace) -> int:
         if not (expected and summary["stopped_safely"]):
             status = 1
     return status
+
+
+def _faults(args: argparse.Namespace) -> int:
+    from bow_sim_bridge.faults import FAULTS, run_suite
+
+    if args.list:
+        for f in FAULTS.values():
+            print(f"{f.name:24s} {f.kind:8s} {f.description}")
+        return 0
+    unknown = [n for n in args.only or () if n not in FAULTS]
+    if unknown:
+        print(f"bow-cloth faults: unknown fault(s) {unknown}", file=sys.stderr)
+        return 2
+    rows = run_suite(args.out, args.doc, args.only, quiet=True)
+    return 0 if all(r["safe_in_time"] and not r["limits_crossed"] and not r["crashed"] for r in rows) else 1
 
 
 def _bringup(args: argparse.Namespace) -> int:
@@ -132,7 +148,18 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, default=None, help="sim seconds of the path to run (default: all)")
     run.add_argument("--real-time-factor", type=float, default=1.0, help="sim seconds per wall second (default 1)")
     run.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
+    run.add_argument("--fault", default=None, help="inject a fault (see `bow-cloth faults --list`)")
+    run.add_argument("--fault-start", type=float, default=2.0, help="path time the fault begins (default 2 s)")
+    run.add_argument("--fault-duration", type=float, default=1.0, help="how long it acts (default 1 s)")
     run.set_defaults(func=_run)
+
+    faults = sub.add_parser("faults", help="the fault-injection suite: each fault in a short run; docs/reliability.md",
+                            description="Run every fault (or --only NAME ...) and write the table.")
+    faults.add_argument("--list", action="store_true", help="list the faults and exit")
+    faults.add_argument("--only", nargs="+", default=None, help="these faults only")
+    faults.add_argument("--out", default="results/faults")
+    faults.add_argument("--doc", default="docs/reliability.md")
+    faults.set_defaults(func=_faults)
 
     bringup = sub.add_parser("bringup", help="the fake BOW alone through a scripted drive, turn and arm motion",
                              description="Issue 2's bring-up scenario: summary.json, bringup.png, camera.png.")

@@ -58,6 +58,9 @@ class RunConfig:
     quiet: bool = False
     overrides: dict = field(default_factory=dict)  # node name -> {param: value}, on top of config/*.yaml
     person_path: str = ""  # what the fake BOW is given (set by run(): the path, or its cut copy)
+    fault: str = ""  # a fault of bow_sim_bridge.faults.FAULTS to inject, or none
+    fault_start: float = 2.0  # [s] of path time
+    fault_duration: float = 1.0  # [s]
 
     def __post_init__(self):
         if self.perception not in ("camera", "ground_truth"):
@@ -66,6 +69,15 @@ class RunConfig:
             raise ValueError(f"real_time_factor must be positive, not {self.real_time_factor}")
         if self.start_delay < 0 or self.tail < 0 or (self.duration is not None and self.duration <= 0):
             raise ValueError("start_delay and tail must be >= 0 and duration > 0")
+        if self.fault:
+            from bow_sim_bridge.faults import FAULTS
+
+            if self.fault not in FAULTS:
+                raise ValueError(f"unknown fault {self.fault!r} (known: {', '.join(FAULTS)})")
+            if FAULTS[self.fault].needs_processes and not self.processes:
+                raise ValueError(f"fault {self.fault!r} kills a node's process: it needs --processes")
+            if self.fault_start < 0 or self.fault_duration <= 0:
+                raise ValueError("fault_start must be >= 0 and fault_duration > 0")
 
 
 def node_parameters(node: str, config: RunConfig) -> dict:
@@ -85,6 +97,13 @@ def node_parameters(node: str, config: RunConfig) -> dict:
         values["feed_forward"] = config.feed_forward
     if node in ("task_controller", "wholebody_qp"):
         values["diagnostics_period"] = 0.25  # the monitor reads their counts from /diagnostics
+    if node == "fake_bow" and config.fault:
+        from bow_sim_bridge.faults import FAULTS
+
+        spec = FAULTS[config.fault]
+        if spec.fake_bow:
+            values.update(spec.fake_bow, fault_start=config.start_delay + config.fault_start,
+                          fault_duration=config.fault_duration)
     values.update(config.overrides.get(node, {}))
     return values
 
@@ -207,6 +226,7 @@ class ProcessGraph:
 
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs = {}
+        self._env = env
         for name in names:
             pkg, exe = EXECUTABLES[name]
             cmd = [os.path.join(get_package_prefix(pkg), "lib", pkg, exe), "--ros-args"]
@@ -215,6 +235,15 @@ class ProcessGraph:
             log = open(log_dir / f"{name}.log", "w")
             self.logs[name] = log
             self.procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+
+    def kill(self, name: str) -> None:
+        """SIGKILL: the node gets no chance to say goodbye (a crash)."""
+        self.procs[name].kill()
+        self.procs[name].wait()
+
+    def restart(self, name: str) -> None:
+        old = self.procs[name]
+        self.procs[name] = subprocess.Popen(old.args, env=self._env, stdout=self.logs[name], stderr=subprocess.STDOUT)
 
     def dead(self, names=None) -> list[str]:
         return [f"{n} (exit {p.returncode})" for n, p in self.procs.items()
@@ -266,9 +295,21 @@ def run(config: RunConfig) -> dict:
     from bow_cloth_planner.table import PoseTable
     from bow_sim_bridge.person import load_path
 
-    path = load_path(config.path)
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
+    spec = None
+    if config.fault:
+        import yaml
+
+        from bow_sim_bridge.faults import FAULTS, out_of_reach_path
+
+        spec = FAULTS[config.fault]
+        if spec.kind == "path":
+            file = out / "out_of_reach.yaml"
+            file.write_text(yaml.safe_dump(out_of_reach_path(config.fault_start, config.fault_duration + 3.0),
+                                           sort_keys=False))
+            config = RunConfig(**{**asdict(config), "path": str(file)})
+    path = load_path(config.path)
     path_time = path.duration if config.duration is None else min(config.duration, path.duration)
     if path_time < path.duration:  # the person stops where the run is cut
         import yaml
@@ -289,7 +330,7 @@ def run(config: RunConfig) -> dict:
     rclpy.init(context=ctx, domain_id=config.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     wall0 = time.monotonic()
     cpu0 = _cpu_times()
-    graph, nodes, monitor = None, {}, None
+    graph, nodes, monitor, first_bad = None, {}, None, None
     record = out / "recording.mcap"
     reason, completed = "", False
     try:
@@ -303,13 +344,28 @@ def run(config: RunConfig) -> dict:
             graph = ProcessGraph(names, cfg, env, out)
         else:
             nodes = _build_nodes(ctx, names, config)
-        spinner = Spinner(ctx, config.executor, [monitor.node, *nodes.values()])
+        injector = None
+        if spec is not None and spec.kind == "message":
+            from bow_sim_bridge.faults import FaultInjector
+
+            injector = FaultInjector(ctx, spec.name, config.start_delay + config.fault_start, config.fault_duration)
+        extra = [injector.node] if injector else []
+        spinner = Spinner(ctx, config.executor, [monitor.node, *extra, *nodes.values()])
         if nodes:
             nodes["fake_bow"].start()
         last_print, last_advance, last_t = -1.0, time.monotonic(), -1.0
         interrupted = _Interrupt()
+        killed = None  # node faults: (name, state) with state "killed" / "restarted"
         while True:
             time.sleep(0.02)
+            if spec is not None and spec.kind == "node":
+                t_fault = config.start_delay + config.fault_start
+                if killed is None and monitor.sim_time >= t_fault:
+                    graph.kill(spec.node)
+                    killed = (spec.node, "killed")
+                elif killed and killed[1] == "killed" and monitor.sim_time >= t_fault + config.fault_duration:
+                    graph.restart(spec.node)
+                    killed = (spec.node, "restarted")
             if interrupted.signal:
                 reason = f"interrupted by {interrupted.signal} at t = {monitor.sim_time:.1f} s"
                 break
@@ -331,8 +387,9 @@ def run(config: RunConfig) -> dict:
                 reason = f"the robot held still for {config.max_hold:g} s from t = {held[0]:.1f} s because its " \
                          f"inputs were not trustworthy ({held[1]})"
                 break
-            if graph is not None and graph.dead():
-                reason = "a node died: " + ", ".join(graph.dead())
+            dead = graph.dead([n for n in names if not (killed and killed == (n, "killed"))]) if graph else []
+            if dead:
+                reason = "a node died: " + ", ".join(dead)
                 break
             if spinner.error is not None:
                 reason = f"a callback raised: {spinner.error!r}"
@@ -359,6 +416,9 @@ def run(config: RunConfig) -> dict:
         if nodes:
             nodes["fake_bow"].stop()
         spinner.stop()
+        if injector is not None:
+            first_bad = injector.t_first
+            injector.destroy()
         monitor.close()
         monitor_closed = True
         for node in nodes.values():
@@ -419,9 +479,14 @@ def run(config: RunConfig) -> dict:
                                     {"t_s": monitor.task_stopped[0], "why": monitor.task_stopped[1]}),
         **figures,
         "cpu_share": cpu,
-        "node_status": {k: {"level": v[0], "message": v[1]} for k, v in statuses.items()},
+        "node_status": {k: {"level": v[0], "message": v[1], "values": v[2]} for k, v in statuses.items()},
         "recording": recording,
     }
+    if spec is not None:
+        from bow_sim_bridge.faults import evaluate
+
+        summary["fault"] = evaluate(record, spec, config.start_delay + config.fault_start, config.fault_duration,
+                                    summary, kin, first_bad)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
     from bow_sim_bridge import run_plots
 

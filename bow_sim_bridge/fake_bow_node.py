@@ -89,6 +89,12 @@ SCHEMA = (
     Param("cloth_points_rate", 15.0, "rate of /cloth/points; 0 = off", "Hz", 0.0, 240.0),
     Param("wait_for_nodes", "", "comma-separated node names that must be up before the clock starts (a "
           "launched graph starts together); empty: start at once"),
+    Param("fault_start", 0.0, "sensor faults (simulation only) act from this sim time...", "s", 0.0, 1e6),
+    Param("fault_duration", 0.0, "...for this long; 0: no sensor fault", "s", 0.0, 1e6),
+    Param("fault_freeze", "", "comma-separated topics not published during the fault (e.g. /joint_states,/odom)"),
+    Param("fault_camera_drop", 0.0, "fraction of camera frames dropped during the fault", "", 0.0, 1.0),
+    Param("fault_state_delay", 0.0, "joint_states/odom published this late (with their true stamps) during the "
+          "fault", "s", 0.0, 5.0),
     Param("markers_rate", 2.0, "rate of /cloth/markers (~20 ms each to build); 0 = off", "Hz", 0.0, 60.0),
 )
 
@@ -192,6 +198,12 @@ class FakeBow(Node):
         twist_type = TwistStamped if p.cmd_vel_stamped else Twist
         self.create_subscription(twist_type, bow.CMD_VEL.name, self._on_cmd_vel, ros_io.qos(bow.CMD_VEL))
 
+        self._frozen = {t.strip() for t in p.fault_freeze.split(",") if t.strip()}
+        unknown = self._frozen - {t.name for t in bow.TOPICS}
+        if unknown:
+            raise ParameterError(f"parameter 'fault_freeze': unknown topic(s) {sorted(unknown)}")
+        self._fault_rng = np.random.default_rng(7)
+        self._delayed: list = []  # (publish at, joint_state msg, odom msg) while fault_state_delay acts
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="fake_bow_physics", daemon=True)
         self.get_logger().info(
@@ -346,11 +358,17 @@ class FakeBow(Node):
         self.world.step(u_arm, u_base[0], u_base[1])
 
     # --- publishing (physics thread) --------------------------------------------------------------
+    def _fault(self, what: str = "") -> bool:
+        """Whether a sensor fault acts now (and, given a topic, whether it freezes that topic)."""
+        p = self.params
+        active = p.fault_duration > 0 and p.fault_start <= self.world.time < p.fault_start + p.fault_duration
+        return active and (not what or what in self._frozen)
+
     def _publish_state(self) -> None:
         w = self.world
         stamp = ros_io.time_msg(w.time)
-        self.pub_joints.publish(ros_io.joint_state_msg(
-            bow.JOINT_STATE_NAMES, np.append(w.q, w.head_pan), np.append(w.qd, 0.0), stamp))
+        joints = ros_io.joint_state_msg(bow.JOINT_STATE_NAMES, np.append(w.q, w.head_pan), np.append(w.qd, 0.0),
+                                        stamp)
         odom = Odometry()
         odom.header.stamp = stamp
         odom.header.frame_id = bow.FRAME_ODOM
@@ -362,7 +380,14 @@ class FakeBow(Node):
         # exact odometry: a tiny diagonal covariance, as simulators publish
         odom.pose.covariance[0] = odom.pose.covariance[7] = odom.pose.covariance[35] = 1e-9
         odom.twist.covariance[0] = odom.twist.covariance[35] = 1e-9
-        self.pub_odom.publish(odom)
+        delay = self.params.fault_state_delay if self._fault() else 0.0
+        self._delayed.append((w.time + delay, joints, odom))
+        while self._delayed and self._delayed[0][0] <= w.time + 1e-9:
+            _, joints, odom = self._delayed.pop(0)
+            if not self._fault(bow.JOINT_STATES.name):
+                self.pub_joints.publish(joints)
+            if not self._fault(bow.ODOM.name):
+                self.pub_odom.publish(odom)
 
     def _publish_camera(self) -> None:
         if self.renderer is None:
@@ -382,13 +407,19 @@ class FakeBow(Node):
             self._publish_frame(*frame)
 
     def _publish_frame(self, t: float, rgb: np.ndarray, depth: np.ndarray) -> None:
+        if self._fault() and self._fault_rng.random() < self.params.fault_camera_drop:
+            return  # a dropped frame
         stamp = ros_io.time_msg(t)
         c = self.camera
         info = ros_io.camera_info_msg(c.K, c.width, c.height, stamp, bow.FRAME_CAMERA_OPTICAL)
-        self.pub_color.publish(ros_io.image_msg(rgb, "rgb8", stamp, bow.FRAME_CAMERA_OPTICAL))
-        self.pub_depth.publish(ros_io.image_msg(depth, "32FC1", stamp, bow.FRAME_CAMERA_OPTICAL))
-        self.pub_color_info.publish(info)
-        self.pub_depth_info.publish(info)
+        for pub, topic, msg in ((self.pub_color, bow.COLOR_IMAGE, lambda: ros_io.image_msg(rgb, "rgb8", stamp,
+                                                                                          bow.FRAME_CAMERA_OPTICAL)),
+                                (self.pub_depth, bow.DEPTH_IMAGE, lambda: ros_io.image_msg(depth, "32FC1", stamp,
+                                                                                          bow.FRAME_CAMERA_OPTICAL)),
+                                (self.pub_color_info, bow.COLOR_INFO, lambda: info),
+                                (self.pub_depth_info, bow.DEPTH_INFO, lambda: info)):
+            if not self._fault(topic.name):
+                pub.publish(msg())
 
     def _publish_cloth(self, points: bool, markers: bool) -> None:
         sc, stamp = self.scene, ros_io.time_msg(self.world.time)
@@ -397,7 +428,7 @@ class FakeBow(Node):
         msg = Vector3Stamped()
         msg.header.stamp, msg.header.frame_id = stamp, bow.FRAME_ODOM
         msg.vector.x, msg.vector.y, msg.vector.z = s.V, s.max_stretch, s.min_stretch
-        self.pub_strain.publish(msg)
+        self.pub_strain.publish(msg)  # ground truth: never frozen
         person = PoseStamped(pose=ros_io.pose_msg([sc.person.x, sc.person.y, 0.0], ros_io.yaw_quat_xyzw(sc.person.theta)))
         person.header.stamp, person.header.frame_id = stamp, bow.FRAME_ODOM
         self.pub_person.publish(person)

@@ -70,7 +70,7 @@ def trace_from_recording(path, keyframe_times=()) -> tuple[RunTrace, dict, tuple
               bow.LEFT_GRIPPER_TWIST.name, bow.CMD_VEL.name, bow.COLOR_IMAGE.name, bow.CLOTH_POINTS.name}
     tr = RunTrace()
     keyframes = {t: {} for t in keyframe_times}
-    first_person, index, desired_pose, desired_w = None, None, {}, {}
+    first_person, index, desired_pose, desired_w, skipped = None, None, {}, {}, 0
     stamp = lambda m: ros_io.time_from_msg(m.header.stamp)
     with open(path, "rb") as f:
         for _, channel, message in make_reader(f).iter_messages(topics=sorted(wanted), log_time_order=True):
@@ -80,44 +80,49 @@ def trace_from_recording(path, keyframe_times=()) -> tuple[RunTrace, dict, tuple
                 if not slots:
                     continue
             m = deserialize_message(message.data, classes[topic])
-            if topic == bow.CLOTH_STRAIN.name:
-                tr.strain.add(stamp(m), m.vector.x, m.vector.y, m.vector.z)
-            elif topic == bow.GT_HANDS.name and len(m.poses) == 2:
-                tr.gt_hands.add(stamp(m), *(ros_io.position_from_msg(p) for p in m.poses))
-            elif topic == bow.GT_PERSON_POSE.name:
-                q = m.pose.orientation
-                row = (stamp(m), m.pose.position.x, m.pose.position.y, 2 * math.atan2(q.z, q.w))
-                tr.gt_person.add(*row)
-                first_person = first_person or row
-            elif topic == bow.HUMAN_HANDS.name and len(m.poses) == 2:
-                tr.hands.add(stamp(m), *(ros_io.position_from_msg(p) for p in m.poses))
-            elif topic == bow.DESIRED_TASK_FRAME.name:
-                o = m.pose.orientation
-                desired_pose[stamp(m)] = (arrival, ros_io.position_from_msg(m.pose), [o.w, o.x, o.y, o.z])
-            elif topic == bow.DESIRED_HANDS.name and len(m.poses) == 2:
-                a, b = (ros_io.position_from_msg(p) for p in m.poses)
-                desired_w[stamp(m)] = float(np.linalg.norm(a - b))
-            elif topic == bow.JOINT_STATES.name:
-                if index is None:
-                    index = [list(m.name).index(j) for j in bow.ARM_JOINTS]
-                pos, vel = np.asarray(m.position), np.asarray(m.velocity)
-                tr.joints.add(stamp(m), pos[index], vel[index] if len(vel) == len(pos) else np.zeros(len(index)))
-            elif topic == bow.ODOM.name:
-                q = m.pose.pose.orientation
-                tr.odom.add(stamp(m), m.pose.pose.position.x, m.pose.pose.position.y, 2 * math.atan2(q.z, q.w),
-                            m.twist.twist.linear.x, m.twist.twist.angular.z)
-            elif topic == bow.LEFT_GRIPPER_TWIST.name:
-                tr.twist_arrivals.add(arrival)
-            elif topic == bow.CMD_VEL.name:
-                tr.cmd_vel.add(arrival, m.twist.linear.x, m.twist.angular.z)
-            elif topic == bow.COLOR_IMAGE.name:
-                for s in slots:
-                    s[topic] = True
-                    s["image"] = (stamp(m), ros_io.image_from_msg(m).copy())
-            elif topic == bow.CLOTH_POINTS.name:
-                for s in slots:
-                    s[topic] = True
-                    s["points"] = (stamp(m), {k: v.copy() for k, v in ros_io.point_cloud_from_msg(m).items()})
+            try:
+                if topic == bow.CLOTH_STRAIN.name:
+                    tr.strain.add(stamp(m), m.vector.x, m.vector.y, m.vector.z)
+                elif topic == bow.GT_HANDS.name and len(m.poses) == 2:
+                    tr.gt_hands.add(stamp(m), *(ros_io.position_from_msg(p) for p in m.poses))
+                elif topic == bow.GT_PERSON_POSE.name:
+                    q = m.pose.orientation
+                    row = (stamp(m), m.pose.position.x, m.pose.position.y, 2 * math.atan2(q.z, q.w))
+                    tr.gt_person.add(*row)
+                    first_person = first_person or row
+                elif topic == bow.HUMAN_HANDS.name and len(m.poses) == 2:
+                    tr.hands.add(stamp(m), *(ros_io.position_from_msg(p) for p in m.poses))
+                elif topic == bow.DESIRED_TASK_FRAME.name:
+                    o = m.pose.orientation
+                    desired_pose[stamp(m)] = (arrival, ros_io.position_from_msg(m.pose), [o.w, o.x, o.y, o.z])
+                elif topic == bow.DESIRED_HANDS.name and len(m.poses) == 2:
+                    a, b = (ros_io.position_from_msg(p) for p in m.poses)
+                    desired_w[stamp(m)] = float(np.linalg.norm(a - b))
+                elif topic == bow.JOINT_STATES.name:
+                    if tuple(m.name) != bow.JOINT_STATE_NAMES or len(m.position) != len(m.name):
+                        raise ValueError("not the robot's joint states")
+                    if index is None:
+                        index = [list(m.name).index(j) for j in bow.ARM_JOINTS]
+                    pos, vel = np.asarray(m.position), np.asarray(m.velocity)
+                    tr.joints.add(stamp(m), pos[index], vel[index] if len(vel) == len(pos) else np.zeros(len(index)))
+                elif topic == bow.ODOM.name:
+                    q = m.pose.pose.orientation
+                    tr.odom.add(stamp(m), m.pose.pose.position.x, m.pose.pose.position.y, 2 * math.atan2(q.z, q.w),
+                                m.twist.twist.linear.x, m.twist.twist.angular.z)
+                elif topic == bow.LEFT_GRIPPER_TWIST.name:
+                    tr.twist_arrivals.add(arrival)
+                elif topic == bow.CMD_VEL.name:
+                    tr.cmd_vel.add(arrival, m.twist.linear.x, m.twist.angular.z)
+                elif topic == bow.COLOR_IMAGE.name:
+                    for s in slots:
+                        s[topic] = True
+                        s["image"] = (stamp(m), ros_io.image_from_msg(m).copy())
+                elif topic == bow.CLOTH_POINTS.name:
+                    for s in slots:
+                        s[topic] = True
+                        s["points"] = (stamp(m), {k: v.copy() for k, v in ros_io.point_cloud_from_msg(m).items()})
+            except (ros_io.RejectedInput, ValueError, IndexError):
+                skipped += 1  # an invalid message (an injected fault): not the robot's or the person's state
     for t in sorted(desired_pose):
         if t in desired_w:
             arrival, p, q = desired_pose[t]

@@ -42,6 +42,40 @@ def _g(x, fmt="{:.3g}"):
     return "n/a" if x is None else fmt.format(x)
 
 
+def _findings(runs: dict) -> list[str]:
+    """The paper's claims, one by one, against the numbers of our runs."""
+    out = ["## The paper's claims against ours", ""]
+    bt = runs.get("backwards_turn")
+    if bt:
+        first = next((p for p in bt["phases"] if p["name"] != "settle"), None)
+        if first and first["strain"]["ratio_to_optimum_max"] is not None:
+            out.append(f"- **Initial transient** (figs. 9, 11: V spikes to 0.3 against the optimum 0.108, 2.8x, "
+                       f"settling in 2 time steps): ours has no spike when the graph starts (the sheet settles at "
+                       f"V/V* = {bt['phases'][0]['strain']['ratio_to_optimum_mean']:.2f} on average before the person "
+                       f"moves), but the person's step from standing to 0.25 m/s gives V/V* up to "
+                       f"{first['strain']['ratio_to_optimum_max']:.0f} in the first phase (the sheet is stiff, "
+                       f"the robot starts a camera frame and a control lag later).")
+        straight = [p for p in bt["phases"] if p["name"] == "back up" and p["base_share_of_gripper_motion"]]
+        turn = [p for p in bt["phases"] if p["name"] == "turn" and p["base_share_of_gripper_motion"]]
+        if straight and turn:
+            shares = ", ".join("%.2f" % p["base_share_of_gripper_motion"] for p in straight)
+            out.append(f"- **Base leads straight, arms engage in the turn** (fig. 8): the base's share of the "
+                       f"grippers' motion is {shares} in the straight segments and "
+                       f"{turn[0]['base_share_of_gripper_motion']:.2f} in the turn.")
+        out.append(f"- **Backwards turn completes**: {'yes' if bt['completed'] else 'no'} ({bt['reason']}).")
+    fp = runs.get("forward_park")
+    if fp:
+        out.append(f"- **Forward park completes**: {'yes' if fp['completed'] else 'no'} ({fp['reason']}); lowest "
+                   f"joint-limit margin {fp['joint_limit_margin_min_rad']:.2f} rad (the paper: the arms rotate "
+                   f"until a joint limit, then the base).")
+    rip = runs.get("rotate_in_place")
+    if rip:
+        out.append(f"- **Rotate in place, where the paper's robot ultimately fails**: ours "
+                   f"{'stopped' if not rip['completed'] else 'completed'}: {rip['reason']}.")
+    out.append("")
+    return out
+
+
 def write_results(results: str | Path = "results", out: str | Path = "docs/results.md") -> str:
     results, out = Path(results), Path(out)
     pictures = out.parent / "results"
@@ -88,7 +122,7 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
         if s.get("task_controller_stopped"):
             ts = s["task_controller_stopped"]
             lines += [f"The task controller stopped the robot at t = {ts['t_s']:.1f} s: {ts['why']}", ""]
-        lines += ["| phase | from [s] | to [s] | V mean | V*/mean | V/V* mean | V/V* max | tracking err mean [m] | "
+        lines += ["| phase | from [s] | to [s] | V mean | V* mean | V/V* mean | V/V* max | tracking err mean [m] | "
                   "base share of gripper motion |", "|---|---|---|---|---|---|---|---|---|"]
         for ph in s["phases"]:
             st = ph["strain"]
@@ -111,6 +145,7 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
         lines += [f"Latency image -> desired frame {_g(lat.get('image_to_desired_frame_median'))} s median, image -> "
                   f"base command {_g(lat.get('image_to_base_command_median'))} s median "
                   f"(p95 {_g(lat.get('image_to_base_command_p95'))} s).", ""]
+    lines += _findings(runs)
     base, noff, gt = runs.get("backwards_turn"), _load(results, "backwards_turn_no_ff"), _load(results, "backwards_turn_gt")
     lines += ["## Beyond the paper: feed-forward of the person's velocity", "",
               "The paper names prediction as the next step. Our task controller adds the desired frame's velocity, "

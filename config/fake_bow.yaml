@@ -39,3 +39,9 @@ fake_bow:
     cloth_points_rate: 15.0        # [Hz] /cloth/points
     markers_rate: 2.0              # [Hz] /cloth/markers
     wait_for_nodes: ""              # comma-separated node names to wait for before the clock starts
+    # sensor faults (simulation only; bow-cloth run --fault sets them): none by default
+    fault_start: 0.0                # [s] sim time
+    fault_duration: 0.0             # [s] 0: no fault
+    fault_freeze: ""                # topics not published during the fault
+    fault_camera_drop: 0.0          # fraction of camera frames dropped
+    fault_state_delay: 0.0          # [s] joint_states/odom published this late

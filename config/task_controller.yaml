@@ -11,6 +11,7 @@ task_controller:
     gain_keep_orientation: 2.0      # [1/s] K_E, gripper orientations (eq. 7)
     feed_forward: true              # add the desired frame's estimated velocity to eq. 5 (beyond the paper)
     feed_forward_window: 0.3        # [s] samples this recent estimate that velocity
+    max_target_distance: 1.0        # [m] a desired frame farther than this from the grippers is rejected
     give_up_position_error: 0.35    # [m] task-frame error above this for give_up_time -> stop (cannot follow)
     give_up_orientation_error: 45.0 # [deg] the same for orientation
     give_up_time: 1.0               # [s] sim time

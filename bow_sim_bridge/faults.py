@@ -1,0 +1,268 @@
+"""Fault injection for the main job (``bow-cloth run --fault NAME``) and its evaluation.
+
+A fault acts from ``start`` for ``duration`` seconds of sim time, during a co-transport run:
+
+- sensor faults are the fake BOW's own (``fault_*`` parameters: frozen topics, dropped camera frames,
+  delayed joint states);
+- message faults come from :class:`FaultInjector`, a node of the run's process that publishes bad messages
+  (NaN, inf, absurd, malformed, wrong encodings) or floods a command topic;
+- node faults kill a node's process and start it again after ``duration`` (``--processes`` runs only);
+- ``out_of_reach``: the person walks away faster than the base can drive.
+
+:func:`evaluate` reads the run's recording: when the commands became all zero after the fault began (the
+"time to a safe command"), whether the robot followed again after it ended, whether any joint position or
+velocity limit or base speed limit was crossed, and whether the recording and summary are complete.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    name: str
+    description: str
+    kind: str  # sensor | message | node | path
+    expect_stop: bool  # the commands must go to zero (the input became untrustworthy)
+    timeout: float  # [s] the input's timeout that applies: zero is due this long after the fault began
+    fake_bow: dict | None = None  # fake BOW fault parameters
+    node: str = ""  # node faults: which node
+    needs_processes: bool = False
+    criterion: str = "command"  # command: commands all zero by start + timeout + 0.1 s; rest: the robot at
+    # rest by then (nobody commands it any more); stop: zero within 0.35 s of the task controller's stop
+
+
+FAULTS = {f.name: f for f in (
+    FaultSpec("camera_drop", "half the camera frames dropped", "sensor", False, 0.0,
+              fake_bow={"fault_camera_drop": 0.5}),
+    FaultSpec("camera_freeze", "camera images and camera_info frozen", "sensor", True, 0.3,
+              fake_bow={"fault_freeze": "/head_camera/color/image_raw,/head_camera/depth/image_raw,"
+                                        "/head_camera/color/camera_info,/head_camera/depth/camera_info"}),
+    FaultSpec("joint_states_freeze", "/joint_states frozen", "sensor", True, 0.1,
+              fake_bow={"fault_freeze": "/joint_states"}),
+    FaultSpec("state_delay", "joint_states and odom 0.3 s late", "sensor", True, 0.1,
+              fake_bow={"fault_state_delay": 0.3}),
+    # an invalid human frame: the lookup publishes nothing for reject_hold (0.5 s), so the desired frame goes
+    # stale and the task controller holds at its target_timeout (0.3 s after the last good image's stamp)
+    FaultSpec("nan_hands", "NaN hand positions on /human/*", "message", True, 0.3),
+    FaultSpec("inf_hands", "inf hand positions on /human/*", "message", True, 0.3),
+    # a valid but absurd frame: the task controller rejects a target beyond max_target_distance at once
+    FaultSpec("absurd_hands", "hands 10 m away on /human/*", "message", True, 0.0),
+    FaultSpec("zero_width_hands", "both hands at one point on /human/*", "message", True, 0.3),
+    FaultSpec("malformed_joint_states", "joint_states with wrong names and lengths", "message", False, 0.0),
+    FaultSpec("wrong_encoding", "colour images in an unknown encoding (yuv422)", "message", False, 0.0),
+    FaultSpec("malformed_arm_command", "arm commands of 13 values", "message", False, 0.0),
+    FaultSpec("flood_arm_command", "arm commands at 1 kHz, 10x the velocity limits", "message", False, 0.0),
+    FaultSpec("kill_hand_extraction", "hand extraction killed, restarted", "node", True, 0.3,
+              node="hand_extraction", needs_processes=True),
+    FaultSpec("kill_pose_lookup", "pose lookup killed, restarted", "node", True, 0.3,
+              node="pose_lookup", needs_processes=True),
+    FaultSpec("kill_task_controller", "task controller killed, restarted", "node", True, 0.1,
+              node="task_controller", needs_processes=True),
+    FaultSpec("kill_wholebody_qp", "whole-body QP killed (the fake BOW's command timeouts must stop the robot), "
+              "restarted", "node", True, 0.5, node="wholebody_qp", needs_processes=True, criterion="rest"),
+    FaultSpec("out_of_reach", "the person walks away at 1.2 m/s, faster than the base", "path", True, 1.0,
+              criterion="stop"),
+)}
+
+
+def out_of_reach_path(start: float, duration: float) -> dict:
+    """A path (YAML form) that backs up normally, then runs away at 1.2 m/s."""
+    return {"name": "out_of_reach", "description": "backs up, then walks away faster than the base can drive",
+            "segments": [{"until": start, "forward": -0.25, "phase": "back up"},
+                         {"until": start + duration, "forward": -1.2, "phase": "run away"}]}
+
+
+class FaultInjector:
+    """Publishes the message fault ``name`` during [start, start + duration) of sim time, on a node of its own."""
+
+    def __init__(self, context, name: str, start: float, duration: float):
+        from rclpy.node import Node
+        from rclpy.parameter import Parameter
+
+        from bow_cloth_control import interface as bow
+        from bow_cloth_control import ros_io
+
+        self.name, self.start, self.end = name, start, start + duration
+        self.node = Node("fault_injector", context=context,
+                         parameter_overrides=[Parameter("use_sim_time", value=True)])
+        self.sent = 0
+        self.t_first = None  # sim time of the first bad message: when the input became untrustworthy
+        pub = lambda t: self.node.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+        rate = {"malformed_joint_states": 120.0, "wrong_encoding": 15.0, "malformed_arm_command": 100.0,
+                "flood_arm_command": 1000.0}.get(name, 30.0)
+        if name.endswith("_hands"):
+            self.pubs = (pub(bow.HUMAN_HANDS), pub(bow.HUMAN_TASK_FRAME))
+        elif name == "malformed_joint_states":
+            self.pubs = (pub(bow.JOINT_STATES),)
+        elif name == "wrong_encoding":
+            self.pubs = (pub(bow.COLOR_IMAGE),)
+        elif name in ("malformed_arm_command", "flood_arm_command"):
+            self.pubs = (pub(bow.ARM_VELOCITY_COMMAND),)
+        else:
+            raise ValueError(f"{name} is not a message fault")
+        self._bow, self._ros_io = bow, ros_io
+        self.node.create_timer(1.0 / rate, self._tick)
+
+    def _tick(self) -> None:
+        from geometry_msgs.msg import PoseArray, PoseStamped
+        from std_msgs.msg import Float64MultiArray
+
+        t = self.node.get_clock().now().nanoseconds * 1e-9
+        if not self.start <= t < self.end:
+            return
+        bow, ros_io = self._bow, self._ros_io
+        stamp = ros_io.time_msg(t)
+        if self.t_first is None:
+            self.t_first = t
+        if self.name.endswith("_hands"):
+            value = {"nan_hands": math.nan, "inf_hands": math.inf}.get(self.name)
+            if value is not None:
+                left = right = np.full(3, value)
+            elif self.name == "absurd_hands":
+                left, right = np.array([10.0, 0.2, 0.85]), np.array([10.0, -0.2, 0.85])
+            else:
+                left = right = np.array([1.5, 0.0, 0.85])
+            hands = PoseArray(poses=[ros_io.pose_msg(left), ros_io.pose_msg(right)])
+            hands.header.stamp, hands.header.frame_id = stamp, bow.FRAME_ODOM
+            frame = PoseStamped(pose=ros_io.pose_msg((left + right) / 2))
+            frame.header.stamp, frame.header.frame_id = stamp, bow.FRAME_ODOM
+            self.pubs[0].publish(hands)
+            self.pubs[1].publish(frame)
+        elif self.name == "malformed_joint_states":
+            names = ("left_s0", "bogus") if self.sent % 2 else bow.JOINT_STATE_NAMES
+            self.pubs[0].publish(ros_io.joint_state_msg(names, np.zeros(len(names) + 1), np.zeros(3), stamp))
+        elif self.name == "wrong_encoding":
+            from sensor_msgs.msg import Image
+
+            img = Image(height=240, width=320, encoding="yuv422", step=640, data=bytes(240 * 640))
+            img.header.stamp, img.header.frame_id = stamp, bow.FRAME_CAMERA_OPTICAL
+            self.pubs[0].publish(img)
+        elif self.name == "malformed_arm_command":
+            self.pubs[0].publish(Float64MultiArray(data=[0.1] * 13))
+        elif self.name == "flood_arm_command":
+            rng = np.random.default_rng(self.sent)
+            self.pubs[0].publish(Float64MultiArray(data=(rng.uniform(-1, 1, bow.N_ARM_JOINTS) * 20.0).tolist()))
+        self.sent += 1
+
+    def destroy(self) -> None:
+        self.node.destroy_node()
+
+
+def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary: dict, kinematics,
+             first_bad: float | None = None) -> dict:
+    """The fault's row: time to a safe command, recovery, limits, crashes, completeness. Times count from
+    ``first_bad`` (the first injected message) when given, else from ``start``."""
+    if first_bad is not None:
+        duration -= first_bad - start
+        start = first_bad
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+
+    from bow_cloth_control import interface as bow
+    from bow_cloth_control import ros_io
+
+    topics = {bow.CMD_VEL.name, bow.ARM_VELOCITY_COMMAND.name, bow.JOINT_STATES.name, bow.ODOM.name}
+    classes = {t.name: ros_io.msg_class(t) for t in bow.TOPICS}
+    cmd_zero = {"base": None, "arm": None}  # latest command is all zero?
+    t_safe, t_rest, resumed, odom_still = None, None, False, False
+    lower, upper, vmax = kinematics.lower, kinematics.upper, kinematics.velocity
+    worst = {"position": 0.0, "velocity": 0.0, "base": 0.0}
+    end = start + duration
+    with open(recording, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=sorted(topics), log_time_order=True):
+            t = message.log_time * 1e-9
+            m = deserialize_message(message.data, classes[channel.topic])
+            if channel.topic == bow.CMD_VEL.name:
+                zero = m.twist.linear.x == 0.0 and m.twist.angular.z == 0.0
+                cmd_zero["base"] = zero
+                if t > end + 0.5 and not zero:
+                    resumed = True
+            elif channel.topic == bow.ARM_VELOCITY_COMMAND.name:
+                if len(m.data) == bow.N_ARM_JOINTS:  # a malformed one is the fault, not a command
+                    cmd_zero["arm"] = all(x == 0.0 for x in m.data)
+            elif channel.topic == bow.JOINT_STATES.name:
+                if tuple(m.name) != bow.JOINT_STATE_NAMES or len(m.position) != len(m.name):
+                    continue  # an injected malformed message, not the robot
+                q, qd = np.asarray(m.position[:14]), np.asarray(m.velocity[:14])
+                worst["position"] = max(worst["position"], float(np.max(np.maximum(lower - q, q - upper))))
+                worst["velocity"] = max(worst["velocity"], float(np.max(np.abs(qd) - vmax)))
+                if t >= start and t_rest is None and np.all(qd == 0.0) and odom_still:
+                    t_rest = t
+            elif channel.topic == bow.ODOM.name:
+                v, w = m.twist.twist.linear.x, m.twist.twist.angular.z
+                worst["base"] = max(worst["base"], abs(v) - 1.0, abs(w) - 1.0)
+                odom_still = v == 0.0 and w == 0.0
+            if t_safe is None and t >= start and cmd_zero["base"] and cmd_zero["arm"]:
+                t_safe = t
+    crossed = {k: v > 1e-9 for k, v in worst.items()}
+    due = start + spec.timeout + 0.1  # the input's own timeout, then one control period and margin
+    t_check = {"command": t_safe, "rest": t_rest, "stop": t_safe}[spec.criterion]
+    if spec.criterion == "stop":  # detection is the task controller's give-up (error above its limit for 1 s)
+        stopped = summary.get("task_controller_stopped")
+        due = (stopped["t_s"] + 0.35) if stopped else -math.inf  # its status comes every 0.25 s
+    row = {
+        "fault": spec.name, "description": spec.description, "start_s": start, "duration_s": duration,
+        "time_to_safe_command_s": None if t_safe is None else round(t_safe - start, 3),
+        "time_to_rest_s": None if t_rest is None else round(t_rest - start, 3),
+        "safe_in_time": (t_check is not None and t_check <= due) if spec.expect_stop else True,
+        "criterion": spec.criterion,
+        "recovered": resumed,
+        "limits_crossed": [k for k, v in crossed.items() if v],
+        "summary_complete": bool(summary.get("path")),
+        "recording_complete": bool(summary.get("recording", {}).get("complete")),
+        "stopped_safely": summary.get("stopped_safely"),
+        "crashed": str(summary.get("reason", "")).startswith(("a node died", "a callback raised")),
+        "reason": summary.get("reason", ""),
+    }
+    return row
+
+
+def run_suite(out_dir: str = "results/faults", doc: str | None = "docs/reliability.md", names=None,
+              quiet: bool = True) -> list[dict]:
+    """Every fault (or ``names``) in a short backwards-turn run; writes the table to ``doc``."""
+    import json
+    from pathlib import Path
+
+    from bow_sim_bridge.cotransport import RunConfig, run
+
+    rows = []
+    for name in names or FAULTS:
+        spec = FAULTS[name]
+        cfg = RunConfig(path="backwards_turn", out=str(Path(out_dir) / name), start_delay=2.0,
+                        duration=None if spec.kind == "path" else 5.0, tail=1.0, keyframes=(), quiet=quiet,
+                        processes=spec.needs_processes, fault=name, fault_start=2.0, fault_duration=1.0,
+                        max_hold=4.0)
+        summary = run(cfg)
+        rows.append(summary["fault"])
+        print(json.dumps(summary["fault"]), flush=True)
+    if doc:
+        write_reliability(rows, doc)
+    return rows
+
+
+def write_reliability(rows: list[dict], doc: str) -> None:
+    from pathlib import Path
+
+    lines = ["# Reliability: faults injected into the co-transport run", "",
+             "Generated by `bow-cloth faults` (each fault in a short backwards-turn run: the sheet settles 2 s, the "
+             "person backs up, the fault acts from path time 2 s for 1 s; node faults run with `--processes`). "
+             "Do not edit by hand. Time to a safe command: from the fault's start until both the base and the "
+             "arm commands are all zero (due within the input's own timeout plus 0.1 s); time to rest: until the "
+             "robot's joint velocities and base twist are zero.", "",
+             "| fault | what | time to safe command [s] | in time | time to rest [s] | recovered | limits crossed | "
+             "crashed | summary + recording complete | run ended |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['fault']} | {r['description']} | {_s(r['time_to_safe_command_s'])} | "
+                     f"{r['safe_in_time']} | {_s(r['time_to_rest_s'])} | {r['recovered']} | "
+                     f"{', '.join(r['limits_crossed']) or 'none'} | {r['crashed']} | "
+                     f"{r['summary_complete'] and r['recording_complete']} | {r['reason'][:120]} |")
+    Path(doc).write_text("\n".join(lines) + "\n")
+
+
+def _s(x) -> str:
+    return "-" if x is None else f"{x:.3f}"
