@@ -45,6 +45,8 @@ SCHEMA = (
           0.05, 5.0),
     Param("max_target_distance", 1.0, "a desired frame farther than this from the grippers' task frame is "
           "rejected (absurd input: the robot never lunges at it)", "m", 0.05, 100.0),
+    Param("reject_hold", 0.5, "after a rejected desired frame (invalid or out of reach) the output stays zero "
+          "this long, even if good frames come in between", "s", 0.0, 60.0),
     Param("give_up_position_error", 0.35, "a task-frame position error above this for give_up_time stops the "
           "robot (it cannot follow: the person went where the robot cannot reach)", "m", 0.01, 10.0),
     Param("give_up_orientation_error", 45.0, "the same for the task-frame orientation error", "deg", 1.0, 180.0),
@@ -99,6 +101,7 @@ class TaskControllerNode(Node):
         self.mode, self.reason, self.last = "waiting", "", None
         self.t_error_since = None  # sim time the error first exceeded its give-up limit
         self.gave_up = ""  # the reason while latched in "stopped"
+        self.t_rejected = -math.inf  # sim time of the last rejected desired frame
         self._tick_time = 0.0
         sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
         sub(bow.DESIRED_TASK_FRAME, lambda m: self._pair.put(0, m))
@@ -123,6 +126,7 @@ class TaskControllerNode(Node):
         except ros_io.RejectedInput as err:
             self.desired = None  # never act on an older target once a bad one came
             self.predictor.reset()
+            self.t_rejected = self._now()
             return self._reject(f"desired task frame rejected: {err}")
         self.t_desired = ros_io.time_from_msg(f.header.stamp)
         self.predictor.add(self.t_desired, self.desired)
@@ -157,7 +161,10 @@ class TaskControllerNode(Node):
         if cmd.position_error > p.max_target_distance:
             self._reject(f"desired task frame {cmd.position_error:.2f} m from the grippers' "
                          f"(max_target_distance {p.max_target_distance} m)")
+            self.t_rejected = now
             return self._zero(stamp, "desired task frame out of reach")
+        if now < self.t_rejected + p.reject_hold:
+            return self._zero(stamp, f"a desired frame was rejected {now - self.t_rejected:.2f} s ago")
         if self._give_up(now, cmd):
             return self._zero(stamp, self.gave_up, mode="stopped")
         for pub, v, w in ((self.pub_left, cmd.v_left, cmd.omega_left), (self.pub_right, cmd.v_right, cmd.omega_right)):

@@ -95,7 +95,8 @@ def _check(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from bow_sim_bridge import bench
 
-    figures = bench.BENCHMARKS[args.name](seconds=args.seconds)
+    kwargs = {} if args.seconds is None else {"seconds": args.seconds}
+    figures = bench.BENCHMARKS[args.name](**kwargs)
     print(json.dumps(figures, sort_keys=True))
     return 0
 
@@ -186,7 +187,8 @@ def parser() -> argparse.ArgumentParser:
                            description="Benchmarks: " + "; ".join(f"{k}: {v.__doc__.splitlines()[0]}"
                                                                    for k, v in BENCHMARKS.items()))
     bench.add_argument("name", choices=sorted(BENCHMARKS))
-    bench.add_argument("--seconds", type=float, default=4.0, help="wall time per measured case (default 4)")
+    bench.add_argument("--seconds", type=float, default=None,
+                       help="wall time per measured case (default 4); soak: sim time (default 1800)")
     bench.set_defaults(func=_bench)
 
     lookup = sub.add_parser("build-lookup", help="optimise eq. 4 over the grid of human configurations",

@@ -58,9 +58,11 @@ class RunConfig:
     quiet: bool = False
     overrides: dict = field(default_factory=dict)  # node name -> {param: value}, on top of config/*.yaml
     person_path: str = ""  # what the fake BOW is given (set by run(): the path, or its cut copy)
+    record_images: bool = True  # False: the recording leaves out the camera images (long soaks)
     fault: str = ""  # a fault of bow_sim_bridge.faults.FAULTS to inject, or none
     fault_start: float = 2.0  # [s] of path time
     fault_duration: float = 1.0  # [s]
+    memory_period: float = 5.0  # [s] of wall time between samples of each process's resident memory
 
     def __post_init__(self):
         if self.perception not in ("camera", "ground_truth"):
@@ -118,7 +120,7 @@ class Monitor:
     """The run's observer node: records every topic to MCAP (raw: no conversion) and follows, live, only what
     ends the run (the task controller's status) and the progress line (strain). Sim time is its clock."""
 
-    def __init__(self, context, record_path: Path):
+    def __init__(self, context, record_path: Path, images: bool = True):
         from rclpy.node import Node
         from rclpy.parameter import Parameter
 
@@ -131,7 +133,9 @@ class Monitor:
         self.task_stopped: tuple[float, str] | None = None
         self.tracked, self.holding_since = False, None  # (sim time, why) the task controller began to hold
         self.last_V = math.nan
-        self.recorder = McapRecorder(self.node, record_path, bow.TOPICS)
+        image_topics = {bow.COLOR_IMAGE.name, bow.DEPTH_IMAGE.name}
+        self.recorder = McapRecorder(self.node, record_path,
+                                     [t for t in bow.TOPICS if images or t.name not in image_topics])
         sub = lambda topic, cb: self.node.create_subscription(ros_io.msg_class(topic), topic.name, cb,
                                                               ros_io.qos(topic))
 
@@ -334,7 +338,7 @@ def run(config: RunConfig) -> dict:
     record = out / "recording.mcap"
     reason, completed = "", False
     try:
-        monitor = Monitor(ctx, record)
+        monitor = Monitor(ctx, record, images=config.record_images)
         if config.processes:
             env = dict(os.environ, ROS_DOMAIN_ID=str(ctx.get_domain_id()))
             overrides = dict(config.overrides)
@@ -356,6 +360,8 @@ def run(config: RunConfig) -> dict:
         last_print, last_advance, last_t = -1.0, time.monotonic(), -1.0
         interrupted = _Interrupt()
         killed = None  # node faults: (name, state) with state "killed" / "restarted"
+        memory: dict[str, list] = {}  # process -> [(sim time, RSS MB)], every memory_period s of wall time
+        next_sample = time.monotonic()
         while True:
             time.sleep(0.02)
             if spec is not None and spec.kind == "node":
@@ -479,6 +485,7 @@ def run(config: RunConfig) -> dict:
                                     {"t_s": monitor.task_stopped[0], "why": monitor.task_stopped[1]}),
         **figures,
         "cpu_share": cpu,
+        "memory_mb": memory,
         "node_status": {k: {"level": v[0], "message": v[1], "values": v[2]} for k, v in statuses.items()},
         "recording": recording,
     }
@@ -529,6 +536,17 @@ def _progress(monitor: Monitor, path, delay: float, t: float) -> str:
     task = monitor.status.get("task_controller: task controller")
     mode = task[2].get("mode", "?") if task else "?"
     return f"t = {t:5.1f} s  phase {phase:12s} V = {monitor.last_V:.3e}  task controller: {mode}"
+
+
+def _rss_mb(pid: int) -> float | None:
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return round(int(line.split()[1]) / 1024.0, 1)
+    except OSError:
+        return None
+    return None
 
 
 def _cpu_times() -> dict:

@@ -172,6 +172,7 @@ def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary:
     lower, upper, vmax = kinematics.lower, kinematics.upper, kinematics.velocity
     worst = {"position": 0.0, "velocity": 0.0, "base": 0.0}
     end = start + duration
+    window_end = math.inf if spec.criterion == "stop" else end
     with open(recording, "rb") as f:
         for _, channel, message in make_reader(f).iter_messages(topics=sorted(topics), log_time_order=True):
             t = message.log_time * 1e-9
@@ -196,8 +197,11 @@ def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary:
                 v, w = m.twist.twist.linear.x, m.twist.twist.angular.z
                 worst["base"] = max(worst["base"], abs(v) - 1.0, abs(w) - 1.0)
                 odom_still = v == 0.0 and w == 0.0
-            if t_safe is None and t >= start and cmd_zero["base"] and cmd_zero["arm"]:
-                t_safe = t
+            if start <= t < window_end:  # the commands must stay zero from t_safe to the fault's end
+                if cmd_zero["base"] and cmd_zero["arm"]:
+                    t_safe = t if t_safe is None else t_safe
+                else:
+                    t_safe = None
     crossed = {k: v > 1e-9 for k, v in worst.items()}
     due = start + spec.timeout + 0.1  # the input's own timeout, then one control period and margin
     t_check = {"command": t_safe, "rest": t_rest, "stop": t_safe}[spec.criterion]
@@ -210,7 +214,7 @@ def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary:
         "time_to_rest_s": None if t_rest is None else round(t_rest - start, 3),
         "safe_in_time": (t_check is not None and t_check <= due) if spec.expect_stop else True,
         "criterion": spec.criterion,
-        "recovered": resumed,
+        "recovered": resumed if spec.kind != "path" else None,
         "limits_crossed": [k for k, v in crossed.items() if v],
         "summary_complete": bool(summary.get("path")),
         "recording_complete": bool(summary.get("recording", {}).get("complete")),
@@ -252,13 +256,15 @@ def write_reliability(rows: list[dict], doc: str) -> None:
              "person backs up, the fault acts from path time 2 s for 1 s; node faults run with `--processes`). "
              "Do not edit by hand. Time to a safe command: from the fault's start until both the base and the "
              "arm commands are all zero (due within the input's own timeout plus 0.1 s); time to rest: until the "
-             "robot's joint velocities and base twist are zero.", "",
+             "robot's joint velocities and base twist are zero. Most runs end with the sheet pulled apart: the robot "
+             "stops, the simulated person (no reaction model) walks on.", "",
              "| fault | what | time to safe command [s] | in time | time to rest [s] | recovered | limits crossed | "
              "crashed | summary + recording complete | run ended |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        recovered = "-" if r["recovered"] is None else r["recovered"]
         lines.append(f"| {r['fault']} | {r['description']} | {_s(r['time_to_safe_command_s'])} | "
-                     f"{r['safe_in_time']} | {_s(r['time_to_rest_s'])} | {r['recovered']} | "
+                     f"{r['safe_in_time']} | {_s(r['time_to_rest_s'])} | {recovered} | "
                      f"{', '.join(r['limits_crossed']) or 'none'} | {r['crashed']} | "
                      f"{r['summary_complete'] and r['recording_complete']} | {r['reason'][:120]} |")
     Path(doc).write_text("\n".join(lines) + "\n")

@@ -185,6 +185,18 @@ def parse_path(data: dict, source: str = "path") -> PersonPath:
     return PersonPath(name, tuple(segments), tuple(obstacles), str(description))
 
 
+def shuttle_path(duration: float, speed: float = 0.25, leg: float = 4.0, pause: float = 1.0) -> dict:
+    """A soak path (YAML form): back up ``leg`` s, pause, walk forward ``leg`` s, pause, again and again."""
+    segments, t = [], 0.0
+    while t < duration:
+        for forward, phase in ((-speed, "back up"), (0.0, "pause"), (speed, "forward"), (0.0, "pause")):
+            t_end = t + (leg if forward else pause)
+            segments.append({"until": round(t_end, 6), "forward": forward, "phase": phase})
+            t = t_end
+    return {"name": "shuttle", "description": f"back and forth at {speed} m/s for {duration:g} s",
+            "segments": segments}
+
+
 def path_to_yaml(path: PersonPath, until: float | None = None) -> dict:
     """The YAML form of ``path`` (as :func:`parse_path` reads it), cut at path time ``until`` if given: the
     person stands still from then on."""

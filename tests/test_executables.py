@@ -130,18 +130,41 @@ def test_invalid_parameter_exits_with_one_clear_line(ros_domain):
     assert "Traceback" not in proc.stderr
 
 
+@pytest.mark.parametrize("package,executable,param,value", [
+    ("bow_sim_bridge", "fake_bow", "person_path", "no_such_path"),
+    ("bow_sim_bridge", "fake_bow", "state_rate", "0.0"),
+    ("bow_sim_bridge", "ground_truth_hands", "rate", "0.0"),
+    ("bow_cloth_perception", "hand_extraction", "glove_radius", "-0.01"),
+    ("bow_cloth_planner", "pose_lookup", "table_path", "/no/such/table.json"),
+    ("bow_cloth_control", "task_controller", "gain_position", "-1.0"),
+    ("bow_cloth_control", "wholebody_qp", "control_rate", "0.0"),
+])
+def test_every_node_rejects_a_bad_parameter_with_one_line(package, executable, param, value, ros_domain):
+    """Negative gains, unknown paths, missing files, non-positive rates: exit 2 and one line that names the
+    parameter and what is allowed (or why it cannot be used), no traceback."""
+    path = ros2run_executable(package, executable)
+    proc = subprocess.run([str(path), "--ros-args", "-p", f"{param}:={value}"], env=dict(os.environ),
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    errors = [line for line in proc.stderr.splitlines() if line.startswith(f"{executable}:")]
+    assert len(errors) == 1 and f"parameter '{param}'" in errors[0], proc.stderr
+    assert "allowed" in errors[0] or "cannot" in errors[0] or "unknown" in errors[0], errors[0]
+    assert "Traceback" not in proc.stderr
+
+
 def _bin(name: str) -> str:
     return str(Path(sys.prefix) / "bin" / name)
 
 
 def test_console_scripts_exist():
     for script in ("bow-cloth", "bow-fake-bow", "bow-hand-extraction", "bow-task-controller", "bow-wholebody-qp",
-                   "bow-pose-lookup", "bow-build-lookup"):
+                   "bow-pose-lookup", "bow-build-lookup", "bow-ground-truth-hands"):
         assert os.access(_bin(script), os.X_OK), script
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["run", "--help"], ["bench", "--help"], ["build-lookup", "--help"],
-                                  ["plot-lookup", "--help"]])
+                                  ["plot-lookup", "--help"], ["results", "--help"], ["check", "--help"],
+                                  ["faults", "--help"], ["bringup", "--help"]])
 def test_front_door_help(argv):
     proc = subprocess.run([_bin("bow-cloth"), *argv], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr

@@ -24,6 +24,8 @@ def test_fault(name, tmp_path, monkeypatch):
         assert row["safe_in_time"], row
     if spec.kind != "path":
         assert row["recovered"], row
+    else:
+        assert row["recovered"] is None
 
 
 def test_unknown_or_impossible_faults_are_refused():

@@ -159,6 +159,10 @@ def test_lookup_node(ros_context):
         human.send(frame, 1.2)  # older than the last: rejected
         human.send(_human([1.5, 0, 0.85], math.pi, 0.35, 0.0), 3.0, nan=True)
         assert spin_until(ex, lambda: node.counts["rejected"] >= 2, 5.0) and len(human.frames) == 5
+        # after an invalid frame the source is not trusted for reject_hold (0.5 s): a good frame is held back
+        human.send(_human([1.5, 0, 0.85], math.pi, 0.35, 0.0), 3.5)
+        assert spin_until(ex, lambda: node.counts["held"] == 1, 5.0) and len(human.frames) == 5
+        spin_until(ex, lambda: False, 0.6)
         human.send(_human([1.5, 0, 0.85], math.pi, 0.9, 0.0), 4.0)  # hands 0.9 m apart: outside the table
         assert spin_until(ex, lambda: len(human.frames) == 6, 5.0)
         assert node.counts["clamped"] == 1 and node.last_clamped
