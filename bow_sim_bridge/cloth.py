@@ -175,6 +175,7 @@ class BulletCloth:
         n, _ = client.getMeshData(self.body, -1, flags=self._flags)
         if n != mesh.n_nodes:
             raise RuntimeError(f"pybullet made {n} nodes of a {mesh.n_nodes}-node mesh")
+        self._vertices = [[0.0, 0.0, 0.0] for _ in range(n)]  # resetMeshData's argument, reused (see set_positions)
         self._carrier_points = {}  # corner -> (patch nodes (k,), their positions in the carrier frame (k, 3))
         self._carriers = {}  # corner -> T_world_carrier (4, 4)
         self._dirty = False
@@ -184,6 +185,14 @@ class BulletCloth:
     def positions(self) -> np.ndarray:
         """Node positions (N, 3) [m] in the world."""
         return np.asarray(self.client.getMeshData(self.body, -1, flags=self._flags)[1], dtype=float)
+
+    def set_positions(self, p: np.ndarray) -> None:
+        """Move every node to ``p`` (N, 3). pybullet 3.2.x's ``resetMeshData`` never releases the sequences it
+        is given (~190 KB per call for this mesh: 45 MB per sim second at 240 Hz), so the same Python lists
+        are refilled in place and passed every time: nothing new is allocated that could leak."""
+        for row, v in zip(self._vertices, p.tolist()):
+            row[:] = v
+        self.client.resetMeshData(self.body, vertices=self._vertices)
 
     def attach(self, corner: str, T_world_carrier: np.ndarray) -> None:
         nodes = self.mesh.patches[corner]
@@ -208,5 +217,5 @@ class BulletCloth:
         p = self.positions()
         for nodes, target in self.grasp_targets().values():
             p[nodes] = target
-        self.client.resetMeshData(self.body, vertices=p.tolist())
+        self.set_positions(p)
         self._dirty = False

@@ -372,6 +372,13 @@ def run(config: RunConfig) -> dict:
                 elif killed and killed[1] == "killed" and monitor.sim_time >= t_fault + config.fault_duration:
                     graph.restart(spec.node)
                     killed = (spec.node, "restarted")
+            if time.monotonic() >= next_sample:
+                next_sample += config.memory_period
+                for name, pid in [("this_process", os.getpid())] + (
+                        [(n, p.pid) for n, p in graph.procs.items()] if graph else []):
+                    rss = _rss_mb(pid)
+                    if rss is not None:
+                        memory.setdefault(name, []).append((round(monitor.sim_time, 2), rss))
             if interrupted.signal:
                 reason = f"interrupted by {interrupted.signal} at t = {monitor.sim_time:.1f} s"
                 break

@@ -68,7 +68,7 @@ class RenderCopy:
         self.world.set_state(snap.q, snap.base, snap.head_pan)
         if self.scene is not None and snap.cloth is not None:
             self.scene.person_body.place(snap.person, *snap.hands)
-            self.world.client.resetMeshData(self.scene.cloth.body, vertices=snap.cloth.tolist())
+            self.scene.cloth.set_positions(snap.cloth)
         return self.world.render(self.camera)
 
 

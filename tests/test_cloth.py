@@ -115,3 +115,25 @@ def test_grasps_follow_their_carriers():
         for nodes, target in cloth.grasp_targets().values():
             worst = max(worst, float(np.max(np.linalg.norm(p[nodes] - target, axis=1))))
     assert worst < 5e-3
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) / 1024.0 for line in f if line.startswith("VmRSS"))
+
+
+def test_moving_the_nodes_does_not_leak_memory():
+    """pybullet's resetMeshData keeps every sequence it is given; set_positions must not feed it new ones."""
+    from bow_sim_bridge.cloth import BulletCloth, ClothMesh, ClothSpec
+    from bow_sim_bridge.world import new_client
+
+    client = new_client()
+    cloth = BulletCloth(client, ClothMesh.build(ClothSpec()), np.eye(4))
+    p0 = cloth.positions()
+    cloth.set_positions(p0)
+    before = _rss_mb()
+    for k in range(1000):  # ~190 MB if every call leaked its argument
+        cloth.set_positions(p0 + 1e-4 * k)
+    np.testing.assert_allclose(cloth.positions(), p0 + 1e-4 * 999, atol=1e-6)
+    assert _rss_mb() - before < 20.0
+    client.disconnect()
