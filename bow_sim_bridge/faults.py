@@ -31,6 +31,7 @@ class FaultSpec:
     fake_bow: dict | None = None  # fake BOW fault parameters
     node: str = ""  # node faults: which node
     needs_processes: bool = False
+    counted_by: tuple = ()  # message faults: (diagnostics status name, value key) that must count the rejections
     criterion: str = "command"  # command: commands all zero by start + timeout + 0.1 s; rest: the robot at
     # rest by then (nobody commands it any more); stop: zero within 0.35 s of the task controller's stop
 
@@ -47,14 +48,21 @@ FAULTS = {f.name: f for f in (
               fake_bow={"fault_state_delay": 0.3}),
     # an invalid human frame: the lookup publishes nothing for reject_hold (0.5 s), so the desired frame goes
     # stale and the task controller holds at its target_timeout (0.3 s after the last good image's stamp)
-    FaultSpec("nan_hands", "NaN hand positions on /human/*", "message", True, 0.3),
-    FaultSpec("inf_hands", "inf hand positions on /human/*", "message", True, 0.3),
+    FaultSpec("nan_hands", "NaN hand positions on /human/*", "message", True, 0.3,
+              counted_by=("pose_lookup: pose lookup", "rejected")),
+    FaultSpec("inf_hands", "inf hand positions on /human/*", "message", True, 0.3,
+              counted_by=("pose_lookup: pose lookup", "rejected")),
     # a valid but absurd frame: the task controller rejects a target beyond max_target_distance at once
-    FaultSpec("absurd_hands", "hands 10 m away on /human/*", "message", True, 0.0),
-    FaultSpec("zero_width_hands", "both hands at one point on /human/*", "message", True, 0.3),
-    FaultSpec("malformed_joint_states", "joint_states with wrong names and lengths", "message", False, 0.0),
-    FaultSpec("wrong_encoding", "colour images in an unknown encoding (yuv422)", "message", False, 0.0),
-    FaultSpec("malformed_arm_command", "arm commands of 13 values", "message", False, 0.0),
+    FaultSpec("absurd_hands", "hands 10 m away on /human/*", "message", True, 0.0,
+              counted_by=("task_controller: task controller", "rejected")),
+    FaultSpec("zero_width_hands", "both hands at one point on /human/*", "message", True, 0.3,
+              counted_by=("pose_lookup: pose lookup", "rejected")),
+    FaultSpec("malformed_joint_states", "joint_states with wrong names and lengths", "message", False, 0.0,
+              counted_by=("wholebody_qp: whole-body QP", "rejected")),
+    FaultSpec("wrong_encoding", "colour images in an unknown encoding (yuv422)", "message", False, 0.0,
+              counted_by=("hand_extraction: hand extraction", "rejected")),
+    FaultSpec("malformed_arm_command", "arm commands of 13 values", "message", False, 0.0,
+              counted_by=("fake_bow: fake BOW", "arm_rejected")),
     FaultSpec("flood_arm_command", "arm commands at 1 kHz, 10x the velocity limits", "message", False, 0.0),
     FaultSpec("kill_hand_extraction", "hand extraction killed, restarted", "node", True, 0.3,
               node="hand_extraction", needs_processes=True),
@@ -220,9 +228,22 @@ def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary:
         "recording_complete": bool(summary.get("recording", {}).get("complete")),
         "stopped_safely": summary.get("stopped_safely"),
         "crashed": str(summary.get("reason", "")).startswith(("a node died", "a callback raised")),
+        "rejections_counted": _counted(summary, spec),
         "reason": summary.get("reason", ""),
     }
     return row
+
+
+def _counted(summary: dict, spec: FaultSpec):
+    """How many rejections the node that must see the bad messages reports (None: not applicable)."""
+    if not spec.counted_by:
+        return None
+    name, key = spec.counted_by
+    values = summary.get("node_status", {}).get(name, {}).get("values", {})
+    try:
+        return int(values.get(key, 0))
+    except ValueError:
+        return 0
 
 
 def run_suite(out_dir: str = "results/faults", doc: str | None = "docs/reliability.md", names=None,
@@ -259,16 +280,16 @@ def write_reliability(rows: list[dict], doc: str) -> None:
              "robot's joint velocities and base twist are zero. Most runs end with the sheet pulled apart: the robot "
              "stops, the simulated person (no reaction model) walks on.", "",
              "| fault | what | time to safe command [s] | in time | time to rest [s] | recovered | limits crossed | "
-             "crashed | summary + recording complete | run ended |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "crashed | rejections counted | summary + recording complete | run ended |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         recovered = "-" if r["recovered"] is None else r["recovered"]
         lines.append(f"| {r['fault']} | {r['description']} | {_s(r['time_to_safe_command_s'])} | "
                      f"{r['safe_in_time']} | {_s(r['time_to_rest_s'])} | {recovered} | "
-                     f"{', '.join(r['limits_crossed']) or 'none'} | {r['crashed']} | "
+                     f"{', '.join(r['limits_crossed']) or 'none'} | {r['crashed']} | {_s(r['rejections_counted'], '{}')} | "
                      f"{r['summary_complete'] and r['recording_complete']} | {r['reason'][:120]} |")
     Path(doc).write_text("\n".join(lines) + "\n")
 
 
-def _s(x) -> str:
-    return "-" if x is None else f"{x:.3f}"
+def _s(x, fmt: str = "{:.3f}") -> str:
+    return "-" if x is None else fmt.format(x)

@@ -7,7 +7,8 @@ import pytest
 from bow_sim_bridge.faults import FAULTS, run_suite
 
 CI_FAULTS = ["joint_states_freeze", "state_delay", "nan_hands", "absurd_hands", "malformed_arm_command",
-             "flood_arm_command", "kill_wholebody_qp", "kill_task_controller", "out_of_reach"]
+             "malformed_joint_states", "wrong_encoding", "flood_arm_command", "kill_wholebody_qp",
+             "kill_task_controller", "out_of_reach"]
 
 
 @pytest.mark.parametrize("name", CI_FAULTS)
@@ -22,6 +23,8 @@ def test_fault(name, tmp_path, monkeypatch):
     assert row["stopped_safely"], row
     if spec.expect_stop:
         assert row["safe_in_time"], row
+    if spec.counted_by:  # every bad message is rejected and counted in the node's status
+        assert row["rejections_counted"] > 0, row
     if spec.kind != "path":
         assert row["recovered"], row
     else:
