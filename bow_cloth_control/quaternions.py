@@ -24,6 +24,12 @@ def quat_error_term(e: np.ndarray) -> np.ndarray:
     return e[0] * e[1:]
 
 
+def quat_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle [rad] of the rotation between two unit quaternions (short way; exact near zero)."""
+    e = quat_multiply(a, quat_conj(b))
+    return 2.0 * float(np.arctan2(np.linalg.norm(e[1:]), abs(e[0])))
+
+
 def R2q(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method, as ``rox.R2q``)."""
     m00, m11, m22 = R[0, 0], R[1, 1], R[2, 2]

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bow_cloth_control.quaternions import R2q, quat_conj, quat_error_term, quat_multiply
+from bow_cloth_control.quaternions import R2q, quat_angle, quat_conj, quat_error_term, quat_multiply
 from bow_cloth_control.task_frame import TaskFrame, task_frame
 
 
@@ -182,7 +182,6 @@ class TaskController:
         for R, q_off in ((R_left, self.q_t_left), (R_right, self.q_t_right)):
             e = quat_multiply(quat_multiply(R2q(R), quat_conj(q_off)), q_d_inv)
             omegas.append(omega_ff - self.gains.keep_orientation * quat_error_term(e))
-        e_frame = quat_multiply(current.quat_wxyz, q_d_inv)
-        angle = 2.0 * float(np.arctan2(np.linalg.norm(e_frame[1:]), abs(e_frame[0])))
+        angle = quat_angle(current.quat_wxyz, desired.quat_wxyz)
         return TaskCommand(v_left, v_right, omegas[0], omegas[1], psi_dot,
                            float(np.linalg.norm(current.p - desired.p)), angle, float(current.w - desired.w))

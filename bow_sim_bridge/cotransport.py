@@ -334,7 +334,7 @@ def run(config: RunConfig) -> dict:
     rclpy.init(context=ctx, domain_id=config.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     wall0 = time.monotonic()
     cpu0 = _cpu_times()
-    graph, nodes, monitor, first_bad = None, {}, None, None
+    graph, nodes, monitor, first_bad, monitor_closed = None, {}, None, None, False
     record = out / "recording.mcap"
     reason, completed = "", False
     try:
@@ -439,7 +439,7 @@ def run(config: RunConfig) -> dict:
     finally:
         if graph is not None:
             graph.stop()
-        if monitor is not None and not locals().get("monitor_closed"):
+        if monitor is not None and not monitor_closed:
             monitor.close()
         rclpy.try_shutdown(context=ctx)
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bow_cloth_control.quaternions import quat_conj, quat_multiply
+from bow_cloth_control.quaternions import quat_angle
 from bow_cloth_control.task_frame import TaskFrame, task_frame
 
 
@@ -151,12 +151,6 @@ def human_frames(hands: np.ndarray) -> list[TaskFrame | None]:
         except ValueError:
             out.append(None)
     return out
-
-
-def quat_angle(a: np.ndarray, b: np.ndarray) -> float:
-    """The angle [rad] of the rotation between two unit quaternions (short way; exact near zero)."""
-    e = quat_multiply(a, quat_conj(b))
-    return 2.0 * math.atan2(float(np.linalg.norm(e[1:])), abs(float(e[0])))
 
 
 def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, float, float]],
