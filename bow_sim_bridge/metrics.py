@@ -181,7 +181,9 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
     j, o = a["joints"], a["odom"]
     n = min(len(j), len(o))
     j, o = j[:n], o[:n]
-    track = np.full((n, 6), np.nan)  # pos err, ori err, width err (vs GT-derived psi_R^d); the same vs received
+    # pos err, ori err, width err vs the GT-derived psi_R^d; the same vs the received one; and the received one's
+    # own error (pos, ori) vs the GT-derived one: what perception and lookup, not control, added
+    track = np.full((n, 8), np.nan)
     base_arm = np.zeros((n, 2))
     grippers = np.full((n, 6), np.nan)
     d = a["desired"]
@@ -196,6 +198,7 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
         for J in (J_l, J_r):
             base_arm[k, 0] += float(np.linalg.norm(J[3:, 14:] @ u_base))
             base_arm[k, 1] += float(np.linalg.norm(J[3:, :14] @ qd))
+        want = None
         if len(g) and j[k, 0] >= g[0, 0]:
             try:
                 human = task_frame(gt_at_j[k, :3], gt_at_j[k, 3:])
@@ -208,8 +211,10 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
             i = int(np.searchsorted(d[:, 1], j[k, 0], side="right")) - 1  # the newest received by then
             if i >= 0:
                 got = TaskFrame(d[i, 2:5], d[i, 5:9], d[i, 9])
-                track[k, 3:] = (np.linalg.norm(current.p - got.p), quat_angle(current.quat_wxyz, got.quat_wxyz),
-                                abs(current.w - got.w))
+                track[k, 3:6] = (np.linalg.norm(current.p - got.p), quat_angle(current.quat_wxyz, got.quat_wxyz),
+                                 abs(current.w - got.w))
+                if want is not None:
+                    track[k, 6:] = (np.linalg.norm(got.p - want.p), quat_angle(got.quat_wxyz, want.quat_wxyz))
     series.update(t_robot=j[:, 0] if n else np.zeros(0), tracking=track, grippers=grippers, base=o[:, 1:4],
                   base_arm=base_arm)
 
@@ -284,6 +289,9 @@ def _tracking(track: np.ndarray) -> dict:
         sr = _stats(track[:, 3 + k]) if len(track) else _stats(np.zeros(0))
         out[name] = {"mean": st["mean"], "max": st["max"], "rms": st["rms"]}
         out[f"{name}_vs_received"] = {"mean": sr["mean"], "max": sr["max"], "rms": sr["rms"]}
+    for k, name in enumerate(("received_frame_position_m", "received_frame_orientation_rad")):
+        st = _stats(track[:, 6 + k]) if len(track) else _stats(np.zeros(0))
+        out[name] = {"mean": st["mean"], "max": st["max"], "rms": st["rms"]}
     return out
 
 

@@ -88,8 +88,17 @@ def test_ground_truth_perception_gives_the_same_control_metrics(camera_run, grou
     cam, gt = camera_run[0], ground_truth_run[0]
     assert gt["completed"] and gt["stopped_safely"]
     assert gt["hand_error_m_rms"] == pytest.approx(0.0, abs=1e-9)  # the ground truth is the truth
-    e_cam, e_gt = cam["tracking_error"]["position_m"]["mean"], gt["tracking_error"]["position_m"]["mean"]
-    assert abs(e_cam - e_gt) < 0.015
+    te_cam, te_gt = cam["tracking_error"], gt["tracking_error"]
+    # with ground truth the received desired frame is the true one (up to its sampling lag)
+    assert te_gt["received_frame_position_m"]["mean"] < 0.015
+    # control quality on what each controller was given is the same ...
+    assert abs(te_cam["position_m_vs_received"]["mean"] - te_gt["position_m_vs_received"]["mean"]) < 0.015
+    # ... and against the truth the camera run may be worse only by what perception put into its target
+    # (triangle inequality per sample: |robot - true| <= |robot - received| + |received - true|)
+    assert te_cam["position_m"]["mean"] <= (te_cam["position_m_vs_received"]["mean"]
+                                            + te_cam["received_frame_position_m"]["mean"] + 1e-9)
+    perception = te_cam["received_frame_position_m"]["mean"]
+    assert te_cam["position_m"]["mean"] - te_gt["position_m"]["mean"] < 0.015 + perception
     assert np.linalg.norm(_final_base(camera_run[1])[:2] - _final_base(ground_truth_run[1])[:2]) < 0.03
 
 
