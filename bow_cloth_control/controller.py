@@ -1,14 +1,15 @@
 """One control tick from state to command, shared by the nodes, the tests and the benchmark (pure)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from bow_cloth_control.kinematics import BowKinematics, planar_transform
+from bow_cloth_control.kinematics import BowKinematics, HeadCamera, planar_transform, point_in_odom
 from bow_cloth_control.task_controller import TaskCommand, TaskController, TaskGains
 from bow_cloth_control.task_frame import TaskFrame
-from bow_cloth_control.wholebody_qp import QpLimits, QpResult, QpSolver, QpWeights, build_qp
+from bow_cloth_control.wholebody_qp import N_INEQUALITY, QpLimits, QpResult, QpSolver, QpWeights, Sight, build_qp
 
 
 @dataclass(frozen=True)
@@ -28,7 +29,8 @@ class WholeBodyController:
         self.weights = weights
         self.limits = limits or QpLimits(self.kin.lower, self.kin.upper, self.kin.velocity)
         self.q_nominal = None if q_nominal is None else np.asarray(q_nominal, dtype=float)
-        self.solver = QpSolver(6, 16 + 5)
+        self.solver = QpSolver(6, N_INEQUALITY)
+        self._camera = None
 
     def T_odom_torso(self, base) -> np.ndarray:
         return planar_transform(*base) @ self.kin.T_base_torso
@@ -45,8 +47,30 @@ class WholeBodyController:
         (R_l, p_l, _), (R_r, p_r, _) = grippers
         return grippers, self.task.command(R_l, p_l, R_r, p_r, desired)
 
-    def tick_qp(self, q: np.ndarray, base, grippers, command: TaskCommand) -> QpResult:
-        problem = build_qp(grippers, q, self.q_nominal, self.T_odom_torso(base), command, self.limits, self.weights)
+    def sight(self, q: np.ndarray, base, hands, head_pan: float = 0.0) -> Sight | None:
+        """The line-of-sight input of the QP for the person's hands (2, 3) in odom (None: no hands known)."""
+        if hands is None:
+            return None
+        if self._camera is None:
+            self._camera = HeadCamera()
+        camera, J_camera = point_in_odom(self._camera.T_base_camera(head_pan)[:3, 3], base)
+        return Sight(camera, J_camera, np.asarray(hands, dtype=float), self.kin.arm_skeletons(q, base))
+
+    def head_pan_towards(self, base, point: np.ndarray) -> float:
+        """The head pan [rad] that turns the camera towards ``point`` (odom), within the URDF's limits less
+        0.05 rad: the camera keeps the person in its field of view when the base lags in a turn."""
+        if self._camera is None:
+            self._camera = HeadCamera()
+        x, y, theta = base
+        c, s = math.cos(theta), math.sin(theta)
+        d = np.asarray(point, dtype=float)[:2] - (x, y)
+        local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]]) - self._camera.axis_origin[:2]
+        lo, hi = self._camera.limits
+        return float(np.clip(math.atan2(local[1], local[0]), lo + 0.05, hi - 0.05))
+
+    def tick_qp(self, q: np.ndarray, base, grippers, command: TaskCommand, sight: Sight | None = None) -> QpResult:
+        problem = build_qp(grippers, q, self.q_nominal, self.T_odom_torso(base), command, self.limits, self.weights,
+                           sight)
         return self.solver.solve(problem)
 
     def tick(self, q: np.ndarray, base, desired: TaskFrame) -> Tick:

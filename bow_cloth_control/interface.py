@@ -63,6 +63,9 @@ CMD_VEL = Topic("/cmd_vel", "geometry_msgs/msg/TwistStamped", Qos.COMMAND,
                 "base command as Jazzy's diff_drive_controller takes it: linear.x [m/s], angular.z "
                 "[rad/s]; other components must be 0. geometry_msgs/Twist with the `cmd_vel_stamped` "
                 "parameter set false (the real wheelchair driver)")
+HEAD_PAN_COMMAND = Topic("/head_position_controller/commands", "std_msgs/msg/Float64MultiArray", Qos.COMMAND,
+                         "the head pan target [rad] as ros2_control's JointGroupPositionController takes it: one "
+                         "value; the head turns to it at its own speed limit and holds it")
 ARM_VELOCITY_COMMAND = Topic("/arm_velocity_controller/commands", "std_msgs/msg/Float64MultiArray",
                              Qos.COMMAND,
                              "joint velocities [rad/s] of both arms as ros2_control's "
@@ -116,7 +119,7 @@ GT_PERSON_POSE = Topic("/ground_truth/person/pose", "geometry_msgs/msg/PoseStamp
 GT_HANDS = Topic("/ground_truth/person/hands", "geometry_msgs/msg/PoseArray", Qos.STATE,
                  "GROUND TRUTH (evaluation and tests only): poses[0] the left, poses[1] the right glove centre")
 
-TOPICS = (CLOCK, ROBOT_DESCRIPTION, JOINT_STATES, ODOM, CMD_VEL, ARM_VELOCITY_COMMAND,
+TOPICS = (CLOCK, ROBOT_DESCRIPTION, JOINT_STATES, ODOM, CMD_VEL, ARM_VELOCITY_COMMAND, HEAD_PAN_COMMAND,
           JOINT_VELOCITY_COMMAND, COLOR_IMAGE, COLOR_INFO, DEPTH_IMAGE, DEPTH_INFO, DIAGNOSTICS,
           HUMAN_HANDS, HUMAN_TASK_FRAME, DESIRED_TASK_FRAME, DESIRED_HANDS, LEFT_GRIPPER_TWIST,
           RIGHT_GRIPPER_TWIST, CLOTH_STRAIN, CLOTH_POINTS, CLOTH_MARKERS, GT_PERSON_POSE, GT_HANDS)

@@ -34,6 +34,20 @@ def _chain(urdf_file: str, root: str, tip: str):
     return rox_urdf.robot_from_xml_string(Path(urdf_file).read_text(), root, tip)
 
 
+SKELETON_JOINTS = (1, 3, 5)  # s1, e1, w1: with the tip, the segments upper arm, forearm, wrist + gripper
+
+
+def point_in_odom(p_base: np.ndarray, base: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """A point fixed to base_link, in odom, and its linear Jacobian (3, 16) with respect to u (base columns)."""
+    x, y, theta = base
+    c, s = math.cos(theta), math.sin(theta)
+    p = np.array([x + c * p_base[0] - s * p_base[1], y + s * p_base[0] + c * p_base[1], p_base[2]])
+    J = np.zeros((3, 16))
+    J[:, 14] = [c, s, 0.0]
+    J[:, 15] = [-(p[1] - y), p[0] - x, 0.0]
+    return p, J
+
+
 class HeadCamera:
     """T_base_camera (optical frame in base_link) as a function of ``head_pan`` [rad]."""
 
@@ -41,6 +55,8 @@ class HeadCamera:
         self.robot = _chain(str(urdf_file or urdf_path()), FRAME_BASE, FRAME_CAMERA_OPTICAL)
         if list(self.robot.joint_names) != [HEAD_JOINT]:
             raise ValueError(f"base_link -> camera chain has joints {self.robot.joint_names}, expected [{HEAD_JOINT}]")
+        self.axis_origin = np.asarray(self.robot.P, dtype=float)[:, 0]  # the pan axis' origin in base_link
+        self.limits = (float(self.robot.joint_lower_limit[0]), float(self.robot.joint_upper_limit[0]))
 
     def T_base_camera(self, head_pan: float) -> np.ndarray:
         T = rox.fwdkin(self.robot, np.array([head_pan]))
@@ -97,6 +113,25 @@ class ArmChain:
         J[3:] = cross(axes, p_tool - origins).T
         return R_tool, p_tool, J
 
+    def points_jacobians(self, q: np.ndarray, joints) -> tuple[np.ndarray, np.ndarray]:
+        """The origins of the given joints (indices) and the tool point, (k + 1, 3) in the torso frame,
+        with their linear Jacobians (k + 1, 3, n): the arm's skeleton, for clearance constraints."""
+        q = np.asarray(q, dtype=float)
+        rot = np.eye(3) + np.sin(q)[:, None, None] * self._K + (1.0 - np.cos(q))[:, None, None] * self._K2
+        R, p = np.eye(3), self._Pt[0].copy()
+        axes, origins = np.empty((self.n, 3)), np.empty((self.n, 3))
+        for i in range(self.n):
+            axes[i], origins[i] = R @ self.H[:, i], p
+            R = R @ rot[i]
+            p = p + R @ self._Pt[i + 1]
+        points = np.vstack([origins[list(joints)], p + R @ self.p_tool])
+        idx = list(joints) + [self.n]
+        J = np.zeros((len(points), 3, self.n))
+        for k, (i, x) in enumerate(zip(idx, points)):
+            if i:  # a joint's origin moves with the joints before it only
+                J[k, :, :i] = cross(axes[:i], x - origins[:i]).T
+        return points, J
+
 
 class BowKinematics:
     """Both gripper tips of the BOW in ``odom`` and their Jacobians with respect to u = [u_L (7), u_R (7),
@@ -131,6 +166,23 @@ class BowKinematics:
             Jw[:3, 15] = [0.0, 0.0, 1.0]  # omega turns everything about the base's vertical axis
             Jw[3:, 15] = [-(p_w[1] - p_base[1]), p_w[0] - p_base[0], 0.0]  # z x (p - p_base)
             out.append((R_w, p_w, Jw))
+        return out
+
+    def arm_skeletons(self, q: np.ndarray, base: tuple):
+        """Per arm (left, right): the shoulder (s1), elbow (e1), wrist (w1) and gripper tip in odom, (4, 3),
+        and their linear Jacobians (4, 3, 16) with respect to u."""
+        x, y, theta = base
+        T_odom_torso = planar_transform(x, y, theta) @ self.T_base_torso
+        R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
+        out = []
+        for k, chain in enumerate((self.left, self.right)):
+            P, J = chain.points_jacobians(q[7 * k:7 * k + 7], SKELETON_JOINTS)
+            P_w = P @ R0.T + p0
+            Jw = np.zeros((len(P), 3, self.N_U))
+            Jw[:, :, 7 * k:7 * k + 7] = np.einsum("ij,kjn->kin", R0, J)
+            Jw[:, :, 14] = [math.cos(theta), math.sin(theta), 0.0]
+            Jw[:, 0, 15], Jw[:, 1, 15] = -(P_w[:, 1] - y), P_w[:, 0] - x
+            out.append((P_w, Jw))
         return out
 
     @property

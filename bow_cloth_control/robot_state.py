@@ -18,6 +18,7 @@ class RobotStateInput:
         self.timeout = timeout
         self._on_reject = on_reject
         self.q = self.base = None
+        self.head_pan = 0.0
         self.t_q = self.t_base = -math.inf
         node.create_subscription(ros_io.msg_class(bow.JOINT_STATES), bow.JOINT_STATES.name, self._on_joints,
                                  ros_io.qos(bow.JOINT_STATES))
@@ -29,6 +30,9 @@ class RobotStateInput:
         except ros_io.RejectedInput as err:
             return self._on_reject(f"joint_states rejected: {err}")
         self.q, self.t_q = q, ros_io.time_from_msg(msg.header.stamp)
+        if bow.HEAD_JOINT in msg.name:  # the camera's pan (validated finite with the arms' by the same helper)
+            pan = msg.position[list(msg.name).index(bow.HEAD_JOINT)]
+            self.head_pan = float(pan) if math.isfinite(pan) else self.head_pan
 
     def _on_odom(self, msg) -> None:
         p, o = msg.pose.pose.position, msg.pose.pose.orientation

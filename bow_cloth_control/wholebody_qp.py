@@ -22,7 +22,11 @@ Inequalities (eq. 11), each row  l <= C u <= u:
 - joint limits as barriers: -gamma (q - q_min - margin) <= u_i <= gamma (q_max - margin - q), within the
   joint velocity limits; base |v|, |omega| limits;
 - self-collision: each gripper stays ahead of the torso (x_torso >= d_torso) and above the chair
-  (z_torso >= z_chair); the grippers stay d_grippers apart: dh/du u >= -gamma_c h.
+  (z_torso >= z_chair); the grippers stay d_grippers apart: dh/du u >= -gamma_c h;
+- line of sight (beyond the paper, in eq. 11's form): each arm's upper arm and forearm (segments s1-e1,
+  e1-w1; the wrist and gripper hold the sheet's corner, which the person holds too) stay ``sight_clearance`` away from the head camera's sight line to each of the
+  person's hands, h = d(arm, camera->hand) - d_sight, so that the arms never hide the gloves the robot
+  follows. Four rows (arm x hand), the nearest segment each; zero rows when no hands are known.
 """
 from __future__ import annotations
 
@@ -70,6 +74,73 @@ class QpLimits:
     gripper_clearance: float = 0.10  # [m] between the grippers
     collision_gain: float = 5.0  # [1/s]
     max_recovery: float = 0.05  # [m/s] fastest escape demanded when a clearance is already violated
+    sight_clearance: float = 0.10  # [m] arm skeleton to a camera->hand sight line (link radius + margin)
+
+
+N_SIGHT_ROWS = 4  # (left, right arm) x (left, right hand)
+SIGHT_BAND = 0.05  # [m] within this of the clearance the posture target gives way to the line of sight
+SIGHT_SEGMENTS = 2  # upper arm and forearm: the wrist and gripper sit at the sheet's corner, in front of the person
+N_INEQUALITY = N_U + 5 + N_SIGHT_ROWS  # box, 2 x 2 torso/chair, grippers apart, line of sight
+
+
+@dataclass(frozen=True)
+class Sight:
+    """What the camera must keep seeing, in odom: its origin with its Jacobian (3, 16), the person's hands
+    (2, 3), and the arms' skeletons [(points (k, 3), Jacobians (k, 3, 16))] (``BowKinematics.arm_skeletons``)."""
+
+    camera: np.ndarray
+    J_camera: np.ndarray
+    hands: np.ndarray
+    skeletons: list
+
+
+def closest_points(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> tuple[float, float]:
+    """Parameters (s, t) in [0, 1] of the closest points a0 + s (a1 - a0), b0 + t (b1 - b0) of two segments
+    (Ericson, Real-Time Collision Detection, 5.1.9)."""
+    d1, d2, r = a1 - a0, b1 - b0, a0 - b0
+    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
+    if a <= 1e-12 and e <= 1e-12:
+        return 0.0, 0.0
+    if a <= 1e-12:
+        return 0.0, float(np.clip(f / e, 0.0, 1.0))
+    c = d1 @ r
+    if e <= 1e-12:
+        return float(np.clip(-c / a, 0.0, 1.0)), 0.0
+    b = d1 @ d2
+    denom = a * e - b * b
+    s = float(np.clip((b * f - c * e) / denom, 0.0, 1.0)) if denom > 1e-12 else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t, s = 0.0, float(np.clip(-c / a, 0.0, 1.0))
+    elif t > 1.0:
+        t, s = 1.0, float(np.clip((b - c) / a, 0.0, 1.0))
+    return s, float(t)
+
+
+def sight_rows(sight: Sight | None, limits: "QpLimits"):
+    """The line-of-sight rows of eq. 11: (C (4, 16), l (4,), distances (4,)); inactive rows without hands."""
+    C, l, dist = np.zeros((N_SIGHT_ROWS, N_U)), np.full(N_SIGHT_ROWS, -UNBOUNDED), np.full(N_SIGHT_ROWS, np.inf)
+    if sight is None:
+        return C, l, dist
+    c, Jc = sight.camera, sight.J_camera
+    for arm, (P, J) in enumerate(sight.skeletons):
+        for hand, h in enumerate(sight.hands):
+            row = 2 * arm + hand
+            best = None
+            for k in range(SIGHT_SEGMENTS):
+                si, ti = closest_points(P[k], P[k + 1], c, h)
+                pa, pb = P[k] + si * (P[k + 1] - P[k]), c + ti * (h - c)
+                d = float(np.linalg.norm(pa - pb))
+                if best is None or d < best[0]:
+                    best = (d, k, si, ti, pa - pb)
+            d, k, si, ti, diff = best
+            if d < 1e-9:
+                continue  # on the line: no direction to push in; the neighbouring ticks have one
+            n = diff / d
+            C[row] = n @ ((1.0 - si) * J[k] + si * J[k + 1] - (1.0 - ti) * Jc)  # the hand end is the person's
+            l[row] = min(-limits.collision_gain * (d - limits.sight_clearance), limits.max_recovery)
+            dist[row] = d
+    return C, l, dist
 
 
 @dataclass
@@ -106,8 +177,9 @@ def null_projector(M: np.ndarray, damping: float = 1e-10) -> np.ndarray:
 
 
 def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.ndarray, cmd: TaskCommand,
-             limits: QpLimits, weights: QpWeights = QpWeights()) -> QpProblem:
-    """The QP for this control tick. ``grippers``: [(R, p, J (6, 16))] left, right in odom (J rows [omega; v])."""
+             limits: QpLimits, weights: QpWeights = QpWeights(), sight: Sight | None = None) -> QpProblem:
+    """The QP for this control tick. ``grippers``: [(R, p, J (6, 16))] left, right in odom (J rows [omega; v]);
+    ``sight``: the camera and the person's hands to keep in view (None: those rows inactive)."""
     (_, p_l, J_l), (_, p_r, J_r) = grippers
     J_T = np.vstack([J_l[3:], J_r[3:]])  # (6, 16)
     J_E = np.vstack([J_l[:3], J_r[:3]])  # (6, 16)
@@ -115,6 +187,12 @@ def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.nd
     v_T = np.concatenate([cmd.v_left, cmd.v_right])
     u_post = np.zeros(N_U)
     u_post[:14] = weights.posture_gain * (q_nominal - q)
+    C_s, l_s, d_s = sight_rows(sight, limits)
+    for c_row, d in zip(C_s, d_s):  # the posture never pulls an arm towards a sight line it is near
+        c_arm = c_row[:14]
+        toward = c_arm @ u_post[:14]
+        if d < limits.sight_clearance + SIGHT_BAND and toward < 0.0 and c_arm @ c_arm > 1e-12:
+            u_post[:14] -= toward / (c_arm @ c_arm) * c_arm
     H = J_T.T @ J_T + weights.internal * NNt + weights.damping * _EYE
     H[14:, 14:] += weights.base * np.eye(2)
     H[:14, :14] += weights.arm_effort * np.eye(14)
@@ -150,6 +228,11 @@ def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.nd
     rows_l.append([min(-kc * (dist - limits.gripper_clearance), limits.max_recovery)])
     rows_u.append([UNBOUNDED])
     names.append("grippers apart")
+    rows_C.append(C_s)
+    rows_l.append(l_s)
+    rows_u.append(np.full(N_SIGHT_ROWS, UNBOUNDED))
+    names += [f"{arm} arm clear of the sight line to the {hand} hand" for arm in ("left", "right")
+              for hand in ("left", "right")]
     return QpProblem(H, g, J_E, np.concatenate([cmd.omega_left, cmd.omega_right]), np.vstack(rows_C),
                      np.concatenate(rows_l).astype(float), np.concatenate(rows_u).astype(float), names)
 

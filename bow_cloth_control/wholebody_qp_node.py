@@ -1,7 +1,7 @@
 """The whole-body QP node (eqs. 8-11): desired gripper twists -> arm joint velocities and /cmd_vel.
 
-Subscribes to ``/task_controller/{left,right}_gripper_twist`` (paired by stamp), ``/joint_states`` and
-``/odom``; at ``control_rate`` (sim time) solves the QP and publishes ``/arm_velocity_controller/commands``
+Subscribes to ``/task_controller/{left,right}_gripper_twist`` (paired by stamp), ``/joint_states``,
+``/odom`` and ``/human/hands`` (the arms keep clear of the camera's sight lines to them, ``sight_clearance``); at ``control_rate`` (sim time) solves the QP and publishes ``/arm_velocity_controller/commands``
 (14 values, ARM_JOINTS order) and ``/cmd_vel`` (TwistStamped, or Twist with ``cmd_vel_stamped:=false``),
 within the URDF's velocity limits. Stale or rejected input, or a QP that cannot be solved even relaxed,
 gives a zero command in the same period, said in ``/diagnostics`` and counted. All-zero gripper twists
@@ -44,6 +44,10 @@ SCHEMA = (
     Param("barrier_gain", 5.0, "gamma of the joint-limit barriers", "1/s", 0.01, 100.0),
     Param("torso_clearance", 0.30, "grippers stay ahead of this x in the torso frame", "m", 0.0, 1.0),
     Param("gripper_clearance", 0.10, "grippers stay this far apart", "m", 0.0, 1.0),
+    Param("sight_clearance", 0.10, "arms stay this far from the camera's sight lines to the hands; 0: off", "m",
+          0.0, 0.5),
+    Param("head_tracking", True, "turn the head (camera) towards the person's hands"),
+    Param("sight_timeout", 2.0, "hands older than this are not kept in view", "s", 0.01, 60.0),
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
 )
 
@@ -70,7 +74,8 @@ class WholeBodyQpNode(Node):
         kin = self.controller.kin
         self.controller.limits = QpLimits(kin.lower, kin.upper, kin.velocity, p.base_max_linear_velocity,
                                           p.base_max_angular_velocity, p.joint_margin, p.barrier_gain,
-                                          p.torso_clearance, gripper_clearance=p.gripper_clearance)
+                                          p.torso_clearance, gripper_clearance=p.gripper_clearance,
+                                          sight_clearance=p.sight_clearance)
         self.state = RobotStateInput(self, p.input_timeout, self._reject)
         self._pair = ros_io.StampPair(self._on_twists)
         self.command, self.t_command = None, -math.inf
@@ -81,6 +86,11 @@ class WholeBodyQpNode(Node):
         sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
         sub(bow.LEFT_GRIPPER_TWIST, lambda m: self._pair.put(0, m))
         sub(bow.RIGHT_GRIPPER_TWIST, lambda m: self._pair.put(1, m))
+        self.hands, self.t_hands = None, -math.inf
+        if p.sight_clearance > 0.0 or p.head_tracking:
+            sub(bow.HUMAN_HANDS, self._on_hands)
+        self.pub_head = self.create_publisher(Float64MultiArray, bow.HEAD_PAN_COMMAND.name,
+                                              ros_io.qos(bow.HEAD_PAN_COMMAND)) if p.head_tracking else None
         self.pub_arm = self.create_publisher(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name,
                                              ros_io.qos(bow.ARM_VELOCITY_COMMAND))
         self.pub_base = self.create_publisher(TwistStamped if p.cmd_vel_stamped else Twist, bow.CMD_VEL.name,
@@ -105,6 +115,30 @@ class WholeBodyQpNode(Node):
         self.command = TaskCommand(v_l, v_r, w_l, w_r, np.zeros(7), math.nan, math.nan, math.nan)
         self.t_command = ros_io.time_from_msg(l.header.stamp)
 
+    def _on_hands(self, msg) -> None:
+        if len(msg.poses) != 2:
+            return self._reject(f"human hands: expected 2 poses, got {len(msg.poses)}")
+        hands = np.array([ros_io.position_from_msg(pose) for pose in msg.poses])
+        if not np.all(np.isfinite(hands)):
+            return self._reject("human hands hold NaN or inf")
+        if msg.header.frame_id and msg.header.frame_id != bow.FRAME_ODOM:
+            return self._reject(f"human hands in frame '{msg.header.frame_id}', expected '{bow.FRAME_ODOM}'")
+        self.hands, self.t_hands = hands, ros_io.time_from_msg(msg.header.stamp)
+
+    def _fresh_hands(self, now: float):
+        return None if self.hands is None or now - self.t_hands > self.params.sight_timeout else self.hands
+
+    def _sight(self, now: float, q: np.ndarray, base):
+        hands = self._fresh_hands(now) if self.params.sight_clearance > 0.0 else None
+        return None if hands is None else self.controller.sight(q, base, hands, self.state.head_pan)
+
+    def _track_head(self, now: float, base) -> None:
+        """The camera turns towards the person while their hands are known and the robot tracks."""
+        hands = self._fresh_hands(now)
+        if self.pub_head is not None and hands is not None:
+            pan = self.controller.head_pan_towards(base, hands.mean(axis=0))
+            self.pub_head.publish(Float64MultiArray(data=[pan]))
+
     def _tick(self) -> None:
         t0 = time.perf_counter()
         now = self.get_clock().now().nanoseconds * 1e-9
@@ -123,9 +157,10 @@ class WholeBodyQpNode(Node):
         cmd = self.command
         if not (np.any(cmd.v_left) or np.any(cmd.v_right) or np.any(cmd.omega_left) or np.any(cmd.omega_right)):
             return self._zero(now, "the task controller holds (zero twists)")  # exactly zero, no null-space drift
+        self._track_head(now, base)  # only while tracking: when the inputs are not trusted, the head holds too
         grippers = c.kin.grippers(q, base)
         try:
-            result = c.tick_qp(q, base, grippers, self.command)
+            result = c.tick_qp(q, base, grippers, self.command, self._sight(now, q, base))
         except QpError as err:
             self.counts["qp_failures"] += 1
             self.qp_status = str(err)

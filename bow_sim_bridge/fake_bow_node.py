@@ -43,8 +43,11 @@ from bow_sim_bridge.world import BaseLimits, BowWorld, WorldError, new_client
 
 NEUTRAL_ARMS = [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0] * 2  # baxter_interface move_to_neutral, both arms
 # carry pose: gripper tips at (0.75, +-0.20, 0.40) in the torso frame (0.845 m above the floor), approach
-# axis 45 deg down and forward; 0.35 rad from every joint limit (solved once by least squares on the URDF)
-CARRY_LEFT = [-0.9365, -1.7962, 0.0048, 2.0309, 0.1942, 0.5653, -0.2667]
+# axis 20 deg below horizontal, elbows out and low: upper arms and forearms stay below 0.98 m, under the head
+# camera (1.195 m) and its sight lines to the person's hands (with the approach at 45 deg and the elbows up,
+# the forearms crossed those lines in the turn and the robot lost the gloves); 0.2 rad from every joint
+# limit (solved once by least squares on the URDF, minimising the elbow's and wrist's height)
+CARRY_LEFT = [0.1943, -0.2151, -1.9629, 2.418, 2.3502, 1.5346, -1.4635]
 CARRY_ARMS = CARRY_LEFT + [-v if i % 2 == 0 else v for i, v in enumerate(CARRY_LEFT)]  # y-mirror
 
 SCHEMA = (
@@ -166,7 +169,8 @@ class FakeBow(Node):
         self._arm = _Command(np.zeros(bow.N_ARM_JOINTS))
         self._base = _Command(np.zeros(2))
         self.counts = {"arm_accepted": 0, "arm_rejected": 0, "base_accepted": 0, "base_rejected": 0,
-                       "arm_timeouts": 0, "base_timeouts": 0, "overruns": 0}
+                       "arm_timeouts": 0, "base_timeouts": 0, "overruns": 0, "head_accepted": 0, "head_rejected": 0}
+        self._head_target = None  # held at head_pan until a head command
         self._was_fresh = {"arm": False, "base": False}
         self._step_time = 0.0  # wall time of the last physics step [s], EMA
         self._render_time = 0.0
@@ -193,6 +197,8 @@ class FakeBow(Node):
 
         self.create_subscription(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name, self._on_arm_command,
                                  ros_io.qos(bow.ARM_VELOCITY_COMMAND))
+        self.create_subscription(Float64MultiArray, bow.HEAD_PAN_COMMAND.name, self._on_head_command,
+                                 ros_io.qos(bow.HEAD_PAN_COMMAND))
         self.create_subscription(JointState, bow.JOINT_VELOCITY_COMMAND.name, self._on_named_command,
                                  ros_io.qos(bow.JOINT_VELOCITY_COMMAND))
         twist_type = TwistStamped if p.cmd_vel_stamped else Twist
@@ -248,6 +254,17 @@ class FakeBow(Node):
         except ros_io.RejectedInput as err:
             return self._reject("arm", f"{err} (order: {', '.join(bow.ARM_JOINTS)})")
         self._accept("arm", self._arm, u)
+
+    def _on_head_command(self, msg: Float64MultiArray) -> None:
+        data = np.asarray(msg.data, dtype=float)
+        lo, hi = self.world.head_limits
+        if data.shape != (1,) or not np.isfinite(data[0]):
+            return self._reject("head", f"expected one finite pan target, got {list(data)[:4]}")
+        if not lo <= data[0] <= hi:
+            return self._reject("head", f"pan target {data[0]:.3f} rad outside [{lo:.4f}, {hi:.4f}]")
+        with self._lock:
+            self._head_target = float(data[0])
+            self.counts["head_accepted"] += 1
 
     def _on_named_command(self, msg: JointState) -> None:
         try:
@@ -355,7 +372,8 @@ class FakeBow(Node):
                     self.counts[f"{what}_timeouts"] += 1
                     self.get_logger().info(f"{what} command timed out: stopping the {what}")
                 self._was_fresh[what] = fresh
-        self.world.step(u_arm, u_base[0], u_base[1])
+            head = self._head_target
+        self.world.step(u_arm, u_base[0], u_base[1], head)
 
     # --- publishing (physics thread) --------------------------------------------------------------
     def _fault(self, what: str = "") -> bool:
@@ -367,7 +385,7 @@ class FakeBow(Node):
     def _publish_state(self) -> None:
         w = self.world
         stamp = ros_io.time_msg(w.time)
-        joints = ros_io.joint_state_msg(bow.JOINT_STATE_NAMES, np.append(w.q, w.head_pan), np.append(w.qd, 0.0),
+        joints = ros_io.joint_state_msg(bow.JOINT_STATE_NAMES, np.append(w.q, w.head_pan), np.append(w.qd, w.head_qd),
                                         stamp)
         odom = Odometry()
         odom.header.stamp = stamp

@@ -105,6 +105,8 @@ class BowWorld:
         self.q = arm_q0.copy()  # (14,) [rad]
         self.qd = np.zeros(len(ARM_JOINTS))  # (14,) [rad/s], as achieved in the last step
         self.head_pan = float(head_pan)
+        self.head_qd = 0.0  # [rad/s]
+        self.head_speed = 1.0  # [rad/s] of the head pan (the SDK commands a speed ratio; ~1 rad/s observed)
         self.base = base_pose
         self.base_twist = (0.0, 0.0)  # (v [m/s], omega [rad/s]) achieved in the last step
         self.time = 0.0  # sim time [s]
@@ -112,8 +114,17 @@ class BowWorld:
         self._write_state()
 
     # --- stepping ---------------------------------------------------------------------------------
-    def step(self, u_arm: np.ndarray, v: float, omega: float) -> None:
-        """Advance one ``dt`` with arm joint velocities ``u_arm`` (14,) [rad/s] and base (v, omega)."""
+    def step(self, u_arm: np.ndarray, v: float, omega: float, head_target: float | None = None) -> None:
+        """Advance one ``dt`` with arm joint velocities ``u_arm`` (14,) [rad/s] and base (v, omega); the head
+        pans towards ``head_target`` [rad] (None: holds) at most ``head_speed``."""
+        if head_target is not None:
+            target = float(np.clip(head_target, *self.head_limits))
+            step = self.head_speed * self.dt
+            delta = float(np.clip(target - self.head_pan, -step, step))
+            self.head_pan += delta
+            self.head_qd = delta / self.dt
+        else:
+            self.head_qd = 0.0
         u = np.clip(u_arm, -self.limits.velocity, self.limits.velocity)
         q_new = np.clip(self.q + u * self.dt, self.limits.lower, self.limits.upper)
         self.qd = (q_new - self.q) / self.dt

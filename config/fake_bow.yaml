@@ -19,8 +19,9 @@ fake_bow:
     base_max_linear_velocity: 1.0  # [m/s]
     base_max_angular_velocity: 1.0 # [rad/s]
     # carry pose: gripper tips 0.4 m apart, 0.805 m ahead of base_link, 0.845 m above the floor
-    initial_arm_positions: [-0.9365, -1.7962, 0.0048, 2.0309, 0.1942, 0.5653, -0.2667,   # left s0..w2 [rad]
-                            0.9365, -1.7962, -0.0048, 2.0309, -0.1942, 0.5653, 0.2667]   # right s0..w2 [rad]
+    # (elbows out and low, below the camera's sight lines; see CARRY_LEFT in fake_bow_node.py)
+    initial_arm_positions: [0.1943, -0.2151, -1.9629, 2.418, 2.3502, 1.5346, -1.4635,     # left s0..w2 [rad]
+                            -0.1943, -0.2151, 1.9629, 2.418, -2.3502, 1.5346, 1.4635]     # right s0..w2 [rad]
     initial_base_pose: [0.0, 0.0, 0.0]   # x [m], y [m], theta [rad] of base_link in odom
     head_pan: 0.0                  # [rad]
     diagnostics_period: 1.0        # [s]

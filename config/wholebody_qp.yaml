@@ -15,4 +15,7 @@ wholebody_qp:
     barrier_gain: 5.0               # [1/s] joint-limit barriers of eq. 11
     torso_clearance: 0.30           # [m] gripper x in the torso frame
     gripper_clearance: 0.10         # [m] between the grippers
+    sight_clearance: 0.10           # [m] arms clear of the camera's sight lines to the hands; 0: off
+    head_tracking: true             # the head (camera) turns towards the person's hands
+    sight_timeout: 2.0              # [s] hands older than this are not kept in view
     diagnostics_period: 1.0         # [s]

@@ -239,3 +239,27 @@ def test_camera_topics_agree(graph):
     assert stamps & {ros_io.time_from_msg(m.header.stamp) for m in p.images[bow.DEPTH_IMAGE.name]}
     period = np.diff(sorted(stamps))
     np.testing.assert_allclose(period, 16 * DT, atol=1e-6)  # 15 Hz = every 16th physics step
+
+
+def test_head_pans_to_its_target_at_its_speed_limit_and_rejects_bad_targets(graph):
+    ex, fake_bow, probe = graph
+    sim = fake_bow()
+    p = probe()
+    head = p.create_publisher(Float64MultiArray, bow.HEAD_PAN_COMMAND.name, ros_io.qos(bow.HEAD_PAN_COMMAND))
+    assert spin_until(ex, lambda: head.get_subscription_count() > 0, 5.0)
+    for k, bad in enumerate(([math.nan], [0.3, 0.3], [2.0])):  # NaN, two values, beyond the URDF's +-1.3963
+        head.publish(Float64MultiArray(data=bad))  # (command QoS keeps the last one only: one at a time)
+        assert spin_until(ex, lambda: sim.counts["head_rejected"] > k, 5.0)
+    assert sim.world.head_pan == 0.0 and sim.counts["head_accepted"] == 0
+    head.publish(Float64MultiArray(data=[0.8]))  # one command: the head keeps turning to it and holds it
+    assert spin_until(ex, lambda: sim.counts["head_accepted"] == 1, 5.0)
+    t0, pan0 = sim.sim_time, sim.world.head_pan
+    end = t0 + 0.4
+    assert spin_until(ex, lambda: sim.sim_time > end, 10.0)
+    t1, pan1 = sim.sim_time, sim.world.head_pan
+    assert 0.0 < pan1 - pan0 <= 1.0 * (t1 - t0) + 1e-9  # at most 1 rad/s
+    end = sim.sim_time + 1.0
+    assert spin_until(ex, lambda: sim.sim_time > end, 10.0)
+    assert sim.world.head_pan == pytest.approx(0.8, abs=1e-12)
+    i = list(p.joints[-1].name).index(bow.HEAD_JOINT)  # and joint_states says so
+    assert spin_until(ex, lambda: abs(p.joints[-1].position[i] - 0.8) < 1e-9, 5.0)

@@ -1,0 +1,130 @@
+"""The line-of-sight rows of the whole-body QP (eq. 11's form) and the head's pan towards the person:
+the segment distance against brute-force sampling, the skeleton Jacobians and the rows against finite
+differences, and the QP in closed loop moving an arm out of a sight line while the grippers hold still."""
+import math
+
+import numpy as np
+import pytest
+
+from bow_cloth_control.controller import WholeBodyController
+from bow_cloth_control.kinematics import BowKinematics, HeadCamera
+from bow_cloth_control.task_controller import TaskCommand
+from bow_cloth_control.wholebody_qp import N_SIGHT_ROWS, SIGHT_SEGMENTS, closest_points, sight_rows
+from bow_sim_bridge.fake_bow_node import CARRY_ARMS
+from bow_sim_bridge.unicycle import Pose2D, integrate
+
+
+def _segment_distance(a0, a1, b0, b1):
+    s, t = closest_points(a0, a1, b0, b1)
+    return np.linalg.norm(a0 + s * (a1 - a0) - b0 - t * (b1 - b0))
+
+
+def test_closest_points_of_two_segments_match_brute_force():
+    rng = np.random.default_rng(3)
+    grid = np.linspace(0.0, 1.0, 401)
+    for _ in range(200):
+        a0, a1, b0, b1 = rng.normal(size=(4, 3))
+        if rng.random() < 0.2:
+            b1 = b0 + rng.random() * (a1 - a0)  # parallel
+        pa = a0 + grid[:, None] * (a1 - a0)
+        pb = b0 + grid[:, None] * (b1 - b0)
+        brute = np.min(np.linalg.norm(pa[:, None] - pb[None], axis=2))
+        d = _segment_distance(a0, a1, b0, b1)
+        assert d <= brute + 1e-12 and d == pytest.approx(brute, abs=5e-3)
+    p = np.array([0.0, 0.0, 0.0])
+    assert _segment_distance(p, p, np.array([1.0, -1, 0]), np.array([1.0, 1, 0])) == pytest.approx(1.0)
+
+
+def _moved(q, base, u, dt):
+    b = integrate(Pose2D(*base), u[14], u[15], dt)
+    return q + dt * u[:14], (b.x, b.y, b.theta)
+
+
+def test_skeleton_jacobians_match_finite_differences():
+    kin = BowKinematics()
+    rng = np.random.default_rng(4)
+    q, base = np.array(CARRY_ARMS) + 0.2 * rng.normal(size=14), (0.4, -0.3, 0.8)
+    u, dt = rng.normal(size=16), 1e-6
+    now = kin.arm_skeletons(q, base)
+    plus, minus = kin.arm_skeletons(*_moved(q, base, u, dt)), kin.arm_skeletons(*_moved(q, base, u, -dt))
+    for (P, J), (Pp, _), (Pm, _) in zip(now, plus, minus):
+        np.testing.assert_allclose(np.einsum("kin,n->ki", J, u), (Pp - Pm) / (2 * dt), atol=1e-6)
+    for (P, J), (_, p, Jg) in zip(now, kin.grippers(q, base)):  # the skeleton ends at the gripper tip
+        np.testing.assert_allclose(P[-1], p, atol=1e-12)
+        np.testing.assert_allclose(J[-1], Jg[3:], atol=1e-12)
+
+
+def _min_distance(sight, arm, hand):
+    P = sight.skeletons[arm][0]
+    return min(_segment_distance(P[k], P[k + 1], sight.camera, sight.hands[hand]) for k in range(SIGHT_SEGMENTS))
+
+
+def test_sight_rows_are_the_rate_of_the_distance():
+    c = WholeBodyController()
+    rng = np.random.default_rng(5)
+    q, base = np.array(CARRY_ARMS), (0.2, 0.1, 0.3)
+    hands = np.array([[1.6, 0.45, 0.9], [1.5, 0.05, 0.8]])
+    sight = c.sight(q, base, hands)
+    C, l, dist = sight_rows(sight, c.limits)
+    assert C.shape == (N_SIGHT_ROWS, 16)
+    for _ in range(5):
+        u, dt = rng.normal(size=16), 1e-6
+        qp, bp = _moved(q, base, u, dt)
+        qm, bm = _moved(q, base, u, -dt)
+        sp, sm = c.sight(qp, bp, hands), c.sight(qm, bm, hands)
+        for row in range(N_SIGHT_ROWS):
+            arm, hand = divmod(row, 2)
+            assert dist[row] == pytest.approx(_min_distance(sight, arm, hand), abs=1e-12)
+            rate = (_min_distance(sp, arm, hand) - _min_distance(sm, arm, hand)) / (2 * dt)
+            assert C[row] @ u == pytest.approx(rate, abs=1e-5)
+        assert np.all(l == np.minimum(-c.limits.collision_gain * (dist - c.limits.sight_clearance),
+                                      c.limits.max_recovery))
+    C0, l0, _ = sight_rows(None, c.limits)  # no hands known: inactive rows
+    assert not np.any(C0) and np.all(l0 < -1e19)
+
+
+def test_the_qp_moves_an_arm_out_of_a_sight_line():
+    """A hand placed so that the camera's line to it passes 3 cm from the left forearm: with zero task
+    twists the QP opens the distance to the clearance, every tick within its rows; without the line of
+    sight the same QP leaves the arm where it is. (With both grippers' poses held, each arm keeps one
+    internal degree of freedom, the elbow's swivel, which barely moves the forearm across such a line:
+    the grippers give way and the task controller, in the loop, pulls them back as far as the line lets.)"""
+    c = WholeBodyController()
+    q, base = np.array(CARRY_ARMS), (0.0, 0.0, 0.0)
+    c.capture(q, base)
+    (P, _), _ = c.kin.arm_skeletons(q, base)
+    camera = c.sight(q, base, np.zeros((2, 3))).camera
+    mid = 0.5 * (P[1] + P[2])
+    normal = np.cross(mid - camera, P[2] - P[1])
+    hands = np.array([camera + 3.0 * (mid + 0.03 * normal / np.linalg.norm(normal) - camera), [1.4, -0.2, 0.85]])
+    assert _min_distance(c.sight(q, base, hands), 0, 0) == pytest.approx(0.03, abs=1e-3)
+    zero = TaskCommand(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(7), math.nan, math.nan, math.nan)
+    q0, base0 = q.copy(), base
+    for _ in range(50):
+        result = c.tick_qp(q, base, c.kin.grippers(q, base), zero, None)
+        q, base = _moved(q, base, result.u, 0.01)
+    assert _min_distance(c.sight(q, base, hands), 0, 0) == pytest.approx(0.03, abs=1e-3)
+    q, base = q0, base0
+    for _ in range(300):
+        sight = c.sight(q, base, hands)
+        result = c.tick_qp(q, base, c.kin.grippers(q, base), zero, sight)
+        assert result.status == "solved"
+        C, l, _ = sight_rows(sight, c.limits)
+        assert np.all(C @ result.u >= l - 1e-7)
+        q, base = _moved(q, base, result.u, 0.01)
+    assert _min_distance(c.sight(q, base, hands), 0, 0) >= c.limits.sight_clearance - 2e-3
+
+
+def test_head_pan_points_the_camera_at_the_person():
+    c = WholeBodyController()
+    axis = HeadCamera().axis_origin
+    base = (1.0, 2.0, 0.5)
+    for angle in (0.0, 0.6, -1.0):
+        r = 1.5
+        local = axis[:2] + r * np.array([math.cos(angle), math.sin(angle)])
+        cs, sn = math.cos(base[2]), math.sin(base[2])
+        point = np.array([base[0] + cs * local[0] - sn * local[1], base[1] + sn * local[0] + cs * local[1], 0.9])
+        assert c.head_pan_towards(base, point) == pytest.approx(angle, abs=1e-12)
+    lo, hi = HeadCamera().limits
+    behind = np.array([base[0] - 2 * math.cos(base[2]) + 0.01, base[1] - 2 * math.sin(base[2]), 0.9])
+    assert c.head_pan_towards(base, behind) in (pytest.approx(lo + 0.05), pytest.approx(hi - 0.05))
