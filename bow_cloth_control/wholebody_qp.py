@@ -54,7 +54,7 @@ class QpError(RuntimeError):
 class QpWeights:
     internal: float = 1.0  # l1
     base: float = 0.1  # l2 (the authors' demo value)
-    arm_effort: float = 0.02  # l3
+    arm_effort: float = 0.04  # l3
     posture_gain: float = 1.0  # k_p [1/s] of u_post
     damping: float = 1e-6  # eps
     relaxed_orientation: float = 1e3  # weight of |J_E u - omega_E^d|^2 when the equality is infeasible

@@ -36,7 +36,7 @@ SCHEMA = (
     Param("cmd_vel_stamped", True, "publish /cmd_vel as TwistStamped (diff_drive_controller); false: Twist"),
     Param("weight_internal", 1.0, "lambda_1: internal (null-space) motion, steered to the posture", "", 0.0, 1e3),
     Param("weight_base", 0.1, "lambda_2: base motion", "", 0.0, 1e3),
-    Param("weight_arm_effort", 0.02, "lambda_3: arm joint speeds (makes the base lead straight ahead)", "", 0.0, 1e3),
+    Param("weight_arm_effort", 0.04, "lambda_3: arm joint speeds (makes the base lead straight ahead)", "", 0.0, 1e3),
     Param("posture_gain", 1.0, "k_p of the null-space posture velocity towards the start pose", "1/s", 0.0, 100.0),
     Param("base_max_linear_velocity", 1.0, "|v| limit", "m/s", 0.0, 5.0),
     Param("base_max_angular_velocity", 1.0, "|omega| limit", "rad/s", 0.0, 10.0),
@@ -118,9 +118,10 @@ class WholeBodyQpNode(Node):
     def _on_hands(self, msg) -> None:
         if len(msg.poses) != 2:
             return self._reject(f"human hands: expected 2 poses, got {len(msg.poses)}")
-        hands = np.array([ros_io.position_from_msg(pose) for pose in msg.poses])
-        if not np.all(np.isfinite(hands)):
-            return self._reject("human hands hold NaN or inf")
+        try:
+            hands = np.array([ros_io.position_from_msg(pose) for pose in msg.poses])
+        except ros_io.RejectedInput as err:
+            return self._reject(f"human hands rejected: {err}")
         if msg.header.frame_id and msg.header.frame_id != bow.FRAME_ODOM:
             return self._reject(f"human hands in frame '{msg.header.frame_id}', expected '{bow.FRAME_ODOM}'")
         self.hands, self.t_hands = hands, ros_io.time_from_msg(msg.header.stamp)

@@ -137,7 +137,7 @@ def test_base_leads_straight_ahead_and_arms_engage_sideways():
     (_, p_l, _), (_, p_r, _) = c.kin.grippers(q, (0, 0, 0))
     f = task_frame(p_l, p_r)
     ahead = lambda t: TaskFrame(f.p + [0.25 * t, 0.0, 0.0], f.quat_wxyz, f.w)
-    _, _, log = _rollout(c, q, Pose2D(), ahead, 10.0)
+    _, _, log = _rollout(c, q, Pose2D(), ahead, 6.0)
     u = log[-1][3]
     assert u[14] > 0.2 and np.max(np.abs(u[:14])) < 0.1  # the base moves the task; arms nearly still
     c, q = _controller()

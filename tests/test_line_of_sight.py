@@ -105,7 +105,7 @@ def test_the_qp_moves_an_arm_out_of_a_sight_line():
         q, base = _moved(q, base, result.u, 0.01)
     assert _min_distance(c.sight(q, base, hands), 0, 0) == pytest.approx(0.03, abs=1e-3)
     q, base = q0, base0
-    for _ in range(300):
+    for _ in range(600):  # (the rate is the nearer segment's: slower where the nearest one changes)
         sight = c.sight(q, base, hands)
         result = c.tick_qp(q, base, c.kin.grippers(q, base), zero, sight)
         assert result.status == "solved"
