@@ -84,6 +84,8 @@ def fit_sphere(points: np.ndarray, radius: float, iterations: int = 10) -> tuple
 
 
 def _detect(hsv, depth, K, colour: GloveColour, params: DetectorParams, kernel) -> HandObservation:
+    """The glove of ``colour``: the largest blob of that colour whose size and depth make a glove (a bigger
+    thing of the same colour, say a green box, is passed over for the next blob)."""
     mask = _mask(hsv, colour)
     if kernel is not None:
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
@@ -91,7 +93,22 @@ def _detect(hsv, depth, K, colour: GloveColour, params: DetectorParams, kernel) 
     if w == 0 or h == 0:
         return HandObservation(False, reason=f"{colour.name} glove not seen")
     n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask[y0:y0 + h, x0:x0 + w], connectivity=8)
-    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    first = None
+    for best in 1 + np.argsort(-stats[1:, cv2.CC_STAT_AREA])[:MAX_CANDIDATES]:
+        obs = _blob(depth, K, colour, params, labels, stats, centroids, int(best), x0, y0)
+        if obs.valid:
+            return obs
+        first = first or obs
+        if obs.pixels < params.min_pixels:
+            break  # the rest are smaller still
+    return first
+
+
+MAX_CANDIDATES = 5  # blobs of the glove's colour tried, largest first
+MAX_AREA_RATIO = 3.0  # a blob this many times the area a glove would have at its depth is something else
+
+
+def _blob(depth, K, colour, params, labels, stats, centroids, best, x0, y0) -> HandObservation:
     area = int(stats[best, cv2.CC_STAT_AREA])
     centroid = (float(centroids[best][0]) + x0, float(centroids[best][1]) + y0)
     if area < params.min_pixels:
@@ -108,13 +125,19 @@ def _detect(hsv, depth, K, colour: GloveColour, params: DetectorParams, kernel) 
         return HandObservation(False, pixels=area, centroid_px=centroid,
                                reason=f"{colour.name} glove: {why} ({int(ok.sum())} depth pixels)")
     u, v, z = u[ok], v[ok], z[ok]
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    z_med = float(np.median(z))
+    glove_area = np.pi * (fx * params.glove_radius / z_med) ** 2
+    if area > MAX_AREA_RATIO * glove_area:
+        return HandObservation(False, pixels=area, centroid_px=centroid,
+                               reason=f"{colour.name} blob of {area} px at {z_med:.2f} m is too big for a glove "
+                                      f"({glove_area:.0f} px)")
     # mixed pixels at the blob's border (a real sensor's) lie far off: keep what is near the median
-    near = np.abs(z - np.median(z)) <= 2.0 * params.glove_radius
+    near = np.abs(z - z_med) <= 2.0 * params.glove_radius
     u, v, z = u[near], v[near], z[near]
     if len(z) < params.min_depth_pixels:
         return HandObservation(False, pixels=area, centroid_px=centroid,
                                reason=f"{colour.name} glove: depth inconsistent over the blob")
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     points = np.stack([(u - cx) * z / fx, (v - cy) * z / fy, z], axis=1)
     centre, rms = fit_sphere(points, params.glove_radius)
     if not np.all(np.isfinite(centre)) or rms > params.max_fit_rms:

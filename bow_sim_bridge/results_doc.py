@@ -14,7 +14,9 @@ from bow_sim_bridge.cotransport import KEYFRAMES, PATH_NAMES
 
 COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=False),
                "backwards_turn_gt": dict(path="backwards_turn", perception="ground_truth"),
-               "backwards_turn_gt_no_ff": dict(path="backwards_turn", perception="ground_truth", feed_forward=False)}
+               "backwards_turn_gt_no_ff": dict(path="backwards_turn", perception="ground_truth", feed_forward=False),
+               "backwards_turn_no_sight": dict(path="backwards_turn", overrides={
+                   "wholebody_qp": {"sight_clearance": 0.0, "head_tracking": False}})}
 PAPER = {  # what section IV-B reports, for the table
     "backwards_turn": "completes; initial spike to V = 0.3 vs optimum 0.108; arms engage in the turn (t = 12 s), "
                       "base leads in the straight parts (t = 5 s, 18 s); left gripper out of position at a joint limit",
@@ -165,6 +167,25 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
         te = s["tracking_error"]["position_m"]
         lines.append(f"| {label} | {s['completed']} | {_g(s['strain']['ratio_to_optimum_mean'])} | "
                      f"{_g(s['strain']['ratio_to_optimum_max'])} | {_g(te['mean'])} | {_g(te['max'])} |")
+    lines.append("")
+    no_sight = _load(results, "backwards_turn_no_sight")
+    lines += ["## Beyond the paper: keeping the gloves in view", "",
+              "The robot follows the gloves its head camera sees, so its own arms must not hide them. The whole-body "
+              "QP keeps the upper arms and forearms 0.10 m clear of the camera's sight lines to the hands (four rows "
+              "in eq. 11's form) and turns the head towards the hands; the carry posture has the elbows out and low "
+              "(`docs/control.md`).", "",
+              "| backwards turn, camera | completed | sim time [s] | V/V* mean | tracking err mean [m] | "
+              "hand err RMS [mm] | glove detection left / right |", "|---|---|---|---|---|---|---|"]
+    for label, s in (("line of sight + head tracking (default)", base),
+                     ("without (sight_clearance 0, head_tracking false)", no_sight)):
+        if s is None:
+            lines.append(f"| {label} | not run | | | | | |")
+            continue
+        he = s["node_status"].get("hand_extraction: hand extraction", {}).get("values", {})
+        lines.append(f"| {label} | {s['completed']} | {s['sim_time_s']:.1f} | "
+                     f"{_g(s['strain']['ratio_to_optimum_mean'])} | {_g(s['tracking_error']['position_m']['mean'])} | "
+                     f"{_g(s['hand_error_m_rms'] and s['hand_error_m_rms'] * 1e3)} | "
+                     f"{he.get('detection_rate_left', 'n/a')} / {he.get('detection_rate_right', 'n/a')} |")
     lines.append("")
     out.write_text("\n".join(lines) + "\n")
     return str(out)

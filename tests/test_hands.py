@@ -21,6 +21,19 @@ def test_centres_at_working_distances(z):
     assert 0.5 < obs_l.confidence <= 1.0
 
 
+def test_a_bigger_thing_of_the_gloves_colour_is_passed_over():
+    """A green box nearer than the person (the forward park's workstation is green too): the largest green
+    blob is not the glove; the glove is found all the same, and alone the box is rejected with a reason."""
+    left, right = np.array([0.15, 0.05, 1.8]), np.array([-0.2, 0.05, 1.8])
+    box = (np.array([-0.1, 0.25, 0.9]), 0.12, GREEN)  # a big green ball, 25x the glove's image area
+    rgb, depth = frame([box, (left, R, GREEN), (right, R, PURPLE)])
+    obs_l, obs_r = detect_hands(rgb, depth, K)
+    assert obs_l.valid and obs_r.valid, (obs_l.reason, obs_r.reason)
+    assert np.linalg.norm(obs_l.position - left) < 3e-3
+    alone, _ = detect_hands(*frame([box, (right, R, PURPLE)]), K)
+    assert not alone.valid and "too big for a glove" in alone.reason
+
+
 def test_half_hidden_glove():
     centre = np.array([0.1, 0.0, 1.0])
     v_centre = K[1, 1] * centre[1] / centre[2] + K[1, 2]
