@@ -53,7 +53,7 @@ class WholeBodyController:
             return None
         if self._camera is None:
             self._camera = HeadCamera()
-        camera, J_camera = point_in_odom(self._camera.T_base_camera(head_pan)[:3, 3], base)
+        camera, J_camera = point_in_odom(self._camera.origin(head_pan), base)
         return Sight(camera, J_camera, np.asarray(hands, dtype=float), self.kin.arm_skeletons(q, base))
 
     def head_pan_towards(self, base, point: np.ndarray) -> float:

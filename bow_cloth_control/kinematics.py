@@ -62,6 +62,12 @@ class HeadCamera:
         T = rox.fwdkin(self.robot, np.array([head_pan]))
         return homogeneous(T.R, T.p)
 
+    def origin(self, head_pan: float) -> np.ndarray:
+        """The camera's origin in base_link (3,): ``T_base_camera(pan)[:3, 3]`` without rox's overhead."""
+        r = self.robot
+        P, p_tool = np.asarray(r.P, dtype=float), np.zeros(3) if r.p_tool is None else np.asarray(r.p_tool, float)
+        return P[:, 0] + rox.rot(np.asarray(r.H, dtype=float)[:, 0], head_pan) @ (P[:, 1] + p_tool)
+
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b over the last axis (numpy's np.cross costs ~30 us a call; this ~3 us)."""
@@ -125,12 +131,11 @@ class ArmChain:
             R = R @ rot[i]
             p = p + R @ self._Pt[i + 1]
         points = np.vstack([origins[list(joints)], p + R @ self.p_tool])
-        idx = list(joints) + [self.n]
-        J = np.zeros((len(points), 3, self.n))
-        for k, (i, x) in enumerate(zip(idx, points)):
-            if i:  # a joint's origin moves with the joints before it only
-                J[k, :, :i] = cross(axes[:i], x - origins[:i]).T
-        return points, J
+        idx = np.array(list(joints) + [self.n])
+        # column j of point k: axis_j x (x_k - o_j), for the joints before the point only
+        J = cross(axes[None, :, :], points[:, None, :] - origins[None, :, :])  # (k, n, 3)
+        J *= (np.arange(self.n)[None, :] < idx[:, None])[:, :, None]
+        return points, J.transpose(0, 2, 1)
 
 
 class BowKinematics:
