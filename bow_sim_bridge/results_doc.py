@@ -138,6 +138,8 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
                "rotate_in_place": ("-", "-", "12")}[p]
         lines += ["", f"V over time (as the paper's fig. {fig[1]}) and the paths from above (fig. {fig[0]}):", "",
                   f"![strain]({pictures.name}/{p}_strain.png)", "", f"![paths]({pictures.name}/{p}_paths.png)", ""]
+        for old in pictures.glob(f"{p}_keyframe_*.png"):  # an earlier run's key frames are not this run's
+            old.unlink()
         frames = sorted((results / p).glob("keyframe_*.png"))
         if frames:
             lines += [f"Key frames at the paper's times (fig. {fig[2]}), path time "
@@ -177,7 +179,7 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
               "| backwards turn, camera | completed | sim time [s] | V/V* mean | tracking err mean [m] | "
               "hand err RMS [mm] | glove detection left / right |", "|---|---|---|---|---|---|---|"]
     for label, s in (("line of sight + head tracking (default)", base),
-                     ("without (sight_clearance 0, head_tracking false)", no_sight)):
+                     ("without (sight_clearance 0, head_tracking false; the same carry posture)", no_sight)):
         if s is None:
             lines.append(f"| {label} | not run | | | | | |")
             continue
