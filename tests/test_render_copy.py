@@ -1,0 +1,29 @@
+"""The camera's render copy (the process that draws the fake BOW's head camera) shows what the simulated
+world shows: the robot, the person and the sheet where the physics put them, not where they started."""
+import numpy as np
+
+from bow_sim_bridge.camera import PinholeCamera
+from bow_sim_bridge.fake_bow_node import CARRY_ARMS
+from bow_cloth_control.resources import urdf_path
+from bow_sim_bridge.render import RenderCopy, SceneConfig, snapshot
+from bow_sim_bridge.scene import CoTransportScene, SceneSpec
+from bow_sim_bridge.unicycle import Pose2D
+from bow_sim_bridge.world import BowWorld, new_client
+
+
+def test_render_copy_draws_the_moved_sheet_where_the_world_does():
+    camera = PinholeCamera.from_vertical_fov(160, 120, 60.0)
+    spec = SceneSpec(start_delay=0.0)
+    world = BowWorld(new_client(), urdf_path(), 1.0 / 240.0, np.array(CARRY_ARMS), Pose2D(), 0.0)
+    scene = CoTransportScene(world, spec)
+    copy = RenderCopy(SceneConfig(str(urdf_path()), tuple(CARRY_ARMS), Pose2D(), 0.0, camera, spec))
+    u = np.zeros(14)
+    u[1] = u[8] = -0.4  # both shoulders lift: the grippers and the sheet's held edge rise
+    for _ in range(240):  # 1 s
+        world.step(u, 0.0, 0.3)  # and the base turns
+    _, depth_world = world.render(camera)
+    _, depth_start = copy.render(snapshot(world, None))  # the robot moved, the sheet and person not given
+    _, depth_copy = copy.render(snapshot(world, scene))
+    differ = lambda a, b: np.mean(~np.isclose(a, b, atol=0.01, equal_nan=True))
+    assert differ(depth_start, depth_world) > 0.01  # the sheet moved in view: a stale one is visible
+    assert differ(depth_copy, depth_world) < 0.002
