@@ -1,9 +1,11 @@
 """The whole-body QP node (eqs. 8-11): desired gripper twists -> arm joint velocities and /cmd_vel.
 
 Subscribes to ``/task_controller/{left,right}_gripper_twist`` (paired by stamp), ``/joint_states``,
-``/odom`` and ``/human/hands`` (the arms keep clear of the camera's sight lines to them, ``sight_clearance``); at ``control_rate`` (sim time) solves the QP and publishes ``/arm_velocity_controller/commands``
-(14 values, ARM_JOINTS order) and ``/cmd_vel`` (TwistStamped, or Twist with ``cmd_vel_stamped:=false``),
-within the URDF's velocity limits. Stale or rejected input, or a QP that cannot be solved even relaxed,
+``/odom`` and ``/human/hands`` (the arms keep clear of the camera's sight lines to them,
+``sight_clearance``); at ``control_rate`` (sim time) solves the QP and publishes
+``/arm_velocity_controller/commands`` (14 values, ARM_JOINTS order), ``/cmd_vel`` (TwistStamped, or Twist
+with ``cmd_vel_stamped:=false``), within the URDF's velocity limits, and, while it tracks, the head pan
+towards the hands on ``/head_position_controller/commands`` (``head_tracking``). Stale or rejected input, or a QP that cannot be solved even relaxed,
 gives a zero command in the same period, said in ``/diagnostics`` and counted. All-zero gripper twists
 (the task controller holding) give an exactly zero command, without the null-space posture motion.
 
@@ -48,6 +50,8 @@ SCHEMA = (
           0.0, 0.5),
     Param("head_tracking", True, "turn the head (camera) towards the person's hands"),
     Param("sight_timeout", 2.0, "hands older than this are not kept in view", "s", 0.01, 60.0),
+    Param("sight_max_distance", 3.0, "hands farther than this from the robot are not believed (rejected)", "m",
+          0.1, 100.0),
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
 )
 
@@ -124,6 +128,11 @@ class WholeBodyQpNode(Node):
             return self._reject(f"human hands rejected: {err}")
         if msg.header.frame_id and msg.header.frame_id != bow.FRAME_ODOM:
             return self._reject(f"human hands in frame '{msg.header.frame_id}', expected '{bow.FRAME_ODOM}'")
+        base = self.state.base
+        if base is not None and np.max(np.hypot(hands[:, 0] - base[0], hands[:, 1] - base[1])) > \
+                self.params.sight_max_distance:
+            self.hands = None  # the person is not there: neither the head nor the arms follow such hands
+            return self._reject(f"human hands more than {self.params.sight_max_distance:g} m from the robot")
         self.hands, self.t_hands = hands, ros_io.time_from_msg(msg.header.stamp)
 
     def _fresh_hands(self, now: float):

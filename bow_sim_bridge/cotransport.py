@@ -216,6 +216,11 @@ class Spinner:
             if not isinstance(err, ExternalShutdownException):
                 self.error = err
 
+    def remove(self, nodes) -> None:
+        """Stop running ``nodes`` (the executor wakes and rebuilds its wait set without them)."""
+        for n in nodes:
+            self.executor.remove_node(n)
+
     def stop(self) -> None:
         self.executor.shutdown(timeout_sec=5.0)
         self.thread.join(timeout=5.0)
@@ -416,9 +421,10 @@ def run(config: RunConfig) -> dict:
         cpu = _cpu_share(cpu0, time.monotonic() - wall0, graph)
         if graph is not None:
             graph.stop([n for n in names if n != "fake_bow"])
-        else:  # no executor runs them any more: as if their processes had died
-            spinner.stop()
-            spinner = Spinner(ctx, config.executor, [monitor.node, nodes["fake_bow"]])
+        else:  # the executor stops running them, as if their processes had died (the same executor goes on
+            # with the monitor and the fake BOW: shutting it down and starting another one sometimes left the
+            # monitor unspun, and the run waited out its deadline with no sim time recorded)
+            spinner.remove([nodes[n] for n in names if n != "fake_bow"])
         deadline = time.monotonic() + 30.0
         while monitor.sim_time < t_stop + 0.8 and time.monotonic() < deadline and not (graph and graph.dead(["fake_bow"])):
             time.sleep(0.02)

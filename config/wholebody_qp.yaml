@@ -18,4 +18,5 @@ wholebody_qp:
     sight_clearance: 0.10           # [m] arms clear of the camera's sight lines to the hands; 0: off
     head_tracking: true             # the head (camera) turns towards the person's hands
     sight_timeout: 2.0              # [s] hands older than this are not kept in view
+    sight_max_distance: 3.0         # [m] hands farther than this from the robot are rejected
     diagnostics_period: 1.0         # [s]
