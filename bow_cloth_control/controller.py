@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bow_cloth_control.kinematics import BowKinematics, HeadCamera, planar_transform, point_in_odom
+from bow_cloth_control.kinematics import BowKinematics, HeadCamera, point_in_odom
 from bow_cloth_control.task_controller import TaskCommand, TaskController, TaskGains
 from bow_cloth_control.task_frame import TaskFrame
 from bow_cloth_control.wholebody_qp import N_INEQUALITY, QpLimits, QpResult, QpSolver, QpWeights, Sight, build_qp
@@ -33,7 +33,13 @@ class WholeBodyController:
         self._camera = None
 
     def T_odom_torso(self, base) -> np.ndarray:
-        return planar_transform(*base) @ self.kin.T_base_torso
+        return self.kin.T_odom_torso(base)
+
+    @property
+    def camera(self) -> HeadCamera:
+        if self._camera is None:  # read from the URDF on first use only
+            self._camera = HeadCamera()
+        return self._camera
 
     def capture(self, q: np.ndarray, base) -> None:
         """Fix the grippers' orientation offsets (eq. 7) and the posture target to the current state."""
@@ -51,21 +57,17 @@ class WholeBodyController:
         """The line-of-sight input of the QP for the person's hands (2, 3) in odom (None: no hands known)."""
         if hands is None:
             return None
-        if self._camera is None:
-            self._camera = HeadCamera()
-        camera, J_camera = point_in_odom(self._camera.origin(head_pan), base)
+        camera, J_camera = point_in_odom(self.camera.origin(head_pan), base)
         return Sight(camera, J_camera, np.asarray(hands, dtype=float), self.kin.arm_skeletons(q, base))
 
     def head_pan_towards(self, base, point: np.ndarray) -> float:
         """The head pan [rad] that turns the camera towards ``point`` (odom), within the URDF's limits less
         0.05 rad: the camera keeps the person in its field of view when the base lags in a turn."""
-        if self._camera is None:
-            self._camera = HeadCamera()
         x, y, theta = base
         c, s = math.cos(theta), math.sin(theta)
         d = np.asarray(point, dtype=float)[:2] - (x, y)
-        local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]]) - self._camera.axis_origin[:2]
-        lo, hi = self._camera.limits
+        local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]]) - self.camera.axis_origin[:2]
+        lo, hi = self.camera.limits
         return float(np.clip(math.atan2(local[1], local[0]), lo + 0.05, hi - 0.05))
 
     def tick_qp(self, q: np.ndarray, base, grippers, command: TaskCommand, sight: Sight | None = None) -> QpResult:

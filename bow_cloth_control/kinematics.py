@@ -37,14 +37,23 @@ def _chain(urdf_file: str, root: str, tip: str):
 SKELETON_JOINTS = (1, 3, 5)  # s1, e1, w1: with the tip, the segments upper arm, forearm, wrist + gripper
 
 
+def base_columns(p_w: np.ndarray, base: tuple) -> np.ndarray:
+    """The base's columns (..., 3, 2) of the linear Jacobian of points ``p_w`` (..., 3) in odom, u = (v, omega)
+    of eq. 2: v moves every point along the heading, omega turns it about the vertical through base_link."""
+    x, y, theta = base
+    J = np.zeros(np.shape(p_w)[:-1] + (3, 2))
+    J[..., 0, 0], J[..., 1, 0] = math.cos(theta), math.sin(theta)
+    J[..., 0, 1], J[..., 1, 1] = -(p_w[..., 1] - y), p_w[..., 0] - x  # z x (p - p_base)
+    return J
+
+
 def point_in_odom(p_base: np.ndarray, base: tuple) -> tuple[np.ndarray, np.ndarray]:
     """A point fixed to base_link, in odom, and its linear Jacobian (3, 16) with respect to u (base columns)."""
     x, y, theta = base
     c, s = math.cos(theta), math.sin(theta)
     p = np.array([x + c * p_base[0] - s * p_base[1], y + s * p_base[0] + c * p_base[1], p_base[2]])
     J = np.zeros((3, 16))
-    J[:, 14] = [c, s, 0.0]
-    J[:, 15] = [-(p[1] - y), p[0] - x, 0.0]
+    J[:, 14:] = base_columns(p, base)
     return p, J
 
 
@@ -100,7 +109,8 @@ class ArmChain:
         self._K2 = self._K @ self._K
         self._Pt = self.P.T.copy()  # (n + 1, 3)
 
-    def fk_jacobian(self, q: np.ndarray):
+    def _walk(self, q: np.ndarray):
+        """Down the chain: every joint's axis and origin (n, 3) in the torso frame, and the last frame (R, p)."""
         q = np.asarray(q, dtype=float)
         rot = np.eye(3) + np.sin(q)[:, None, None] * self._K + (1.0 - np.cos(q))[:, None, None] * self._K2
         R = np.eye(3)
@@ -111,7 +121,10 @@ class ArmChain:
             origins[i] = p
             R = R @ rot[i]
             p = p + R @ self._Pt[i + 1]
-        axes = np.einsum("ijk,ik->ij", frames, self.H.T)
+        return np.einsum("ijk,ik->ij", frames, self.H.T), origins, R, p
+
+    def fk_jacobian(self, q: np.ndarray):
+        axes, origins, R, p = self._walk(q)
         p_tool = p + R @ self.p_tool
         R_tool = R @ self.R_tool
         J = np.empty((6, self.n))
@@ -122,14 +135,7 @@ class ArmChain:
     def points_jacobians(self, q: np.ndarray, joints) -> tuple[np.ndarray, np.ndarray]:
         """The origins of the given joints (indices) and the tool point, (k + 1, 3) in the torso frame,
         with their linear Jacobians (k + 1, 3, n): the arm's skeleton, for clearance constraints."""
-        q = np.asarray(q, dtype=float)
-        rot = np.eye(3) + np.sin(q)[:, None, None] * self._K + (1.0 - np.cos(q))[:, None, None] * self._K2
-        R, p = np.eye(3), self._Pt[0].copy()
-        axes, origins = np.empty((self.n, 3)), np.empty((self.n, 3))
-        for i in range(self.n):
-            axes[i], origins[i] = R @ self.H[:, i], p
-            R = R @ rot[i]
-            p = p + R @ self._Pt[i + 1]
+        axes, origins, R, p = self._walk(q)
         points = np.vstack([origins[list(joints)], p + R @ self.p_tool])
         idx = np.array(list(joints) + [self.n])
         # column j of point k: axis_j x (x_k - o_j), for the joints before the point only
@@ -153,13 +159,15 @@ class BowKinematics:
         T = rox.fwdkin(base_to_torso, np.zeros(0))
         self.T_base_torso = homogeneous(T.R, T.p)
 
+    def T_odom_torso(self, base: tuple) -> np.ndarray:
+        """T_odom_torso (4, 4) for the base pose (x, y, theta)."""
+        return planar_transform(*base) @ self.T_base_torso
+
     def grippers(self, q: np.ndarray, base: tuple):
         """For arm joints q (14,) and base pose (x, y, theta): per gripper (R (3, 3), p (3,), J (6, 16)),
         in odom, J rows [omega; v] (paper order), so that [omega; v] = J u."""
-        x, y, theta = base
-        T_odom_torso = planar_transform(x, y, theta) @ self.T_base_torso
+        T_odom_torso = self.T_odom_torso(base)
         R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
-        p_base = np.array([x, y, 0.0])
         out = []
         for k, chain in enumerate((self.left, self.right)):
             R, p, J = chain.fk_jacobian(q[7 * k:7 * k + 7])
@@ -167,17 +175,15 @@ class BowKinematics:
             Jw = np.zeros((6, self.N_U))
             Jw[:3, 7 * k:7 * k + 7] = R0 @ J[:3]
             Jw[3:, 7 * k:7 * k + 7] = R0 @ J[3:]
-            Jw[3:, 14] = [math.cos(theta), math.sin(theta), 0.0]  # v moves everything forward
+            Jw[3:, 14:] = base_columns(p_w, base)
             Jw[:3, 15] = [0.0, 0.0, 1.0]  # omega turns everything about the base's vertical axis
-            Jw[3:, 15] = [-(p_w[1] - p_base[1]), p_w[0] - p_base[0], 0.0]  # z x (p - p_base)
             out.append((R_w, p_w, Jw))
         return out
 
     def arm_skeletons(self, q: np.ndarray, base: tuple):
         """Per arm (left, right): the shoulder (s1), elbow (e1), wrist (w1) and gripper tip in odom, (4, 3),
         and their linear Jacobians (4, 3, 16) with respect to u."""
-        x, y, theta = base
-        T_odom_torso = planar_transform(x, y, theta) @ self.T_base_torso
+        T_odom_torso = self.T_odom_torso(base)
         R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
         out = []
         for k, chain in enumerate((self.left, self.right)):
@@ -185,8 +191,7 @@ class BowKinematics:
             P_w = P @ R0.T + p0
             Jw = np.zeros((len(P), 3, self.N_U))
             Jw[:, :, 7 * k:7 * k + 7] = np.einsum("ij,kjn->kin", R0, J)
-            Jw[:, :, 14] = [math.cos(theta), math.sin(theta), 0.0]
-            Jw[:, 0, 15], Jw[:, 1, 15] = -(P_w[:, 1] - y), P_w[:, 0] - x
+            Jw[:, :, 14:] = base_columns(P_w, base)
             out.append((P_w, Jw))
         return out
 

@@ -30,9 +30,11 @@ class RobotStateInput:
         except ros_io.RejectedInput as err:
             return self._on_reject(f"joint_states rejected: {err}")
         self.q, self.t_q = q, ros_io.time_from_msg(msg.header.stamp)
-        if bow.HEAD_JOINT in msg.name:  # the camera's pan (validated finite with the arms' by the same helper)
-            pan = msg.position[list(msg.name).index(bow.HEAD_JOINT)]
-            self.head_pan = float(pan) if math.isfinite(pan) else self.head_pan
+        try:  # the camera's pan, if the message has a finite one (else the last one stays)
+            (pan,), _ = ros_io.joint_positions_from_msg(msg, (bow.HEAD_JOINT,))
+            self.head_pan = float(pan)
+        except ros_io.RejectedInput:
+            pass
 
     def _on_odom(self, msg) -> None:
         p, o = msg.pose.pose.position, msg.pose.pose.orientation

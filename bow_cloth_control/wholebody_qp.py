@@ -24,8 +24,8 @@ Inequalities (eq. 11), each row  l <= C u <= u:
 - self-collision: each gripper stays ahead of the torso (x_torso >= d_torso) and above the chair
   (z_torso >= z_chair); the grippers stay d_grippers apart: dh/du u >= -gamma_c h;
 - line of sight (beyond the paper, in eq. 11's form): each arm's upper arm and forearm (segments s1-e1,
-  e1-w1; the wrist and gripper hold the sheet's corner, which the person holds too) stay ``sight_clearance`` away from the head camera's sight line to each of the
-  person's hands, h = d(arm, camera->hand) - d_sight, so that the arms never hide the gloves the robot
+  e1-w1; the wrist and gripper hold the sheet's corner, which the person holds too) stay
+  ``sight_clearance`` away from the head camera's sight line to each of the person's hands, h = d(arm, camera->hand) - d_sight, so that the arms never hide the gloves the robot
   follows. Four rows (arm x hand), the nearest segment each; zero rows when no hands are known.
 """
 from __future__ import annotations

@@ -98,7 +98,8 @@ def _detect(hsv, depth, K, colour: GloveColour, params: DetectorParams, kernel) 
         obs = _blob(depth, K, colour, params, labels, stats, centroids, int(best), x0, y0)
         if obs.valid:
             return obs
-        first = first or obs
+        if first is None:
+            first = obs
         if obs.pixels < params.min_pixels:
             break  # the rest are smaller still
     return first

@@ -256,10 +256,11 @@ class FakeBow(Node):
         self._accept("arm", self._arm, u)
 
     def _on_head_command(self, msg: Float64MultiArray) -> None:
-        data = np.asarray(msg.data, dtype=float)
+        try:
+            data = ros_io.velocity_array_from_msg(msg.data, 1)  # (the same check as a command vector's)
+        except ros_io.RejectedInput as err:
+            return self._reject("head", f"{err} (one pan target [rad])")
         lo, hi = self.world.head_limits
-        if data.shape != (1,) or not np.isfinite(data[0]):
-            return self._reject("head", f"expected one finite pan target, got {list(data)[:4]}")
         if not lo <= data[0] <= hi:
             return self._reject("head", f"pan target {data[0]:.3f} rad outside [{lo:.4f}, {hi:.4f}]")
         with self._lock:
