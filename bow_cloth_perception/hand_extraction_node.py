@@ -156,8 +156,8 @@ class HandExtraction(Node):
         self._process = deque(maxlen=100)
 
         sub = lambda topic, cb: self.create_subscription(ros_io.msg_class(topic), topic.name, cb, ros_io.qos(topic))
-        sub(bow.COLOR_IMAGE, lambda m: self._on_image(self._colour, m))
-        sub(bow.DEPTH_IMAGE, lambda m: self._on_image(self._depth, m))
+        sub(bow.COLOR_IMAGE, lambda m: self._on_image(self._colour, m, COLOUR_ENCODINGS))
+        sub(bow.DEPTH_IMAGE, lambda m: self._on_image(self._depth, m, DEPTH_ENCODINGS))
         sub(bow.COLOR_INFO, self._on_info)
         sub(bow.ODOM, self._on_odom)
         sub(bow.JOINT_STATES, self._on_joints)
@@ -196,7 +196,12 @@ class HandExtraction(Node):
             return self._reject(f"joint_states rejected: {err}")
         self.head_pan.add(ros_io.time_from_msg(msg.header.stamp), (float(q[0]),))
 
-    def _on_image(self, queue, msg) -> None:
+    def _on_image(self, queue, msg, accept) -> None:
+        # checked on arrival (a view, no copy): an image that never finds its pair must still be rejected
+        try:
+            ros_io.image_from_msg(msg, accept=accept)
+        except ros_io.RejectedInput as err:
+            return self._reject(f"image rejected: {err}")
         queue.append((ros_io.time_from_msg(msg.header.stamp), time.monotonic(), msg))
         self._match()
 

@@ -8,6 +8,7 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from sensor_msgs.msg import Image
 
 import general_robotics_toolbox as rox
 from bow_cloth_control import interface as bow
@@ -126,6 +127,11 @@ def test_bad_input_is_rejected_and_counted(ros_context, executor):
         cam.send(gloves, **kwargs)
         assert spin_until(ex, lambda: node.counts["rejected"] > before, 5.0)
         assert reason in node.last_reason
+    # an image in an unknown encoding with no depth image of its time: rejected on arrival, not left unpaired
+    before = node.counts["rejected"]
+    cam.colour.publish(Image(height=240, width=320, encoding="yuv422", step=640, data=bytes(240 * 640)))
+    assert spin_until(ex, lambda: node.counts["rejected"] > before, 5.0)
+    assert "encoding 'yuv422' not accepted" in node.last_reason
     assert not listener.hands
     # bgr8 colour with 16UC1 depth in millimetres is fine
     for _ in range(3):
