@@ -338,7 +338,7 @@ def run(config: RunConfig) -> dict:
     rclpy.init(context=ctx, domain_id=config.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     wall0 = time.monotonic()
     cpu0 = _cpu_times()
-    graph, nodes, monitor, first_bad, monitor_closed = None, {}, None, None, False
+    graph, nodes, monitor, first_bad, sent, monitor_closed = None, {}, None, None, None, False
     record = out / "recording.mcap"
     reason, completed = "", False
     try:
@@ -435,7 +435,7 @@ def run(config: RunConfig) -> dict:
             nodes["fake_bow"].stop()
         spinner.stop()
         if injector is not None:
-            first_bad = injector.t_first
+            first_bad, sent = injector.t_first, injector.sent
             injector.destroy()
         monitor.close()
         monitor_closed = True
@@ -505,7 +505,7 @@ def run(config: RunConfig) -> dict:
         from bow_sim_bridge.faults import evaluate
 
         summary["fault"] = evaluate(record, spec, config.start_delay + config.fault_start, config.fault_duration,
-                                    summary, kin, first_bad)
+                                    summary, kin, first_bad, sent)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
     from bow_sim_bridge import run_plots
 

@@ -164,9 +164,10 @@ class FaultInjector:
 
 
 def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary: dict, kinematics,
-             first_bad: float | None = None) -> dict:
+             first_bad: float | None = None, sent: int | None = None) -> dict:
     """The fault's row: time to a safe command, recovery, limits, crashes, completeness. Times count from
-    ``first_bad`` (the first injected message) when given, else from ``start``."""
+    ``first_bad`` (the first injected message) when given, else from ``start``; ``sent``: how many bad
+    messages were injected."""
     if first_bad is not None:
         duration -= first_bad - start
         start = first_bad
@@ -232,6 +233,7 @@ def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary:
         "stopped_safely": summary.get("stopped_safely"),
         "crashed": str(summary.get("reason", "")).startswith(("a node died", "a callback raised")),
         "rejections_counted": _counted(summary, spec),
+        "messages_sent": sent,
         "reason": summary.get("reason", ""),
     }
     return row
@@ -281,17 +283,28 @@ def write_reliability(rows: list[dict], doc: str) -> None:
              "Do not edit by hand. Time to a safe command: from the fault's start until both the base and the "
              "arm commands are all zero (due within the input's own timeout plus 0.1 s); time to rest: until the "
              "robot's joint velocities and base twist are zero. Most runs end with the sheet pulled apart: the robot "
-             "stops, the simulated person (no reaction model) walks on.", "",
+             "stops, the simulated person (no reaction model) walks on. Rejections counted: the count in the "
+             "node's last /diagnostics status, against the bad messages the injector sent; fewer are counted than "
+             "sent where the topic keeps only the newest messages (commands: depth 1, state: depth 10) and a newer "
+             "one (often the controllers' own valid message) replaced a bad one before the node took it, so it "
+             "never reached the node; more where one bad message is rejected at more than one of the node's "
+             "inputs or the node also rejected something else (a start-up image before its camera_info).", "",
              "| fault | what | time to safe command [s] | in time | time to rest [s] | recovered | limits crossed | "
-             "crashed | rejections counted | summary + recording complete | run ended |",
+             "crashed | rejections counted / bad messages sent | summary + recording complete | run ended |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         recovered = "-" if r["recovered"] is None else r["recovered"]
         lines.append(f"| {r['fault']} | {r['description']} | {_s(r['time_to_safe_command_s'])} | "
                      f"{r['safe_in_time']} | {_s(r['time_to_rest_s'])} | {recovered} | "
-                     f"{', '.join(r['limits_crossed']) or 'none'} | {r['crashed']} | {_s(r['rejections_counted'], '{}')} | "
+                     f"{', '.join(r['limits_crossed']) or 'none'} | {r['crashed']} | {_counts(r)} | "
                      f"{r['summary_complete'] and r['recording_complete']} | {r['reason'][:120]} |")
     Path(doc).write_text("\n".join(lines) + "\n")
+
+
+def _counts(r: dict) -> str:
+    if r["rejections_counted"] is None:
+        return "-"
+    return f"{r['rejections_counted']} / {_s(r.get('messages_sent'), '{}')}"
 
 
 def _s(x, fmt: str = "{:.3f}") -> str:
