@@ -85,11 +85,16 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
+_I3 = np.eye(3)
+
+
 class ArmChain:
-    """One arm as a product-of-exponentials chain (rox's H, P, R_tool), root ``torso``, tip the gripper.
+    """One arm as a product-of-exponentials chain (rox's H, P, R_tool), root ``torso``, tip the gripper, or
+    several arms of the same length stacked (:meth:`stack`), each array then with a leading arm axis.
 
     ``fk_jacobian(q)`` -> (R (3, 3), p (3,), J (6, 7)) in the torso frame, J in the paper's [omega; v]
-    order for the tool point: the same as ``rox.fwdkin`` / ``rox.robotjacobian``, without their overhead.
+    order for the tool point: the same as ``rox.fwdkin`` / ``rox.robotjacobian``, without their overhead
+    (stacked: q (k, 7) -> R (k, 3, 3), p (k, 3), J (k, 6, 7)).
     """
 
     def __init__(self, robot):
@@ -102,46 +107,66 @@ class ArmChain:
         self.upper = np.asarray(robot.joint_upper_limit, dtype=float)
         self.velocity = np.asarray(robot.joint_vel_limit, dtype=float)
         self.n = self.H.shape[1]
-        h = self.H.T  # (n, 3)
+        self._Ht = self.H.T.copy()  # (n, 3): the joints' axes in their own frames
+        h = self._Ht
         self._K = np.zeros((self.n, 3, 3))  # skew(h_i)
         self._K[:, 0, 1], self._K[:, 0, 2], self._K[:, 1, 2] = -h[:, 2], h[:, 1], -h[:, 0]
         self._K -= self._K.transpose(0, 2, 1)
         self._K2 = self._K @ self._K
         self._Pt = self.P.T.copy()  # (n + 1, 3)
 
+    @classmethod
+    def stack(cls, chains) -> "ArmChain":
+        """The chains (same number of joints) as one, every array with a leading chain axis: one walk down
+        all of them at once (the Python loop over the joints is what costs)."""
+        out = cls.__new__(cls)
+        out.robot = [c.robot for c in chains]
+        out.n = chains[0].n
+        if any(c.n != out.n for c in chains):
+            raise ValueError("stacked chains must have the same number of joints")
+        for name in ("H", "P", "R_tool", "p_tool", "lower", "upper", "velocity", "_Ht", "_K", "_K2", "_Pt"):
+            setattr(out, name, np.stack([getattr(c, name) for c in chains]))
+        return out
+
     def _walk(self, q: np.ndarray):
-        """Down the chain: every joint's axis and origin (n, 3) in the torso frame, and the last frame (R, p)."""
+        """Down the chain: every joint's axis and origin (..., n, 3) in the torso frame, and the last frame
+        (R (..., 3, 3), p (..., 3))."""
         q = np.asarray(q, dtype=float)
-        rot = np.eye(3) + np.sin(q)[:, None, None] * self._K + (1.0 - np.cos(q))[:, None, None] * self._K2
-        R = np.eye(3)
-        p = self._Pt[0].copy()
-        frames, origins = np.empty((self.n, 3, 3)), np.empty((self.n, 3))
+        rot = _I3 + np.sin(q)[..., None, None] * self._K + (1.0 - np.cos(q))[..., None, None] * self._K2
+        batch = q.shape[:-1]
+        R = np.broadcast_to(_I3, batch + (3, 3))
+        p = self._Pt[..., 0, :]
+        frames, origins = np.empty(batch + (self.n, 3, 3)), np.empty(batch + (self.n, 3))
         for i in range(self.n):
-            frames[i] = R  # frame before joint i: its axis is R h_i
-            origins[i] = p
-            R = R @ rot[i]
-            p = p + R @ self._Pt[i + 1]
-        return np.einsum("ijk,ik->ij", frames, self.H.T), origins, R, p
+            frames[..., i, :, :] = R  # frame before joint i: its axis is R h_i
+            origins[..., i, :] = p
+            R = R @ rot[..., i, :, :]
+            p = p + (R @ self._Pt[..., i + 1, :, None])[..., 0]
+        return (frames @ self._Ht[..., None])[..., 0], origins, R, p
 
     def fk_jacobian(self, q: np.ndarray):
         axes, origins, R, p = self._walk(q)
-        p_tool = p + R @ self.p_tool
+        p_tool = p + (R @ self.p_tool[..., None])[..., 0]
         R_tool = R @ self.R_tool
-        J = np.empty((6, self.n))
-        J[:3] = axes.T
-        J[3:] = cross(axes, p_tool - origins).T
+        J = np.empty(p.shape[:-1] + (6, self.n))
+        J[..., :3, :] = np.swapaxes(axes, -1, -2)
+        J[..., 3:, :] = np.swapaxes(cross(axes, p_tool[..., None, :] - origins), -1, -2)
         return R_tool, p_tool, J
 
     def points_jacobians(self, q: np.ndarray, joints) -> tuple[np.ndarray, np.ndarray]:
-        """The origins of the given joints (indices) and the tool point, (k + 1, 3) in the torso frame,
-        with their linear Jacobians (k + 1, 3, n): the arm's skeleton, for clearance constraints."""
+        """The origins of the given joints (indices) and the tool point, (..., k + 1, 3) in the torso frame,
+        with their linear Jacobians (..., k + 1, 3, n): the arm's skeleton, for clearance constraints."""
         axes, origins, R, p = self._walk(q)
-        points = np.vstack([origins[list(joints)], p + R @ self.p_tool])
+        return self._points(axes, origins, R, p, joints)
+
+    def _points(self, axes, origins, R, p, joints):
+        tip = p + (R @ self.p_tool[..., None])[..., 0]
+        points = np.concatenate([origins[..., list(joints), :], tip[..., None, :]], axis=-2)
         idx = np.array(list(joints) + [self.n])
         # column j of point k: axis_j x (x_k - o_j), for the joints before the point only
-        J = cross(axes[None, :, :], points[:, None, :] - origins[None, :, :])  # (k, n, 3)
+        J = cross(axes[..., None, :, :], points[..., :, None, :] - origins[..., None, :, :])  # (..., k, n, 3)
         J *= (np.arange(self.n)[None, :] < idx[:, None])[:, :, None]
-        return points, J.transpose(0, 2, 1)
+        return points, np.swapaxes(J, -1, -2)
 
 
 class BowKinematics:
@@ -155,45 +180,53 @@ class BowKinematics:
         f = str(urdf_file or urdf_path())
         self.left = ArmChain(_chain(f, "torso", "left_gripper"))
         self.right = ArmChain(_chain(f, "torso", "right_gripper"))
+        self.arms = ArmChain.stack([self.left, self.right])
         base_to_torso = _chain(f, FRAME_BASE, "torso")  # fixed joints only
         T = rox.fwdkin(base_to_torso, np.zeros(0))
         self.T_base_torso = homogeneous(T.R, T.p)
+        self._last = (None, None)  # (q as bytes, the arms' walk): grippers and skeletons share one per tick
 
     def T_odom_torso(self, base: tuple) -> np.ndarray:
         """T_odom_torso (4, 4) for the base pose (x, y, theta)."""
         return planar_transform(*base) @ self.T_base_torso
+
+    def _walk(self, q: np.ndarray):
+        q = np.asarray(q, dtype=float)
+        key = q.tobytes()
+        if self._last[0] != key:
+            self._last = (key, self.arms._walk(q.reshape(2, -1)))
+        return self._last[1]
 
     def grippers(self, q: np.ndarray, base: tuple):
         """For arm joints q (14,) and base pose (x, y, theta): per gripper (R (3, 3), p (3,), J (6, 16)),
         in odom, J rows [omega; v] (paper order), so that [omega; v] = J u."""
         T_odom_torso = self.T_odom_torso(base)
         R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
-        out = []
-        for k, chain in enumerate((self.left, self.right)):
-            R, p, J = chain.fk_jacobian(q[7 * k:7 * k + 7])
-            R_w, p_w = R0 @ R, R0 @ p + p0
-            Jw = np.zeros((6, self.N_U))
-            Jw[:3, 7 * k:7 * k + 7] = R0 @ J[:3]
-            Jw[3:, 7 * k:7 * k + 7] = R0 @ J[3:]
-            Jw[3:, 14:] = base_columns(p_w, base)
-            Jw[:3, 15] = [0.0, 0.0, 1.0]  # omega turns everything about the base's vertical axis
-            out.append((R_w, p_w, Jw))
-        return out
+        axes, origins, R, p = self._walk(q)
+        arms = self.arms
+        p = p + (R @ arms.p_tool[..., None])[..., 0]  # the tool points (2, 3) in the torso frame
+        R_w, p_w = R0 @ (R @ arms.R_tool), p @ R0.T + p0
+        axes_w = axes @ R0.T  # (2, 7, 3) in odom
+        Jw = np.zeros((2, 6, self.N_U))
+        for k in range(2):
+            Jw[k, :3, 7 * k:7 * k + 7] = axes_w[k].T
+        Jw[0, 3:, :7], Jw[1, 3:, 7:14] = np.swapaxes(cross(axes_w, (p_w[:, None, :] - p0) - (origins @ R0.T)), 1, 2)
+        Jw[:, 3:, 14:] = base_columns(p_w, base)
+        Jw[:, 2, 15] = 1.0  # omega turns everything about the base's vertical axis
+        return [(R_w[0], p_w[0], Jw[0]), (R_w[1], p_w[1], Jw[1])]
 
     def arm_skeletons(self, q: np.ndarray, base: tuple):
         """Per arm (left, right): the shoulder (s1), elbow (e1), wrist (w1) and gripper tip in odom, (4, 3),
         and their linear Jacobians (4, 3, 16) with respect to u."""
         T_odom_torso = self.T_odom_torso(base)
         R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
-        out = []
-        for k, chain in enumerate((self.left, self.right)):
-            P, J = chain.points_jacobians(q[7 * k:7 * k + 7], SKELETON_JOINTS)
-            P_w = P @ R0.T + p0
-            Jw = np.zeros((len(P), 3, self.N_U))
-            Jw[:, :, 7 * k:7 * k + 7] = np.einsum("ij,kjn->kin", R0, J)
-            Jw[:, :, 14:] = base_columns(P_w, base)
-            out.append((P_w, Jw))
-        return out
+        P, J = self.arms._points(*self._walk(q), SKELETON_JOINTS)  # (2, 4, 3), (2, 4, 3, 7)
+        P_w = P @ R0.T + p0
+        J_w = R0 @ J
+        Jw = np.zeros(P.shape[:2] + (3, self.N_U))
+        Jw[0, :, :, :7], Jw[1, :, :, 7:14] = J_w[0], J_w[1]
+        Jw[:, :, :, 14:] = base_columns(P_w, base)
+        return [(P_w[0], Jw[0]), (P_w[1], Jw[1])]
 
     @property
     def lower(self):

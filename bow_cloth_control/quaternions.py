@@ -4,19 +4,32 @@ Small and fast: the control loop calls these every tick; the tests check them ag
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a (x) b, scalar-first (the same as ``rox.quatproduct(a) @ b``, 10x faster)."""
-    a0, a1, a2, a3 = a
-    b0, b1, b2, b3 = b
+    a0, a1, a2, a3 = np.asarray(a, dtype=float).tolist()  # Python floats: faster than numpy scalars
+    b0, b1, b2, b3 = np.asarray(b, dtype=float).tolist()
     return np.array([a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
                      a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1, a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0])
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
+    return q * _CONJ
+
+
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def q2R(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion (w, x, y, z) (the same as ``rox.q2R``, 5x faster)."""
+    w, x, y, z = np.asarray(q, dtype=float).tolist()
+    return np.array([[1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+                     [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+                     [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)]])
 
 
 def quat_error_term(e: np.ndarray) -> np.ndarray:
@@ -32,19 +45,20 @@ def quat_angle(a: np.ndarray, b: np.ndarray) -> float:
 
 def R2q(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method, as ``rox.R2q``)."""
-    m00, m11, m22 = R[0, 0], R[1, 1], R[2, 2]
+    R = np.asarray(R, dtype=float).tolist()
+    m00, m11, m22 = R[0][0], R[1][1], R[2][2]
     tr = m00 + m11 + m22
     if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [0.25 * s, (R[2][1] - R[1][2]) / s, (R[0][2] - R[2][0]) / s, (R[1][0] - R[0][1]) / s]
     elif m00 > m11 and m00 > m22:
-        s = 2.0 * np.sqrt(1.0 + m00 - m11 - m22)
-        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q = [(R[2][1] - R[1][2]) / s, 0.25 * s, (R[0][1] + R[1][0]) / s, (R[0][2] + R[2][0]) / s]
     elif m11 > m22:
-        s = 2.0 * np.sqrt(1.0 + m11 - m00 - m22)
-        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q = [(R[0][2] - R[2][0]) / s, (R[0][1] + R[1][0]) / s, 0.25 * s, (R[1][2] + R[2][1]) / s]
     else:
-        s = 2.0 * np.sqrt(1.0 + m22 - m00 - m11)
-        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q = [(R[1][0] - R[0][1]) / s, (R[0][2] + R[2][0]) / s, (R[1][2] + R[2][1]) / s, 0.25 * s]
     q = np.array(q)
     return q if q[0] >= 0 else -q

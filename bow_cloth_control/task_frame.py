@@ -11,10 +11,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import general_robotics_toolbox as rox
 import numpy as np
 
-from bow_cloth_control.quaternions import R2q
+from bow_cloth_control.quaternions import R2q, q2R
 
 Z_UP = np.array([0.0, 0.0, 1.0])
 
@@ -34,7 +33,7 @@ class TaskFrame:
     @property
     def R(self) -> np.ndarray:
         """Rotation (3, 3): columns x (outwards), y (right to left hand), z."""
-        return rox.q2R(self.quat_wxyz)
+        return q2R(self.quat_wxyz)
 
     def hands(self) -> tuple[np.ndarray, np.ndarray]:
         """(p_left, p_right) (3,) each: p +- (w / 2) R y (the rigid translations of section III-A)."""

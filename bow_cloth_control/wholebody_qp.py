@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import proxsuite
@@ -94,52 +95,52 @@ class Sight:
     skeletons: list
 
 
-def closest_points(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> tuple[float, float]:
+def closest_points(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Parameters (s, t) in [0, 1] of the closest points a0 + s (a1 - a0), b0 + t (b1 - b0) of two segments
-    (Ericson, Real-Time Collision Detection, 5.1.9)."""
+    (Ericson, Real-Time Collision Detection, 5.1.9), for segments (..., 3) at once: arrays of shape (...)."""
     d1, d2, r = a1 - a0, b1 - b0, a0 - b0
-    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
-    if a <= 1e-12 and e <= 1e-12:
-        return 0.0, 0.0
-    if a <= 1e-12:
-        return 0.0, float(np.clip(f / e, 0.0, 1.0))
-    c = d1 @ r
-    if e <= 1e-12:
-        return float(np.clip(-c / a, 0.0, 1.0)), 0.0
-    b = d1 @ d2
+    a, e = np.sum(d1 * d1, axis=-1), np.sum(d2 * d2, axis=-1)
+    b, c, f = np.sum(d1 * d2, axis=-1), np.sum(d1 * r, axis=-1), np.sum(d2 * r, axis=-1)
+    a_ok, e_ok = a > 1e-12, e > 1e-12
+    a_, e_ = np.where(a_ok, a, 1.0), np.where(e_ok, e, 1.0)  # safe divisors
     denom = a * e - b * b
-    s = float(np.clip((b * f - c * e) / denom, 0.0, 1.0)) if denom > 1e-12 else 0.0
-    t = (b * s + f) / e
-    if t < 0.0:
-        t, s = 0.0, float(np.clip(-c / a, 0.0, 1.0))
-    elif t > 1.0:
-        t, s = 1.0, float(np.clip((b - c) / a, 0.0, 1.0))
-    return s, float(t)
+    s = np.where(denom > 1e-12, np.clip((b * f - c * e) / np.where(denom > 1e-12, denom, 1.0), 0.0, 1.0), 0.0)
+    t = (b * s + f) / e_
+    s = np.where(t < 0.0, np.clip(-c / a_, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / a_, 0.0, 1.0), s))
+    t = np.clip(t, 0.0, 1.0)
+    # degenerate segments (points): the other segment's closest point to it
+    s = np.where(a_ok, np.where(e_ok, s, np.clip(-c / a_, 0.0, 1.0)), 0.0)
+    t = np.where(e_ok, np.where(a_ok, t, np.clip(f / e_, 0.0, 1.0)), 0.0)
+    return s, t
 
 
 def sight_rows(sight: Sight | None, limits: "QpLimits"):
-    """The line-of-sight rows of eq. 11: (C (4, 16), l (4,), distances (4,)); inactive rows without hands."""
+    """The line-of-sight rows of eq. 11: (C (4, 16), l (4,), distances (4,)); inactive rows without hands.
+    Row 2 arm + hand: the nearer of the arm's segments to the camera's line to that hand."""
     C, l, dist = np.zeros((N_SIGHT_ROWS, N_U)), np.full(N_SIGHT_ROWS, -UNBOUNDED), np.full(N_SIGHT_ROWS, np.inf)
     if sight is None:
         return C, l, dist
-    c, Jc = sight.camera, sight.J_camera
-    for arm, (P, J) in enumerate(sight.skeletons):
-        for hand, h in enumerate(sight.hands):
-            row = 2 * arm + hand
-            best = None
-            for k in range(SIGHT_SEGMENTS):
-                si, ti = closest_points(P[k], P[k + 1], c, h)
-                pa, pb = P[k] + si * (P[k + 1] - P[k]), c + ti * (h - c)
-                d = float(np.linalg.norm(pa - pb))
-                if best is None or d < best[0]:
-                    best = (d, k, si, ti, pa - pb)
-            d, k, si, ti, diff = best
-            if d < 1e-9:
-                continue  # on the line: no direction to push in; the neighbouring ticks have one
-            n = diff / d
-            C[row] = n @ ((1.0 - si) * J[k] + si * J[k + 1] - (1.0 - ti) * Jc)  # the hand end is the person's
-            l[row] = min(-limits.collision_gain * (d - limits.sight_clearance), limits.max_recovery)
-            dist[row] = d
+    P = np.stack([p for p, _ in sight.skeletons])  # (arm, point, 3)
+    J = np.stack([j for _, j in sight.skeletons])  # (arm, point, 3, 16)
+    c, h = sight.camera, np.asarray(sight.hands, dtype=float)  # (3,), (hand, 3)
+    a0, a1 = P[:, None, :SIGHT_SEGMENTS], P[:, None, 1:SIGHT_SEGMENTS + 1]  # (arm, 1, segment, 3)
+    b1 = h[None, :, None, :]  # (1, hand, 1, 3)
+    s, t = closest_points(a0, a1, c, b1)  # (arm, hand, segment)
+    diff = (a0 + s[..., None] * (a1 - a0)) - (c + t[..., None] * (b1 - c))
+    d_all = np.linalg.norm(diff, axis=-1)
+    k = np.argmin(d_all, axis=-1)  # (arm, hand): the nearest segment (the first of equals)
+    arm, hand = np.indices(k.shape)
+    d, s, t, diff = d_all[arm, hand, k], s[arm, hand, k], t[arm, hand, k], diff[arm, hand, k]
+    on_line = d < 1e-9  # on the line: no direction to push in; the neighbouring ticks have one
+    n = diff / np.where(on_line, 1.0, d)[..., None]
+    # the point's Jacobian on the arm less the sight line's point's (the hand end is the person's)
+    M = (1.0 - s)[..., None, None] * J[arm, k] + s[..., None, None] * J[arm, k + 1] \
+        - (1.0 - t)[..., None, None] * sight.J_camera
+    rows = np.einsum("ahi,ahin->ahn", n, M).reshape(N_SIGHT_ROWS, N_U)
+    ok = ~on_line.reshape(-1)
+    C[ok] = rows[ok]
+    l[ok] = np.minimum(-limits.collision_gain * (d.reshape(-1)[ok] - limits.sight_clearance), limits.max_recovery)
+    dist[ok] = d.reshape(-1)[ok]
     return C, l, dist
 
 
@@ -158,8 +159,15 @@ class QpProblem:
 
 
 _EYE = np.eye(N_U)
-_BOX_NAMES = [f"joint {i}" for i in range(14)] + ["base v", "base omega"]
 _C_BASE = _EYE[14:16]  # u_B = C u
+ROW_NAMES = tuple([f"joint {i}" for i in range(14)] + ["base v", "base omega"]
+                  + [f"{side} gripper {what}" for side in ("left", "right")
+                     for what in ("ahead of the torso", "above the chair")]
+                  + ["grippers apart"]
+                  + [f"{arm} arm clear of the sight line to the {hand} hand" for arm in ("left", "right")
+                     for hand in ("left", "right")])  # the rows of C, in order
+_ROW_SIGHT = N_U + 5
+_UPPER_OPEN = np.full(N_INEQUALITY - N_U, UNBOUNDED)  # the clearance rows are one-sided
 
 
 def null_space(M: np.ndarray, tol: float = 1e-9) -> np.ndarray:
@@ -173,7 +181,14 @@ def null_projector(M: np.ndarray, damping: float = 1e-10) -> np.ndarray:
     """N N^T (n, n), the orthogonal projector onto the null space of M (m, n), as I - M^T (M M^T + d I)^-1 M:
     one m x m solve instead of an SVD (4x faster); near a singularity the damping d keeps it bounded."""
     MMt = M @ M.T
-    return np.eye(M.shape[1]) - M.T @ np.linalg.solve(MMt + damping * np.eye(len(MMt)), M)
+    MMt.flat[::len(MMt) + 1] += damping
+    return np.eye(M.shape[1]) - M.T @ np.linalg.solve(MMt, M)
+
+
+@lru_cache(maxsize=8)
+def _regulariser(weights: QpWeights) -> np.ndarray:
+    """The constant part of H: eps I + l2 C^T C + l3 on the arms (16, 16)."""
+    return np.diag([weights.damping + weights.arm_effort] * 14 + [weights.damping + weights.base] * 2)
 
 
 def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.ndarray, cmd: TaskCommand,
@@ -181,60 +196,53 @@ def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.nd
     """The QP for this control tick. ``grippers``: [(R, p, J (6, 16))] left, right in odom (J rows [omega; v]);
     ``sight``: the camera and the person's hands to keep in view (None: those rows inactive)."""
     (_, p_l, J_l), (_, p_r, J_r) = grippers
-    J_T = np.vstack([J_l[3:], J_r[3:]])  # (6, 16)
-    J_E = np.vstack([J_l[:3], J_r[:3]])  # (6, 16)
-    NNt = null_projector(np.vstack([J_T, J_E, _C_BASE]))
+    M = np.concatenate([J_l[3:], J_r[3:], J_l[:3], J_r[:3], _C_BASE])  # [J_T; J_E; C] (14, 16)
+    J_T, J_E = M[:6], M[6:12]
+    NNt = null_projector(M)
     v_T = np.concatenate([cmd.v_left, cmd.v_right])
     u_post = np.zeros(N_U)
     u_post[:14] = weights.posture_gain * (q_nominal - q)
     C_s, l_s, d_s = sight_rows(sight, limits)
     for c_row, d in zip(C_s, d_s):  # the posture never pulls an arm towards a sight line it is near
+        if d >= limits.sight_clearance + SIGHT_BAND:
+            continue
         c_arm = c_row[:14]
-        toward = c_arm @ u_post[:14]
-        if d < limits.sight_clearance + SIGHT_BAND and toward < 0.0 and c_arm @ c_arm > 1e-12:
-            u_post[:14] -= toward / (c_arm @ c_arm) * c_arm
-    H = J_T.T @ J_T + weights.internal * NNt + weights.damping * _EYE
-    H[14:, 14:] += weights.base * np.eye(2)
-    H[:14, :14] += weights.arm_effort * np.eye(14)
-    g = -J_T.T @ v_T - weights.internal * NNt @ u_post
+        toward, norm2 = c_arm @ u_post[:14], c_arm @ c_arm
+        if toward < 0.0 and norm2 > 1e-12:
+            u_post[:14] -= toward / norm2 * c_arm
+    H = J_T.T @ J_T + weights.internal * NNt + _regulariser(weights)
+    g = -(J_T.T @ v_T) - weights.internal * (NNt @ u_post)
     # eq. 11: joint limits as barriers within the velocity limits, base limits
-    gamma, m = limits.barrier_gain, limits.joint_margin
-    lo = np.maximum(-limits.joint_velocity, -gamma * (q - limits.joint_lower - m))
-    hi = np.minimum(limits.joint_velocity, gamma * (limits.joint_upper - m - q))
-    lo = np.minimum(lo, limits.joint_velocity)  # inside the margin: push out, no faster than allowed
-    hi = np.maximum(hi, -limits.joint_velocity)
+    C = np.empty((N_INEQUALITY, N_U))
+    lower, upper = np.empty(N_INEQUALITY), np.empty(N_INEQUALITY)
+    C[:N_U] = _EYE
+    gamma, m, vmax = limits.barrier_gain, limits.joint_margin, limits.joint_velocity
+    lo = np.minimum(np.maximum(-vmax, -gamma * (q - limits.joint_lower - m)), vmax)  # inside the margin: push
+    hi = np.maximum(np.minimum(vmax, gamma * (limits.joint_upper - m - q)), -vmax)  # out, no faster than allowed
     bad = lo > hi
     lo[bad] = hi[bad] = 0.5 * (lo[bad] + hi[bad])
-    rows_C, rows_l, rows_u = [_EYE], [np.concatenate([lo, [-limits.base_linear, -limits.base_angular]])], \
-        [np.concatenate([hi, [limits.base_linear, limits.base_angular]])]
-    names = _BOX_NAMES.copy()
-    # self-collision margins, in the torso frame (base motion moves torso and grippers together)
+    lower[:14], upper[:14] = lo, hi
+    lower[14:16], upper[14:16] = (-limits.base_linear, -limits.base_angular), (limits.base_linear,
+                                                                              limits.base_angular)
+    upper[N_U:] = _UPPER_OPEN
+    # self-collision margins, in the torso frame (base motion moves torso and grippers together): x ahead of
+    # the torso, z above the chair, per gripper
     R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
     kc = limits.collision_gain
-    for side, p, J in (("left", p_l, J_l), ("right", p_r, J_r)):
-        p_t = R0.T @ (p - p0)
-        Jv_t = R0.T @ J[3:]
-        Jv_t[:, 14:] = 0.0
-        for axis, name, bound in ((0, "ahead of the torso", limits.torso_clearance),
-                                  (2, "above the chair", limits.chair_clearance)):
-            rows_C.append(Jv_t[axis:axis + 1])
-            rows_l.append([min(-kc * (p_t[axis] - bound), limits.max_recovery)])
-            rows_u.append([UNBOUNDED])
-            names.append(f"{side} gripper {name}")
+    p_t = (np.stack([p_l, p_r]) - p0) @ R0  # (2, 3) gripper positions in the torso frame
+    Jv_t = R0.T @ M[:6].reshape(2, 3, N_U)  # (2, 3, 16)
+    rows = Jv_t[:, [0, 2]].reshape(4, N_U)
+    rows[:, 14:] = 0.0
+    C[N_U:N_U + 4] = rows
+    bound = np.array([limits.torso_clearance, limits.chair_clearance])
+    lower[N_U:N_U + 4] = np.minimum(-kc * (p_t[:, [0, 2]] - bound), limits.max_recovery).reshape(4)
     d = p_l - p_r
-    dist = np.linalg.norm(d)
-    n = d / max(dist, 1e-9)
-    rows_C.append((n @ (J_l[3:] - J_r[3:]))[None, :])
-    rows_l.append([min(-kc * (dist - limits.gripper_clearance), limits.max_recovery)])
-    rows_u.append([UNBOUNDED])
-    names.append("grippers apart")
-    rows_C.append(C_s)
-    rows_l.append(l_s)
-    rows_u.append(np.full(N_SIGHT_ROWS, UNBOUNDED))
-    names += [f"{arm} arm clear of the sight line to the {hand} hand" for arm in ("left", "right")
-              for hand in ("left", "right")]
-    return QpProblem(H, g, J_E, np.concatenate([cmd.omega_left, cmd.omega_right]), np.vstack(rows_C),
-                     np.concatenate(rows_l).astype(float), np.concatenate(rows_u).astype(float), names)
+    dist = float(np.sqrt(d @ d))
+    C[N_U + 4] = (d / max(dist, 1e-9)) @ (J_l[3:] - J_r[3:])
+    lower[N_U + 4] = min(-kc * (dist - limits.gripper_clearance), limits.max_recovery)
+    C[_ROW_SIGHT:], lower[_ROW_SIGHT:] = C_s, l_s
+    return QpProblem(H, g, J_E, np.concatenate([cmd.omega_left, cmd.omega_right]), C, lower, upper,
+                     list(ROW_NAMES))
 
 
 @dataclass(frozen=True)

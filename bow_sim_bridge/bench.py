@@ -189,9 +189,9 @@ def perception(seconds: float = 4.0) -> dict:
 
 
 def controller(seconds: float = 4.0) -> dict:
-    """One control step (FK + Jacobians + task law + QP build + proxsuite solve) on a 60 s closed loop at
-    100 Hz over the kinematic model (a target walking away and turning), against a reference step in the
-    same process: general-robotics-toolbox's own fwdkin/robotjacobian and an exact KKT solve of the same
+    """One control step (FK + Jacobians + task law + line-of-sight rows + QP build + proxsuite solve), as the
+    two controller nodes run it, on a 60 s closed loop at 100 Hz over the kinematic model (a target walking
+    away and turning, the person's hands 0.6 m beyond it), against a reference step in the same process: general-robotics-toolbox's own fwdkin/robotjacobian and an exact KKT solve of the same
     QP on proxsuite's active set. ``reference_ratio`` = our median step / the reference's."""
     import general_robotics_toolbox as rox
     import numpy as np
@@ -220,12 +220,18 @@ def controller(seconds: float = 4.0) -> dict:
         K = np.block([[p.H, A.T], [A, np.zeros((m, m))]])
         return np.linalg.solve(K, np.concatenate([-p.g, b]))[:16]
 
+    def hands(t):  # the person's hands 0.6 m ahead of the target frame, as the nodes see them
+        f = target(t)
+        return np.array(f.hands()) + f.R[:, 0] * 0.6
+
     steps, solves, adapter, refs, errors, overruns = [], [], [], [], [], 0
     for k in range(6000):
         b = (base.x, base.y, base.theta)
+        person = hands(k * dt)
         t0 = time.perf_counter()
         grippers, cmd = c.tick_task(q, b, target(k * dt))
-        problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(b), cmd, c.limits, c.weights)
+        sight = c.sight(q, b, person)  # the line-of-sight rows, as in the QP node
+        problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(b), cmd, c.limits, c.weights, sight)
         result = c.solver.solve(problem)
         step = time.perf_counter() - t0
         steps.append(step)
@@ -238,7 +244,8 @@ def controller(seconds: float = 4.0) -> dict:
                 rox.fwdkin(chain.robot, np.clip(qq, chain.lower, chain.upper))
                 rox.robotjacobian(chain.robot, qq)
             c.task.command(*[x for g in grippers for x in g[:2]], target(k * dt))
-            ref_problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(b), cmd, c.limits, c.weights)
+            ref_problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(b), cmd, c.limits, c.weights,
+                                   c.sight(q, b, person))
             if result.z is not None:
                 x = kkt(ref_problem, result.z)
                 refs.append(time.perf_counter() - t1)

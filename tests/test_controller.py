@@ -5,7 +5,7 @@ import general_robotics_toolbox as rox
 import numpy as np
 
 from bow_cloth_control.controller import WholeBodyController
-from bow_cloth_control.quaternions import R2q, quat_multiply
+from bow_cloth_control.quaternions import R2q, q2R, quat_multiply
 from bow_cloth_control.task_controller import TaskGains, gripper_velocities, task_velocity
 from bow_cloth_control.task_frame import TaskFrame, task_frame
 from bow_cloth_control.wholebody_qp import QpProblem
@@ -22,6 +22,7 @@ def test_quaternion_helpers_match_rox():
         assert ours[0] >= 0  # ours picks the scalar-positive one of q and -q (the same rotation)
         np.testing.assert_allclose(ours, theirs * np.sign(theirs[0] or 1.0), atol=1e-12)
         np.testing.assert_allclose(rox.q2R(ours), R, atol=1e-12)
+        np.testing.assert_allclose(q2R(theirs), rox.q2R(theirs), atol=1e-12)
         a, b = rox.R2q(rox.rot(_unit(), 1.0)), rox.R2q(rox.rot(_unit(), -2.0))
         np.testing.assert_allclose(quat_multiply(a, b), rox.quatproduct(a) @ b, atol=1e-12)
 
