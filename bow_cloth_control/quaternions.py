@@ -39,8 +39,8 @@ def quat_error_term(e: np.ndarray) -> np.ndarray:
 
 def quat_angle(a: np.ndarray, b: np.ndarray) -> float:
     """The angle [rad] of the rotation between two unit quaternions (short way; exact near zero)."""
-    e = quat_multiply(a, quat_conj(b))
-    return 2.0 * float(np.arctan2(np.linalg.norm(e[1:]), abs(e[0])))
+    w, x, y, z = quat_multiply(a, quat_conj(b)).tolist()
+    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
 
 
 def R2q(R: np.ndarray) -> np.ndarray:

@@ -26,10 +26,6 @@ from bow_cloth_control.quaternions import R2q, quat_angle, quat_conj, quat_error
 from bow_cloth_control.task_frame import TaskFrame, task_frame
 
 
-def skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 @dataclass(frozen=True)
 class TaskGains:
     """K_t = diag(orientation (3), position (3), width (1)) [1/s]; K_E (6) for eq. 7 [1/s]."""
@@ -143,10 +139,14 @@ class TargetPredictor:
 
 def gripper_velocities(frame: TaskFrame, psi_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 6: (v_Rl^d, v_Rr^d) (3,) each from the task velocity (7,)."""
-    y = frame.R[:, 1]
-    omega, v, w_dot = psi_dot[:3], psi_dot[3:6], psi_dot[6]
-    half = 0.5 * frame.w * skew(y)
-    return -half @ omega + v + 0.5 * y * w_dot, half @ omega + v - 0.5 * y * w_dot
+    y0, y1, y2 = frame.R[:, 1].tolist()
+    o0, o1, o2, _, _, _, w_dot = np.asarray(psi_dot, dtype=float).tolist()
+    k = 0.5 * frame.w
+    # (w / 2) y x omega: the hands' velocities from the frame's turn; (w_dot / 2) y: from its stretch
+    d = np.array([k * (y1 * o2 - y2 * o1) - 0.5 * w_dot * y0, k * (y2 * o0 - y0 * o2) - 0.5 * w_dot * y1,
+                  k * (y0 * o1 - y1 * o0) - 0.5 * w_dot * y2])
+    v = psi_dot[3:6]
+    return v - d, v + d
 
 
 class TaskController:

@@ -9,6 +9,7 @@ Quaternions are scalar-first (w, x, y, z), as in the paper and general-robotics-
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,22 +43,24 @@ class TaskFrame:
 
 
 def rotation_from_hands(p_left: np.ndarray, p_right: np.ndarray, min_horizontal: float = 1e-6) -> np.ndarray:
-    """R_OX_t of eq. 1 (3, 3) from the two hand positions."""
-    p_rl = np.asarray(p_left, dtype=float) - np.asarray(p_right, dtype=float)
-    w = np.linalg.norm(p_rl)
-    if not np.isfinite(w) or w < 1e-9:
+    """R_OX_t of eq. 1 (3, 3) from the two hand positions (arithmetic on Python floats: this runs every
+    control tick, and numpy's per-call cost on 3-vectors is many times the arithmetic)."""
+    (lx, ly, lz), (rx, ry, rz) = np.asarray(p_left, dtype=float).tolist(), np.asarray(p_right, dtype=float).tolist()
+    px, py, pz = lx - rx, ly - ry, lz - rz  # p_rl
+    w = math.sqrt(px * px + py * py + pz * pz)
+    if not math.isfinite(w) or w < 1e-9:
         raise TaskFrameError(f"hands {p_left} and {p_right} coincide or are not finite")
-    x = np.array([p_rl[1], -p_rl[0], 0.0])  # p_rl x z
-    if np.linalg.norm(x) < min_horizontal * w:
+    h = math.hypot(px, py)  # |p_rl x z|
+    if h < min_horizontal * w:
         raise TaskFrameError("the line between the hands is vertical: eq. 1 has no outward axis")
-    x /= np.linalg.norm(x)
-    y = p_rl / w
-    z = np.array([x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]])  # x cross y
-    return np.column_stack([x, y, z])
+    x0, x1 = py / h, -px / h  # x = p_rl x z / |p_rl x z| (x2 = 0)
+    y0, y1, y2 = px / w, py / w, pz / w
+    return np.array([[x0, y0, x1 * y2], [x1, y1, -x0 * y2], [0.0, y2, x0 * y1 - x1 * y0]])  # z = x cross y
 
 
 def task_frame(p_left: np.ndarray, p_right: np.ndarray) -> TaskFrame:
     """psi of eq. 1 from the left and right hand (or gripper) positions (3,) [m]."""
     R = rotation_from_hands(p_left, p_right)
     p_left, p_right = np.asarray(p_left, dtype=float), np.asarray(p_right, dtype=float)
-    return TaskFrame((p_left + p_right) / 2.0, R2q(R), float(np.linalg.norm(p_left - p_right)))
+    d = (p_left - p_right).tolist()
+    return TaskFrame((p_left + p_right) * 0.5, R2q(R), math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))

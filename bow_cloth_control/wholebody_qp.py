@@ -30,6 +30,7 @@ Inequalities (eq. 11), each row  l <= C u <= u:
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -95,22 +96,38 @@ class Sight:
     skeletons: list
 
 
-def closest_points(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _clip01(x: float) -> float:
+    return 0.0 if x < 0.0 else 1.0 if x > 1.0 else x
+
+
+def closest_points(a0, a1, b0, b1) -> tuple[float, float]:
     """Parameters (s, t) in [0, 1] of the closest points a0 + s (a1 - a0), b0 + t (b1 - b0) of two segments
-    (Ericson, Real-Time Collision Detection, 5.1.9), for segments (..., 3) at once: arrays of shape (...)."""
-    d1, d2, r = a1 - a0, b1 - b0, a0 - b0
-    a, e = np.sum(d1 * d1, axis=-1), np.sum(d2 * d2, axis=-1)
-    b, c, f = np.sum(d1 * d2, axis=-1), np.sum(d1 * r, axis=-1), np.sum(d2 * r, axis=-1)
-    a_ok, e_ok = a > 1e-12, e > 1e-12
-    a_, e_ = np.where(a_ok, a, 1.0), np.where(e_ok, e, 1.0)  # safe divisors
+    (Ericson, Real-Time Collision Detection, 5.1.9); points (3,)."""
+    return _closest_points(*(np.asarray(x, dtype=float).tolist() for x in (a0, a1, b0, b1)))
+
+
+def _closest_points(a0: list, a1: list, b0: list, b1: list) -> tuple[float, float]:
+    """closest_points on lists of Python floats (on 3-vectors numpy's per-call cost is ten times the
+    arithmetic: the line-of-sight rows run this 8 times a tick)."""
+    x0, y0, z0 = a1[0] - a0[0], a1[1] - a0[1], a1[2] - a0[2]  # d1
+    x1, y1, z1 = b1[0] - b0[0], b1[1] - b0[1], b1[2] - b0[2]  # d2
+    xr, yr, zr = a0[0] - b0[0], a0[1] - b0[1], a0[2] - b0[2]  # r
+    a, e, f = x0 * x0 + y0 * y0 + z0 * z0, x1 * x1 + y1 * y1 + z1 * z1, x1 * xr + y1 * yr + z1 * zr
+    if a <= 1e-12 and e <= 1e-12:
+        return 0.0, 0.0
+    if a <= 1e-12:
+        return 0.0, _clip01(f / e)
+    c = x0 * xr + y0 * yr + z0 * zr
+    if e <= 1e-12:
+        return _clip01(-c / a), 0.0
+    b = x0 * x1 + y0 * y1 + z0 * z1
     denom = a * e - b * b
-    s = np.where(denom > 1e-12, np.clip((b * f - c * e) / np.where(denom > 1e-12, denom, 1.0), 0.0, 1.0), 0.0)
-    t = (b * s + f) / e_
-    s = np.where(t < 0.0, np.clip(-c / a_, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / a_, 0.0, 1.0), s))
-    t = np.clip(t, 0.0, 1.0)
-    # degenerate segments (points): the other segment's closest point to it
-    s = np.where(a_ok, np.where(e_ok, s, np.clip(-c / a_, 0.0, 1.0)), 0.0)
-    t = np.where(e_ok, np.where(a_ok, t, np.clip(f / e_, 0.0, 1.0)), 0.0)
+    s = _clip01((b * f - c * e) / denom) if denom > 1e-12 else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t, s = 0.0, _clip01(-c / a)
+    elif t > 1.0:
+        t, s = 1.0, _clip01((b - c) / a)
     return s, t
 
 
@@ -120,27 +137,35 @@ def sight_rows(sight: Sight | None, limits: "QpLimits"):
     C, l, dist = np.zeros((N_SIGHT_ROWS, N_U)), np.full(N_SIGHT_ROWS, -UNBOUNDED), np.full(N_SIGHT_ROWS, np.inf)
     if sight is None:
         return C, l, dist
-    P = np.stack([p for p, _ in sight.skeletons])  # (arm, point, 3)
+    c = np.asarray(sight.camera, dtype=float).tolist()
+    hands = np.asarray(sight.hands, dtype=float).tolist()
+    chosen = []  # (row, arm, segment, s, t, unit normal, distance)
+    for arm, (P, _) in enumerate(sight.skeletons):
+        P = np.asarray(P, dtype=float).tolist()
+        for hand, h in enumerate(hands):
+            best = None
+            for k in range(SIGHT_SEGMENTS):
+                p0, p1 = P[k], P[k + 1]
+                si, ti = _closest_points(p0, p1, c, h)
+                diff = [p0[0] + si * (p1[0] - p0[0]) - c[0] - ti * (h[0] - c[0]),
+                        p0[1] + si * (p1[1] - p0[1]) - c[1] - ti * (h[1] - c[1]),
+                        p0[2] + si * (p1[2] - p0[2]) - c[2] - ti * (h[2] - c[2])]
+                d = math.sqrt(diff[0] * diff[0] + diff[1] * diff[1] + diff[2] * diff[2])
+                if best is None or d < best[0]:
+                    best = (d, k, si, ti, diff)
+            d, k, si, ti, diff = best
+            if d >= 1e-9:  # on the line: no direction to push in; the neighbouring ticks have one
+                chosen.append((2 * arm + hand, arm, k, si, ti, [x / d for x in diff], d))
+    if not chosen:
+        return C, l, dist
+    rows, arms, ks, s, t, n, d = (np.array(x) for x in zip(*chosen))
     J = np.stack([j for _, j in sight.skeletons])  # (arm, point, 3, 16)
-    c, h = sight.camera, np.asarray(sight.hands, dtype=float)  # (3,), (hand, 3)
-    a0, a1 = P[:, None, :SIGHT_SEGMENTS], P[:, None, 1:SIGHT_SEGMENTS + 1]  # (arm, 1, segment, 3)
-    b1 = h[None, :, None, :]  # (1, hand, 1, 3)
-    s, t = closest_points(a0, a1, c, b1)  # (arm, hand, segment)
-    diff = (a0 + s[..., None] * (a1 - a0)) - (c + t[..., None] * (b1 - c))
-    d_all = np.linalg.norm(diff, axis=-1)
-    k = np.argmin(d_all, axis=-1)  # (arm, hand): the nearest segment (the first of equals)
-    arm, hand = np.indices(k.shape)
-    d, s, t, diff = d_all[arm, hand, k], s[arm, hand, k], t[arm, hand, k], diff[arm, hand, k]
-    on_line = d < 1e-9  # on the line: no direction to push in; the neighbouring ticks have one
-    n = diff / np.where(on_line, 1.0, d)[..., None]
     # the point's Jacobian on the arm less the sight line's point's (the hand end is the person's)
-    M = (1.0 - s)[..., None, None] * J[arm, k] + s[..., None, None] * J[arm, k + 1] \
-        - (1.0 - t)[..., None, None] * sight.J_camera
-    rows = np.einsum("ahi,ahin->ahn", n, M).reshape(N_SIGHT_ROWS, N_U)
-    ok = ~on_line.reshape(-1)
-    C[ok] = rows[ok]
-    l[ok] = np.minimum(-limits.collision_gain * (d.reshape(-1)[ok] - limits.sight_clearance), limits.max_recovery)
-    dist[ok] = d.reshape(-1)[ok]
+    M = (1.0 - s)[:, None, None] * J[arms, ks] + s[:, None, None] * J[arms, ks + 1] \
+        - (1.0 - t)[:, None, None] * sight.J_camera
+    C[rows] = np.einsum("ri,rin->rn", n, M)
+    l[rows] = np.minimum(-limits.collision_gain * (d - limits.sight_clearance), limits.max_recovery)
+    dist[rows] = d
     return C, l, dist
 
 
