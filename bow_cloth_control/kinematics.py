@@ -66,6 +66,9 @@ class HeadCamera:
             raise ValueError(f"base_link -> camera chain has joints {self.robot.joint_names}, expected [{HEAD_JOINT}]")
         self.axis_origin = np.asarray(self.robot.P, dtype=float)[:, 0]  # the pan axis' origin in base_link
         self.limits = (float(self.robot.joint_lower_limit[0]), float(self.robot.joint_upper_limit[0]))
+        r = self.robot
+        self._axis = np.asarray(r.H, dtype=float)[:, 0]
+        self._arm = np.asarray(r.P, dtype=float)[:, 1] + (0.0 if r.p_tool is None else np.asarray(r.p_tool, float))
 
     def T_base_camera(self, head_pan: float) -> np.ndarray:
         T = rox.fwdkin(self.robot, np.array([head_pan]))
@@ -73,9 +76,9 @@ class HeadCamera:
 
     def origin(self, head_pan: float) -> np.ndarray:
         """The camera's origin in base_link (3,): ``T_base_camera(pan)[:3, 3]`` without rox's overhead."""
-        r = self.robot
-        P, p_tool = np.asarray(r.P, dtype=float), np.zeros(3) if r.p_tool is None else np.asarray(r.p_tool, float)
-        return P[:, 0] + rox.rot(np.asarray(r.H, dtype=float)[:, 0], head_pan) @ (P[:, 1] + p_tool)
+        h, v = self._axis, self._arm
+        c, s = math.cos(head_pan), math.sin(head_pan)  # Rodrigues: v c + (h x v) s + h (h . v)(1 - c)
+        return self.axis_origin + v * c + np.cross(h, v) * s + h * (h @ v) * (1.0 - c)
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

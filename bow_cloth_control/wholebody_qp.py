@@ -284,9 +284,9 @@ class QpResult:
 
 def _violation(p: QpProblem, u: np.ndarray, with_equality: bool = True) -> float:
     Cu = p.C @ u
-    v = max(float(np.max(p.l - Cu, initial=0.0)), float(np.max(Cu - p.u, initial=0.0)))
+    v = max(0.0, float((p.l - Cu).max()), float((Cu - p.u).max())) if len(Cu) else 0.0
     if with_equality and len(p.b):
-        v = max(v, float(np.max(np.abs(p.A @ u - p.b))))
+        v = max(v, float(np.abs(p.A @ u - p.b).max()))
     return v
 
 
@@ -327,7 +327,8 @@ class QpSolver:
     def solve(self, p: QpProblem) -> QpResult:
         if p.C.shape != (self.n_in, N_U) or p.A.shape != (self.n_eq, N_U):
             raise ValueError(f"problem of shape {p.A.shape}/{p.C.shape}, solver built for {self.n_eq}/{self.n_in}")
-        if not all(np.all(np.isfinite(m)) for m in (p.H, p.g, p.A, p.b, p.C)):
+        # one sum over everything: NaN or inf anywhere makes it non-finite (so would a sum beyond 1e308)
+        if not math.isfinite(float(p.H.sum() + p.g.sum() + p.A.sum() + p.b.sum() + p.C.sum())):
             self.failures += 1
             raise QpError("the QP holds NaN or inf", p)
         t0 = time.perf_counter()

@@ -3,6 +3,7 @@ import math
 
 import general_robotics_toolbox as rox
 import numpy as np
+import pytest
 
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.quaternions import R2q, q2R, quat_multiply
@@ -69,7 +70,13 @@ def _kkt_exact(p: QpProblem, z: np.ndarray, tol: float = 1e-7):
     b = np.concatenate([p.b, np.where(active_lo[rows], p.l[rows], p.u[rows])])
     n, m = 16, len(b)
     K = np.block([[p.H, A.T], [A, np.zeros((m, m))]])
-    sol = np.linalg.solve(K, np.concatenate([-p.g, b]))
+    rhs = np.concatenate([-p.g, b])
+    try:
+        sol = np.linalg.solve(K, rhs)
+    except np.linalg.LinAlgError:  # dependent active rows (two sight rows alike): x is still unique
+        sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
+        if np.max(np.abs(K @ sol - rhs)) > 1e-9:
+            return sol[:16], False
     x, lam = sol[:n], sol[n:]
     Cx = p.C @ x
     feasible = np.all(Cx >= p.l - 1e-7) and np.all(Cx <= p.u + 1e-7)
@@ -93,7 +100,9 @@ def test_qp_solution_equals_an_exact_kkt_solve_over_random_states():
                             f.w + RNG.normal(scale=0.05))
         from bow_cloth_control.wholebody_qp import build_qp
         grippers, cmd = c.tick_task(q, base, desired)
-        problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(base), cmd, c.limits, c.weights)
+        hands = np.array(desired.hands()) + desired.R[:, 0] * RNG.uniform(0.3, 0.8)  # the person, ahead
+        sight = c.sight(q, base, hands) if RNG.random() < 0.5 else None  # with and without the sight rows
+        problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(base), cmd, c.limits, c.weights, sight)
         result = c.solver.solve(problem)
         # the constraints always hold
         Cu = problem.C @ result.u
@@ -105,6 +114,7 @@ def test_qp_solution_equals_an_exact_kkt_solve_over_random_states():
         if ok:
             certified += 1
             worst = max(worst, float(np.max(np.abs(x - result.u))))
+    print(f"{certified} of 300 certified, worst {worst:.1e}")
     assert certified >= 250, f"only {certified} of 300 solutions certified by KKT"
     assert worst <= 1e-6
 
@@ -165,3 +175,19 @@ def test_null_projector_matches_the_svd_basis():
         M = RNG.normal(size=(14, 16))
         N = null_space(M)
         np.testing.assert_allclose(null_projector(M), N @ N.T, atol=1e-8)
+
+
+def test_a_qp_holding_nan_or_inf_is_refused_without_solving():
+    from bow_cloth_control.wholebody_qp import QpError, build_qp
+
+    c, _ = _controller()
+    q, base = np.array(CARRY_ARMS), (0.0, 0.0, 0.0)
+    c.capture(q, base)
+    grippers, cmd = c.tick_task(q, base, task_frame(*[g[1] for g in c.kin.grippers(q, base)]))
+    for field, value in (("g", math.nan), ("H", math.inf), ("C", -math.inf), ("b", math.nan)):
+        problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(base), cmd, c.limits, c.weights)
+        getattr(problem, field).flat[3] = value
+        failures = c.solver.failures
+        with pytest.raises(QpError, match="NaN or inf"):
+            c.solver.solve(problem)
+        assert c.solver.failures == failures + 1

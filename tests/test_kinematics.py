@@ -83,3 +83,11 @@ def test_base_columns_are_the_unicycle():
     np.testing.assert_allclose(J[3:, 14], [math.cos(0.5), math.sin(0.5), 0.0])
     np.testing.assert_allclose(J[:3, 15], [0.0, 0.0, 1.0])
     assert J[3:, 15] @ (p - [0, 0, p[2]]) == pytest.approx(0.0, abs=1e-12)  # turning moves it tangentially
+
+
+def test_camera_origin_matches_the_urdf_chain():
+    from bow_cloth_control.kinematics import HeadCamera
+
+    cam = HeadCamera()
+    for pan in np.linspace(*cam.limits, 13):
+        np.testing.assert_allclose(cam.origin(pan), cam.T_base_camera(pan)[:3, 3], atol=1e-12)
