@@ -21,8 +21,11 @@ The paper does not say which way the corner turn goes; ours turns to the person'
 """
 from __future__ import annotations
 
+import bisect
+
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -57,35 +60,64 @@ class Obstacle:
 
 @dataclass(frozen=True)
 class PersonPath:
+    """Segments in time order, not overlapping; gaps between them are standing still. Looking up a time is a
+    binary search, and the pose at each segment's start is integrated once per start pose: a 30-minute soak
+    path (720 segments) costs the physics step no more than a 26-s one."""
+
     name: str
     segments: tuple
     obstacles: tuple = ()
     description: str = ""
 
+    def __post_init__(self):
+        for a, b in zip(self.segments, self.segments[1:]):
+            if b.start < a.end:
+                raise ValueError(f"path '{self.name}': a segment starting at {b.start} s overlaps one ending at "
+                                 f"{a.end} s")
+
     @property
     def duration(self) -> float:
         return self.segments[-1].end if self.segments else 0.0
 
+    @cached_property
+    def _starts(self) -> list:
+        return [s.start for s in self.segments]
+
+    def _segment(self, t: float) -> int:
+        """Index of the last segment starting before ``t`` (-1: none)."""
+        return bisect.bisect_left(self._starts, t) - 1
+
     def twist_at(self, t: float) -> tuple[float, float, float, str]:
         """(forward, lateral [m/s], turn [rad/s], phase) at path time ``t``; standing between segments."""
-        for s in self.segments:
-            if s.start <= t < s.end:
-                return s.forward, s.lateral, s.turn, s.phase
+        k = bisect.bisect_right(self._starts, t) - 1  # the segment with start <= t, if t is inside it
+        if k >= 0 and t < self.segments[k].end:
+            s = self.segments[k]
+            return s.forward, s.lateral, s.turn, s.phase
         return 0.0, 0.0, 0.0, "stand" if t < self.duration else "end"
 
     def switch_times(self) -> list[float]:
         return sorted({s.start for s in self.segments} | {s.end for s in self.segments})
 
+    def _start_poses(self, start: Pose2D) -> list:
+        """The pose at each segment's start, from ``start`` (cached: a person walks a path from one start)."""
+        cache = self.__dict__.setdefault("_start_pose_cache", {})
+        if start not in cache:
+            poses, pose = [], start
+            for s in self.segments:
+                poses.append(pose)
+                pose = integrate_planar(pose, s.forward, s.lateral, s.turn, s.end - s.start)
+            if len(cache) > 8:
+                cache.clear()
+            cache[start] = poses
+        return cache[start]
+
     def pose_at(self, t: float, start: Pose2D) -> Pose2D:
         """The person's pose at path time ``t`` [s] from ``start``, integrated exactly segment by segment."""
-        pose, now = start, 0.0
-        for s in self.segments:
-            if t <= s.start:
-                break
-            now = s.start
-            end = min(t, s.end)
-            pose = integrate_planar(pose, s.forward, s.lateral, s.turn, end - now)
-        return pose
+        k = self._segment(t)
+        if k < 0:
+            return start
+        s = self.segments[k]
+        return integrate_planar(self._start_poses(start)[k], s.forward, s.lateral, s.turn, min(t, s.end) - s.start)
 
 
 def _seg(start, end, forward=0.0, lateral=0.0, turn_deg=0.0, phase=""):

@@ -1,6 +1,7 @@
 """The paper's paths: speeds and switch times; path files and their errors."""
 import math
 
+import numpy as np
 import pytest
 import yaml
 
@@ -83,3 +84,23 @@ def test_malformed_paths_name_the_bad_field(data, field):
 def test_unknown_path_name():
     with pytest.raises(PathError, match="unknown path 'sideways'"):
         load_path("sideways")
+
+
+def test_long_paths_are_looked_up_exactly_and_overlaps_refused():
+    """A 30-minute soak path (720 segments): the pose at any time equals integrating every segment before it
+    in turn (the lookup is a binary search over cached segment start poses)."""
+    from bow_sim_bridge.person import PersonPath, Segment, parse_path, shuttle_path
+    from bow_sim_bridge.unicycle import Pose2D, integrate_planar
+
+    path = parse_path(shuttle_path(1800.0), "soak")
+    start = Pose2D(1.0, 0.5, 3.0)
+    rng = np.random.default_rng(8)
+    for t in list(rng.uniform(0.0, path.duration, 40)) + [0.0, 4.0, 5.0, path.duration]:
+        pose = start
+        for s in path.segments:
+            if s.start < t:
+                pose = integrate_planar(pose, s.forward, s.lateral, s.turn, min(t, s.end) - s.start)
+        got = path.pose_at(t, start)
+        assert (got.x, got.y, got.theta) == pytest.approx((pose.x, pose.y, pose.theta), abs=1e-12)
+    with pytest.raises(ValueError, match="overlaps"):
+        PersonPath("bad", (Segment(0.0, 2.0, 0.1, 0.0, 0.0, "a"), Segment(1.0, 3.0, 0.1, 0.0, 0.0, "b")))
