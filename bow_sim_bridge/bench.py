@@ -198,7 +198,7 @@ def controller(seconds: float = 4.0) -> dict:
 
     from bow_cloth_control.controller import WholeBodyController
     from bow_cloth_control.task_frame import TaskFrame, task_frame
-    from bow_cloth_control.wholebody_qp import build_qp
+    from bow_cloth_control.wholebody_qp import QpSolver, build_qp
     from bow_sim_bridge.fake_bow_node import CARRY_ARMS
     from bow_sim_bridge.unicycle import Pose2D, integrate
 
@@ -224,7 +224,7 @@ def controller(seconds: float = 4.0) -> dict:
         f = target(t)
         return np.array(f.hands()) + f.R[:, 0] * 0.6
 
-    steps, solves, adapter, refs, errors, overruns = [], [], [], [], [], 0
+    steps, solves, adapter, refs, errors, overruns, problems = [], [], [], [], [], 0, []
     for k in range(6000):
         b = (base.x, base.y, base.theta)
         person = hands(k * dt)
@@ -235,6 +235,7 @@ def controller(seconds: float = 4.0) -> dict:
         result = c.solver.solve(problem)
         step = time.perf_counter() - t0
         steps.append(step)
+        problems.append(problem)
         solves.append(result.solve_time_us * 1e-6)
         adapter.append(result.wall_time_us * 1e-6)
         overruns += step > dt
@@ -254,7 +255,12 @@ def controller(seconds: float = 4.0) -> dict:
         q = np.clip(q + u[:14] * dt, c.kin.lower, c.kin.upper)
         base = integrate(base, u[14], u[15], dt)
     med = lambda xs: statistics.median(xs)
+    # the same problems again, back to back through a fresh solver: proxsuite with its data in cache (in the
+    # loop, the Python step between two solves evicts it)
+    replay = QpSolver(c.solver.n_eq, c.solver.n_in)
+    hot = [replay.solve(p).solve_time_us * 1e-6 for p in problems]
     return {"step_us_median": round(med(steps) * 1e6, 1), "qp_us_median": round(med(solves) * 1e6, 1),
+            "qp_us_median_back_to_back": round(med(hot) * 1e6, 1),
             "qp_call_us_median": round(med(adapter) * 1e6, 1),
             "step_us_p99": round(float(np.percentile(steps, 99)) * 1e6, 1),
             "overruns_100hz_60s": int(overruns), "reference_step_us_median": round(med(refs) * 1e6, 1),
