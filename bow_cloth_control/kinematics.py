@@ -147,9 +147,13 @@ class ArmChain:
             p = p + (R @ self._Pt[..., i + 1, :, None])[..., 0]
         return (frames @ self._Ht[..., None])[..., 0], origins, R, p
 
+    def tool_point(self, R: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The tool point (..., 3) from the last frame of a walk."""
+        return p + (R @ self.p_tool[..., None])[..., 0]
+
     def fk_jacobian(self, q: np.ndarray):
         axes, origins, R, p = self._walk(q)
-        p_tool = p + (R @ self.p_tool[..., None])[..., 0]
+        p_tool = self.tool_point(R, p)
         R_tool = R @ self.R_tool
         J = np.empty(p.shape[:-1] + (6, self.n))
         J[..., :3, :] = np.swapaxes(axes, -1, -2)
@@ -163,7 +167,7 @@ class ArmChain:
         return self._points(axes, origins, R, p, joints)
 
     def _points(self, axes, origins, R, p, joints):
-        tip = p + (R @ self.p_tool[..., None])[..., 0]
+        tip = self.tool_point(R, p)
         points = np.concatenate([origins[..., list(joints), :], tip[..., None, :]], axis=-2)
         idx = np.array(list(joints) + [self.n])
         # column j of point k: axis_j x (x_k - o_j), for the joints before the point only
@@ -207,7 +211,7 @@ class BowKinematics:
         R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
         axes, origins, R, p = self._walk(q)
         arms = self.arms
-        p = p + (R @ arms.p_tool[..., None])[..., 0]  # the tool points (2, 3) in the torso frame
+        p = arms.tool_point(R, p)  # the tool points (2, 3) in the torso frame
         R_w, p_w = R0 @ (R @ arms.R_tool), p @ R0.T + p0
         axes_w = axes @ R0.T  # (2, 7, 3) in odom
         Jw = np.zeros((2, 6, self.N_U))
