@@ -30,15 +30,13 @@ class WholeBodyController:
         self.limits = limits or QpLimits(self.kin.lower, self.kin.upper, self.kin.velocity)
         self.q_nominal = None if q_nominal is None else np.asarray(q_nominal, dtype=float)
         self.solver = QpSolver(6, N_INEQUALITY)
-        self._camera = None
+        self._camera = HeadCamera()  # read from the URDF now: the first tick with hands must not wait for it
 
     def T_odom_torso(self, base) -> np.ndarray:
         return self.kin.T_odom_torso(base)
 
     @property
     def camera(self) -> HeadCamera:
-        if self._camera is None:  # read from the URDF on first use only
-            self._camera = HeadCamera()
         return self._camera
 
     def capture(self, q: np.ndarray, base) -> None:
@@ -58,7 +56,7 @@ class WholeBodyController:
         if hands is None:
             return None
         camera, J_camera = point_in_odom(self.camera.origin(head_pan), base)
-        return Sight(camera, J_camera, np.asarray(hands, dtype=float), self.kin.arm_skeletons(q, base))
+        return Sight(camera, J_camera, np.asarray(hands, dtype=float), *self.kin.arm_skeletons_stacked(q, base))
 
     def head_pan_towards(self, base, point: np.ndarray) -> float:
         """The head pan [rad] that turns the camera towards ``point`` (odom), within the URDF's limits less

@@ -1,11 +1,14 @@
 """Kinematics of the BOW from its URDF (the one the fake BOW loads), with general-robotics-toolbox.
 
 Product-of-exponentials chains are read from ``config/bow.urdf`` with ``rox.urdf``; transforms are
-(4, 4) homogeneous matrices named ``T_<to>_<from>``.
+(4, 4) homogeneous matrices named ``T_<to>_<from>``. :class:`ArmChain` walks a chain in numpy (readable,
+the reference); :class:`BowKinematics`, which the controller calls every tick, runs the same walk for both
+arms compiled (:func:`bow_cloth_control.compiled.bow_kinematics`).
 """
 from __future__ import annotations
 
 import math
+import struct
 from functools import lru_cache
 from pathlib import Path
 
@@ -13,6 +16,7 @@ import general_robotics_toolbox as rox
 import numpy as np
 from general_robotics_toolbox import urdf as rox_urdf
 
+from bow_cloth_control import compiled
 from bow_cloth_control.interface import FRAME_BASE, FRAME_CAMERA_OPTICAL, HEAD_JOINT
 from bow_cloth_control.resources import urdf_path
 
@@ -51,10 +55,11 @@ def point_in_odom(p_base: np.ndarray, base: tuple) -> tuple[np.ndarray, np.ndarr
     """A point fixed to base_link, in odom, and its linear Jacobian (3, 16) with respect to u (base columns)."""
     x, y, theta = base
     c, s = math.cos(theta), math.sin(theta)
-    p = np.array([x + c * p_base[0] - s * p_base[1], y + s * p_base[0] + c * p_base[1], p_base[2]])
+    px, py, pz = np.asarray(p_base, dtype=float).tolist()
+    wx, wy = x + c * px - s * py, y + s * px + c * py
     J = np.zeros((3, 16))
-    J[:, 14:] = base_columns(p, base)
-    return p, J
+    J[0, 14], J[1, 14], J[0, 15], J[1, 15] = c, s, -(wy - y), wx - x  # as base_columns
+    return np.array([wx, wy, pz]), J
 
 
 class HeadCamera:
@@ -76,9 +81,12 @@ class HeadCamera:
 
     def origin(self, head_pan: float) -> np.ndarray:
         """The camera's origin in base_link (3,): ``T_base_camera(pan)[:3, 3]`` without rox's overhead."""
-        h, v = self._axis, self._arm
+        (h0, h1, h2), (v0, v1, v2) = self._axis.tolist(), self._arm.tolist()
         c, s = math.cos(head_pan), math.sin(head_pan)  # Rodrigues: v c + (h x v) s + h (h . v)(1 - c)
-        return self.axis_origin + v * c + np.cross(h, v) * s + h * (h @ v) * (1.0 - c)
+        k = (h0 * v0 + h1 * v1 + h2 * v2) * (1.0 - c)
+        o0, o1, o2 = self.axis_origin.tolist()
+        return np.array([o0 + v0 * c + (h1 * v2 - h2 * v1) * s + h0 * k, o1 + v1 * c + (h2 * v0 - h0 * v2) * s + h1 * k,
+                         o2 + v2 * c + (h0 * v1 - h1 * v0) * s + h2 * k])
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -191,49 +199,45 @@ class BowKinematics:
         base_to_torso = _chain(f, FRAME_BASE, "torso")  # fixed joints only
         T = rox.fwdkin(base_to_torso, np.zeros(0))
         self.T_base_torso = homogeneous(T.R, T.p)
-        self._last = (None, None)  # (q as bytes, the arms' walk): grippers and skeletons share one per tick
+        a = self.arms
+        self._consts = tuple(np.ascontiguousarray(x, dtype=float) for x in (
+            a._Ht, a._K, a._K2, a._Pt, a.R_tool, a.p_tool, self.T_base_torso[:3, :3], self.T_base_torso[:3, 3]))
+        self._skeleton = np.array(SKELETON_JOINTS, dtype=np.int64)
+        self.kernel_load_s = compiled.warm_up()  # seconds this process waited for the compiled kernels (once)
+        # (q and base as bytes, the kernel's output): grippers and skeletons of one tick share one call (and its
+        # arrays: callers must not change them)
+        self._last = (None, None)
 
     def T_odom_torso(self, base: tuple) -> np.ndarray:
         """T_odom_torso (4, 4) for the base pose (x, y, theta)."""
         return planar_transform(*base) @ self.T_base_torso
 
-    def _walk(self, q: np.ndarray):
-        q = np.asarray(q, dtype=float)
-        key = q.tobytes()
+    def _both(self, q: np.ndarray, base: tuple):
+        q = np.ascontiguousarray(q, dtype=float)
+        x, y, theta = (float(v) for v in base)
+        key = q.tobytes() + struct.pack("3d", x, y, theta)
         if self._last[0] != key:
-            self._last = (key, self.arms._walk(q.reshape(2, -1)))
+            if q.shape != (14,):
+                raise ValueError(f"arm joints of shape {q.shape}, expected (14,)")
+            self._last = (key, compiled.bow_kinematics(q.reshape(2, 7), x, y, theta, *self._consts, self._skeleton))
         return self._last[1]
 
     def grippers(self, q: np.ndarray, base: tuple):
         """For arm joints q (14,) and base pose (x, y, theta): per gripper (R (3, 3), p (3,), J (6, 16)),
         in odom, J rows [omega; v] (paper order), so that [omega; v] = J u."""
-        T_odom_torso = self.T_odom_torso(base)
-        R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
-        axes, origins, R, p = self._walk(q)
-        arms = self.arms
-        p = arms.tool_point(R, p)  # the tool points (2, 3) in the torso frame
-        R_w, p_w = R0 @ (R @ arms.R_tool), p @ R0.T + p0
-        axes_w = axes @ R0.T  # (2, 7, 3) in odom
-        Jw = np.zeros((2, 6, self.N_U))
-        for k in range(2):
-            Jw[k, :3, 7 * k:7 * k + 7] = axes_w[k].T
-        Jw[0, 3:, :7], Jw[1, 3:, 7:14] = np.swapaxes(cross(axes_w, (p_w[:, None, :] - p0) - (origins @ R0.T)), 1, 2)
-        Jw[:, 3:, 14:] = base_columns(p_w, base)
-        Jw[:, 2, 15] = 1.0  # omega turns everything about the base's vertical axis
-        return [(R_w[0], p_w[0], Jw[0]), (R_w[1], p_w[1], Jw[1])]
+        R, p, J, _, _ = self._both(q, base)
+        return [(R[0], p[0], J[0]), (R[1], p[1], J[1])]
 
     def arm_skeletons(self, q: np.ndarray, base: tuple):
         """Per arm (left, right): the shoulder (s1), elbow (e1), wrist (w1) and gripper tip in odom, (4, 3),
         and their linear Jacobians (4, 3, 16) with respect to u."""
-        T_odom_torso = self.T_odom_torso(base)
-        R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
-        P, J = self.arms._points(*self._walk(q), SKELETON_JOINTS)  # (2, 4, 3), (2, 4, 3, 7)
-        P_w = P @ R0.T + p0
-        J_w = R0 @ J
-        Jw = np.zeros(P.shape[:2] + (3, self.N_U))
-        Jw[0, :, :, :7], Jw[1, :, :, 7:14] = J_w[0], J_w[1]
-        Jw[:, :, :, 14:] = base_columns(P_w, base)
-        return [(P_w[0], Jw[0]), (P_w[1], Jw[1])]
+        P, J = self.arm_skeletons_stacked(q, base)
+        return [(P[0], J[0]), (P[1], J[1])]
+
+    def arm_skeletons_stacked(self, q: np.ndarray, base: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`arm_skeletons` as two arrays with a leading arm axis: points (2, 4, 3), Jacobians (2, 4, 3, 16)."""
+        _, _, _, P, J = self._both(q, base)
+        return P, J
 
     @property
     def lower(self):

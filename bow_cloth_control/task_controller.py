@@ -22,8 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bow_cloth_control import compiled
 from bow_cloth_control.quaternions import R2q, quat_angle, quat_conj, quat_error_term, quat_multiply
-from bow_cloth_control.task_frame import TaskFrame, task_frame
+from bow_cloth_control.task_frame import MIN_HORIZONTAL, TaskFrame, task_frame
 
 
 @dataclass(frozen=True)
@@ -154,6 +155,7 @@ class TaskController:
 
     def __init__(self, gains: TaskGains = TaskGains()):
         self.gains = gains
+        self._gains = np.array([gains.orientation, gains.position, gains.width, gains.keep_orientation], dtype=float)
         self.q_t_left = None  # q_RtRl
         self.q_t_right = None
 
@@ -173,6 +175,23 @@ class TaskController:
         """Eqs. 5-7; ``feed_forward`` (7,) is the desired frame's own velocity [omega; v; w_dot] (or None)."""
         if not self.ready:
             raise RuntimeError("capture() the gripper orientation offsets first")
+        f = np.ascontiguousarray
+        out, status = compiled.task_command(
+            f(p_left, dtype=float), f(R_left, dtype=float), f(p_right, dtype=float), f(R_right, dtype=float),
+            f(desired.p, dtype=float), f(desired.quat_wxyz, dtype=float), float(desired.w), self.q_t_left,
+            self.q_t_right, self._gains, _NO_FEED_FORWARD if feed_forward is None else f(feed_forward, dtype=float),
+            MIN_HORIZONTAL)
+        if status:
+            task_frame(p_left, p_right)  # raises TaskFrameError saying why
+        return TaskCommand(out[0:3], out[3:6], out[6:9], out[9:12], out[12:19], float(out[19]), float(out[20]),
+                           float(out[21]))
+
+    def command_reference(self, R_left, p_left, R_right, p_right, desired: TaskFrame,
+                          feed_forward: np.ndarray | None = None) -> TaskCommand:
+        """:meth:`command` composed of the readable functions of this module (the tests' reference for the
+        compiled one the nodes run)."""
+        if not self.ready:
+            raise RuntimeError("capture() the gripper orientation offsets first")
         current = task_frame(p_left, p_right)
         psi_dot = task_velocity(current, desired, self.gains, feed_forward)
         omega_ff = np.zeros(3) if feed_forward is None else feed_forward[:3]
@@ -185,3 +204,6 @@ class TaskController:
         angle = quat_angle(current.quat_wxyz, desired.quat_wxyz)
         return TaskCommand(v_left, v_right, omegas[0], omegas[1], psi_dot,
                            float(np.linalg.norm(current.p - desired.p)), angle, float(current.w - desired.w))
+
+
+_NO_FEED_FORWARD = np.zeros(7)

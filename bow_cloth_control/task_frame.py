@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bow_cloth_control import compiled
 from bow_cloth_control.quaternions import R2q, q2R
 
 Z_UP = np.array([0.0, 0.0, 1.0])
@@ -42,20 +43,19 @@ class TaskFrame:
         return self.p + 0.5 * self.w * y, self.p - 0.5 * self.w * y
 
 
-def rotation_from_hands(p_left: np.ndarray, p_right: np.ndarray, min_horizontal: float = 1e-6) -> np.ndarray:
-    """R_OX_t of eq. 1 (3, 3) from the two hand positions (arithmetic on Python floats: this runs every
-    control tick, and numpy's per-call cost on 3-vectors is many times the arithmetic)."""
-    (lx, ly, lz), (rx, ry, rz) = np.asarray(p_left, dtype=float).tolist(), np.asarray(p_right, dtype=float).tolist()
-    px, py, pz = lx - rx, ly - ry, lz - rz  # p_rl
-    w = math.sqrt(px * px + py * py + pz * pz)
-    if not math.isfinite(w) or w < 1e-9:
+MIN_HORIZONTAL = 1e-6  # |p_rl x z| / |p_rl| below this: the hand line counts as vertical
+
+
+def rotation_from_hands(p_left: np.ndarray, p_right: np.ndarray, min_horizontal: float = MIN_HORIZONTAL) -> np.ndarray:
+    """R_OX_t of eq. 1 (3, 3) from the two hand positions (compiled: the robot's task law runs the same
+    function every control tick, :func:`bow_cloth_control.compiled.task_command`)."""
+    f = np.ascontiguousarray
+    R, status = compiled.hand_frame(f(p_left, dtype=float), f(p_right, dtype=float), float(min_horizontal))
+    if status == 1:
         raise TaskFrameError(f"hands {p_left} and {p_right} coincide or are not finite")
-    h = math.hypot(px, py)  # |p_rl x z|
-    if h < min_horizontal * w:
+    if status == 2:
         raise TaskFrameError("the line between the hands is vertical: eq. 1 has no outward axis")
-    x0, x1 = py / h, -px / h  # x = p_rl x z / |p_rl x z| (x2 = 0)
-    y0, y1, y2 = px / w, py / w, pz / w
-    return np.array([[x0, y0, x1 * y2], [x1, y1, -x0 * y2], [0.0, y2, x0 * y1 - x1 * y0]])  # z = x cross y
+    return R
 
 
 def task_frame(p_left: np.ndarray, p_right: np.ndarray) -> TaskFrame:

@@ -30,14 +30,14 @@ Inequalities (eq. 11), each row  l <= C u <= u:
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 import proxsuite
 
+from bow_cloth_control import compiled
 from bow_cloth_control.task_controller import TaskCommand
 
 N_U = 16
@@ -78,6 +78,18 @@ class QpLimits:
     max_recovery: float = 0.05  # [m/s] fastest escape demanded when a clearance is already violated
     sight_clearance: float = 0.10  # [m] arm skeleton to a camera->hand sight line (link radius + margin)
 
+    @cached_property
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """The limits as :func:`bow_cloth_control.compiled.build_qp` takes them: joints (3, 14), scalars."""
+        joints = np.ascontiguousarray(np.stack([self.joint_lower, self.joint_upper, self.joint_velocity]), dtype=float)
+        if joints.shape != (3, 14):
+            raise ValueError(f"joint limits of shape {joints.shape[1:]}, expected (14,)")
+        return joints, np.array([float(getattr(self, k)) for k in LIMIT_SCALARS] + [SIGHT_BAND])
+
+
+LIMIT_SCALARS = ("base_linear", "base_angular", "joint_margin", "barrier_gain", "torso_clearance", "chair_clearance",
+                 "gripper_clearance", "collision_gain", "max_recovery", "sight_clearance")  # compiled.build_qp's order
+
 
 N_SIGHT_ROWS = 4  # (left, right arm) x (left, right hand)
 SIGHT_BAND = 0.05  # [m] within this of the clearance the posture target gives way to the line of sight
@@ -88,85 +100,38 @@ N_INEQUALITY = N_U + 5 + N_SIGHT_ROWS  # box, 2 x 2 torso/chair, grippers apart,
 @dataclass(frozen=True)
 class Sight:
     """What the camera must keep seeing, in odom: its origin with its Jacobian (3, 16), the person's hands
-    (2, 3), and the arms' skeletons [(points (k, 3), Jacobians (k, 3, 16))] (``BowKinematics.arm_skeletons``)."""
+    (2, 3), and the arms' skeletons, points (2, k, 3) and their Jacobians (2, k, 3, 16), arm first
+    (``BowKinematics.arm_skeletons_stacked``)."""
 
     camera: np.ndarray
     J_camera: np.ndarray
     hands: np.ndarray
-    skeletons: list
+    points: np.ndarray
+    jacobians: np.ndarray
 
-
-def _clip01(x: float) -> float:
-    return 0.0 if x < 0.0 else 1.0 if x > 1.0 else x
+    @property
+    def skeletons(self) -> list:
+        """Per arm (points (k, 3), Jacobians (k, 3, 16)), as ``BowKinematics.arm_skeletons``."""
+        return [(self.points[a], self.jacobians[a]) for a in range(len(self.points))]
 
 
 def closest_points(a0, a1, b0, b1) -> tuple[float, float]:
     """Parameters (s, t) in [0, 1] of the closest points a0 + s (a1 - a0), b0 + t (b1 - b0) of two segments
     (Ericson, Real-Time Collision Detection, 5.1.9); points (3,)."""
-    return _closest_points(*(np.asarray(x, dtype=float).tolist() for x in (a0, a1, b0, b1)))
-
-
-def _closest_points(a0: list, a1: list, b0: list, b1: list) -> tuple[float, float]:
-    """closest_points on lists of Python floats (on 3-vectors numpy's per-call cost is ten times the
-    arithmetic: the line-of-sight rows run this 8 times a tick)."""
-    x0, y0, z0 = a1[0] - a0[0], a1[1] - a0[1], a1[2] - a0[2]  # d1
-    x1, y1, z1 = b1[0] - b0[0], b1[1] - b0[1], b1[2] - b0[2]  # d2
-    xr, yr, zr = a0[0] - b0[0], a0[1] - b0[1], a0[2] - b0[2]  # r
-    a, e, f = x0 * x0 + y0 * y0 + z0 * z0, x1 * x1 + y1 * y1 + z1 * z1, x1 * xr + y1 * yr + z1 * zr
-    if a <= 1e-12 and e <= 1e-12:
-        return 0.0, 0.0
-    if a <= 1e-12:
-        return 0.0, _clip01(f / e)
-    c = x0 * xr + y0 * yr + z0 * zr
-    if e <= 1e-12:
-        return _clip01(-c / a), 0.0
-    b = x0 * x1 + y0 * y1 + z0 * z1
-    denom = a * e - b * b
-    s = _clip01((b * f - c * e) / denom) if denom > 1e-12 else 0.0
-    t = (b * s + f) / e
-    if t < 0.0:
-        t, s = 0.0, _clip01(-c / a)
-    elif t > 1.0:
-        t, s = 1.0, _clip01((b - c) / a)
-    return s, t
+    return compiled.closest_params(*(np.ascontiguousarray(x, dtype=float) for x in (a0, a1, b0, b1)))
 
 
 def sight_rows(sight: Sight | None, limits: "QpLimits"):
     """The line-of-sight rows of eq. 11: (C (4, 16), l (4,), distances (4,)); inactive rows without hands.
     Row 2 arm + hand: the nearer of the arm's segments to the camera's line to that hand."""
-    C, l, dist = np.zeros((N_SIGHT_ROWS, N_U)), np.full(N_SIGHT_ROWS, -UNBOUNDED), np.full(N_SIGHT_ROWS, np.inf)
     if sight is None:
-        return C, l, dist
-    c = np.asarray(sight.camera, dtype=float).tolist()
-    hands = np.asarray(sight.hands, dtype=float).tolist()
-    chosen = []  # (row, arm, segment, s, t, unit normal, distance)
-    for arm, (P, _) in enumerate(sight.skeletons):
-        P = np.asarray(P, dtype=float).tolist()
-        for hand, h in enumerate(hands):
-            best = None
-            for k in range(SIGHT_SEGMENTS):
-                p0, p1 = P[k], P[k + 1]
-                si, ti = _closest_points(p0, p1, c, h)
-                diff = [p0[0] + si * (p1[0] - p0[0]) - c[0] - ti * (h[0] - c[0]),
-                        p0[1] + si * (p1[1] - p0[1]) - c[1] - ti * (h[1] - c[1]),
-                        p0[2] + si * (p1[2] - p0[2]) - c[2] - ti * (h[2] - c[2])]
-                d = math.sqrt(diff[0] * diff[0] + diff[1] * diff[1] + diff[2] * diff[2])
-                if best is None or d < best[0]:
-                    best = (d, k, si, ti, diff)
-            d, k, si, ti, diff = best
-            if d >= 1e-9:  # on the line: no direction to push in; the neighbouring ticks have one
-                chosen.append((2 * arm + hand, arm, k, si, ti, [x / d for x in diff], d))
-    if not chosen:
-        return C, l, dist
-    rows, arms, ks, s, t, n, d = (np.array(x) for x in zip(*chosen))
-    J = np.stack([j for _, j in sight.skeletons])  # (arm, point, 3, 16)
-    # the point's Jacobian on the arm less the sight line's point's (the hand end is the person's)
-    M = (1.0 - s)[:, None, None] * J[arms, ks] + s[:, None, None] * J[arms, ks + 1] \
-        - (1.0 - t)[:, None, None] * sight.J_camera
-    C[rows] = np.einsum("ri,rin->rn", n, M)
-    l[rows] = np.minimum(-limits.collision_gain * (d - limits.sight_clearance), limits.max_recovery)
-    dist[rows] = d
-    return C, l, dist
+        return np.zeros((N_SIGHT_ROWS, N_U)), np.full(N_SIGHT_ROWS, -UNBOUNDED), np.full(N_SIGHT_ROWS, np.inf)
+    f = np.ascontiguousarray
+    return compiled.sight_rows(f(sight.camera, dtype=float), f(sight.J_camera, dtype=float),
+                               f(sight.hands, dtype=float), f(sight.points, dtype=float),
+                               f(sight.jacobians, dtype=float), SIGHT_SEGMENTS,
+                               float(limits.sight_clearance), float(limits.collision_gain),
+                               float(limits.max_recovery), UNBOUNDED)
 
 
 @dataclass
@@ -183,16 +148,12 @@ class QpProblem:
     rows: list = field(default_factory=list)
 
 
-_EYE = np.eye(N_U)
-_C_BASE = _EYE[14:16]  # u_B = C u
 ROW_NAMES = tuple([f"joint {i}" for i in range(14)] + ["base v", "base omega"]
                   + [f"{side} gripper {what}" for side in ("left", "right")
                      for what in ("ahead of the torso", "above the chair")]
                   + ["grippers apart"]
                   + [f"{arm} arm clear of the sight line to the {hand} hand" for arm in ("left", "right")
                      for hand in ("left", "right")])  # the rows of C, in order
-_ROW_SIGHT = N_U + 5
-_UPPER_OPEN = np.full(N_INEQUALITY - N_U, UNBOUNDED)  # the clearance rows are one-sided
 
 
 def null_space(M: np.ndarray, tol: float = 1e-9) -> np.ndarray:
@@ -205,15 +166,17 @@ def null_space(M: np.ndarray, tol: float = 1e-9) -> np.ndarray:
 def null_projector(M: np.ndarray, damping: float = 1e-10) -> np.ndarray:
     """N N^T (n, n), the orthogonal projector onto the null space of M (m, n), as I - M^T (M M^T + d I)^-1 M:
     one m x m solve instead of an SVD (4x faster); near a singularity the damping d keeps it bounded."""
-    MMt = M @ M.T
-    MMt.flat[::len(MMt) + 1] += damping
-    return np.eye(M.shape[1]) - M.T @ np.linalg.solve(MMt, M)
+    return compiled.null_projector(np.ascontiguousarray(M, dtype=float), float(damping))
 
 
 @lru_cache(maxsize=8)
-def _regulariser(weights: QpWeights) -> np.ndarray:
-    """The constant part of H: eps I + l2 C^T C + l3 on the arms (16, 16)."""
-    return np.diag([weights.damping + weights.arm_effort] * 14 + [weights.damping + weights.base] * 2)
+def _weights(weights: QpWeights) -> tuple[np.ndarray, float, float]:
+    """The constant part of H, a diagonal (16,): eps I + l2 C^T C + l3 on the arms; l1; k_p."""
+    reg = np.array([weights.damping + weights.arm_effort] * 14 + [weights.damping + weights.base] * 2, dtype=float)
+    return reg, float(weights.internal), float(weights.posture_gain)
+
+
+_NO_SIGHT = (np.zeros(3), np.zeros((3, N_U)), np.zeros((2, 3)), np.zeros((2, 4, 3)), np.zeros((2, 4, 3, N_U)))
 
 
 def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.ndarray, cmd: TaskCommand,
@@ -221,53 +184,19 @@ def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.nd
     """The QP for this control tick. ``grippers``: [(R, p, J (6, 16))] left, right in odom (J rows [omega; v]);
     ``sight``: the camera and the person's hands to keep in view (None: those rows inactive)."""
     (_, p_l, J_l), (_, p_r, J_r) = grippers
-    M = np.concatenate([J_l[3:], J_r[3:], J_l[:3], J_r[:3], _C_BASE])  # [J_T; J_E; C] (14, 16)
-    J_T, J_E = M[:6], M[6:12]
-    NNt = null_projector(M)
-    v_T = np.concatenate([cmd.v_left, cmd.v_right])
-    u_post = np.zeros(N_U)
-    u_post[:14] = weights.posture_gain * (q_nominal - q)
-    C_s, l_s, d_s = sight_rows(sight, limits)
-    for c_row, d in zip(C_s, d_s):  # the posture never pulls an arm towards a sight line it is near
-        if d >= limits.sight_clearance + SIGHT_BAND:
-            continue
-        c_arm = c_row[:14]
-        toward, norm2 = c_arm @ u_post[:14], c_arm @ c_arm
-        if toward < 0.0 and norm2 > 1e-12:
-            u_post[:14] -= toward / norm2 * c_arm
-    H = J_T.T @ J_T + weights.internal * NNt + _regulariser(weights)
-    g = -(J_T.T @ v_T) - weights.internal * (NNt @ u_post)
-    # eq. 11: joint limits as barriers within the velocity limits, base limits
-    C = np.empty((N_INEQUALITY, N_U))
-    lower, upper = np.empty(N_INEQUALITY), np.empty(N_INEQUALITY)
-    C[:N_U] = _EYE
-    gamma, m, vmax = limits.barrier_gain, limits.joint_margin, limits.joint_velocity
-    lo = np.minimum(np.maximum(-vmax, -gamma * (q - limits.joint_lower - m)), vmax)  # inside the margin: push
-    hi = np.maximum(np.minimum(vmax, gamma * (limits.joint_upper - m - q)), -vmax)  # out, no faster than allowed
-    bad = lo > hi
-    lo[bad] = hi[bad] = 0.5 * (lo[bad] + hi[bad])
-    lower[:14], upper[:14] = lo, hi
-    lower[14:16], upper[14:16] = (-limits.base_linear, -limits.base_angular), (limits.base_linear,
-                                                                              limits.base_angular)
-    upper[N_U:] = _UPPER_OPEN
-    # self-collision margins, in the torso frame (base motion moves torso and grippers together): x ahead of
-    # the torso, z above the chair, per gripper
-    R0, p0 = T_odom_torso[:3, :3], T_odom_torso[:3, 3]
-    kc = limits.collision_gain
-    p_t = (np.stack([p_l, p_r]) - p0) @ R0  # (2, 3) gripper positions in the torso frame
-    Jv_t = R0.T @ M[:6].reshape(2, 3, N_U)  # (2, 3, 16)
-    rows = Jv_t[:, [0, 2]].reshape(4, N_U)
-    rows[:, 14:] = 0.0
-    C[N_U:N_U + 4] = rows
-    bound = np.array([limits.torso_clearance, limits.chair_clearance])
-    lower[N_U:N_U + 4] = np.minimum(-kc * (p_t[:, [0, 2]] - bound), limits.max_recovery).reshape(4)
-    d = p_l - p_r
-    dist = float(np.sqrt(d @ d))
-    C[N_U + 4] = (d / max(dist, 1e-9)) @ (J_l[3:] - J_r[3:])
-    lower[N_U + 4] = min(-kc * (dist - limits.gripper_clearance), limits.max_recovery)
-    C[_ROW_SIGHT:], lower[_ROW_SIGHT:] = C_s, l_s
-    return QpProblem(H, g, J_E, np.concatenate([cmd.omega_left, cmd.omega_right]), C, lower, upper,
-                     list(ROW_NAMES))
+    f = np.ascontiguousarray
+    reg, internal, posture = _weights(weights)
+    if sight is None:
+        view = (False, *_NO_SIGHT)
+    else:
+        view = (True, f(sight.camera, dtype=float), f(sight.J_camera, dtype=float), f(sight.hands, dtype=float),
+                f(sight.points, dtype=float), f(sight.jacobians, dtype=float))
+    H, g, A, C, lower, upper, _ = compiled.build_qp(
+        f(J_l, dtype=float), f(J_r, dtype=float), f(p_l, dtype=float), f(p_r, dtype=float), f(q, dtype=float),
+        f(q_nominal, dtype=float), f(T_odom_torso[:3, :3], dtype=float), f(T_odom_torso[:3, 3], dtype=float),
+        np.concatenate([cmd.v_left, cmd.v_right]).astype(float), reg, internal, posture, *limits.packed, *view,
+        SIGHT_SEGMENTS, UNBOUNDED)
+    return QpProblem(H, g, A, np.concatenate([cmd.omega_left, cmd.omega_right]), C, lower, upper, list(ROW_NAMES))
 
 
 @dataclass(frozen=True)
@@ -283,11 +212,10 @@ class QpResult:
 
 
 def _violation(p: QpProblem, u: np.ndarray, with_equality: bool = True) -> float:
-    Cu = p.C @ u
-    v = max(0.0, float((p.l - Cu).max()), float((Cu - p.u).max())) if len(Cu) else 0.0
-    if with_equality and len(p.b):
-        v = max(v, float(np.abs(p.A @ u - p.b).max()))
-    return v
+    f = np.ascontiguousarray
+    A, b = (p.A, p.b) if with_equality and len(p.b) else (np.zeros((0, N_U)), np.zeros(0))
+    return compiled.violation(f(p.C, dtype=float), f(p.l, dtype=float), f(p.u, dtype=float), f(A, dtype=float),
+                              f(b, dtype=float), f(u, dtype=float), bool(with_equality))
 
 
 class QpSolver:
@@ -327,8 +255,9 @@ class QpSolver:
     def solve(self, p: QpProblem) -> QpResult:
         if p.C.shape != (self.n_in, N_U) or p.A.shape != (self.n_eq, N_U):
             raise ValueError(f"problem of shape {p.A.shape}/{p.C.shape}, solver built for {self.n_eq}/{self.n_in}")
-        # one sum over everything: NaN or inf anywhere makes it non-finite (so would a sum beyond 1e308)
-        if not math.isfinite(float(p.H.sum() + p.g.sum() + p.A.sum() + p.b.sum() + p.C.sum())):
+        f = np.ascontiguousarray
+        if not compiled.all_finite(f(p.H, dtype=float), f(p.A, dtype=float), f(p.C, dtype=float),
+                                   f(p.g, dtype=float), f(p.b, dtype=float), f(p.l, dtype=float), f(p.u, dtype=float)):
             self.failures += 1
             raise QpError("the QP holds NaN or inf", p)
         t0 = time.perf_counter()

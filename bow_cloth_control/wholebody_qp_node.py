@@ -103,6 +103,9 @@ class WholeBodyQpNode(Node):
                                               ros_io.qos(bow.DIAGNOSTICS))
         self.create_timer(1.0 / p.control_rate, self._tick)
         self.create_timer(p.diagnostics_period, self._publish_diagnostics)
+        if self.controller.kin.kernel_load_s > 2.0:
+            self.get_logger().info(f"compiled the controller's kernels in {self.controller.kin.kernel_load_s:.0f} s (once after an "
+                                   "install: numba caches them)")
         self.get_logger().info(f"whole-body QP at {p.control_rate:g} Hz (proxsuite, eps_abs 1e-9)")
 
     def _reject(self, reason: str) -> None:

@@ -232,6 +232,9 @@ class ProcessGraph:
     def __init__(self, names: list[str], config: RunConfig, env: dict, log_dir: Path):
         from ament_index_python.packages import get_package_prefix
 
+        from bow_cloth_control import compiled
+
+        compiled.warm_up()  # compile the controllers' kernels here once, not in each node process at the same time
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs = {}
         self._env = env

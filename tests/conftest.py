@@ -34,6 +34,14 @@ def ros_domain():
                 os.environ["ROS_DOMAIN_ID"] = old
 
 
+def pytest_sessionstart(session):
+    """Compile (or load) the controllers' numba kernels once before any test, so that the node processes the
+    tests start load them from numba's cache rather than each compiling them at once (~20 s after an install)."""
+    from bow_cloth_control import compiled
+
+    compiled.warm_up()
+
+
 def make_context(domain: int, args=None) -> Context:
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain, args=args)
