@@ -191,8 +191,10 @@ def perception(seconds: float = 4.0) -> dict:
 def controller(seconds: float = 4.0) -> dict:
     """One control step (FK + Jacobians + task law + line-of-sight rows + QP build + proxsuite solve), as the
     two controller nodes run it, on a 60 s closed loop at 100 Hz over the kinematic model (a target walking
-    away and turning, the person's hands 0.6 m beyond it), against a reference step in the same process: general-robotics-toolbox's own fwdkin/robotjacobian and an exact KKT solve of the same
-    QP on proxsuite's active set. ``reference_ratio`` = our median step / the reference's."""
+    away and turning, the person's hands 0.6 m beyond it; the scenario's inputs are made outside the timed step),
+    against a reference step in the same process: general-robotics-toolbox's own fwdkin/robotjacobian, the task
+    law's readable Python version and an exact KKT solve of the same QP on proxsuite's active set.
+    ``reference_ratio`` = our median step / the reference's."""
     import general_robotics_toolbox as rox
     import numpy as np
 
@@ -227,9 +229,9 @@ def controller(seconds: float = 4.0) -> dict:
     steps, solves, adapter, refs, errors, overruns, problems = [], [], [], [], [], 0, []
     for k in range(6000):
         b = (base.x, base.y, base.theta)
-        person = hands(k * dt)
+        person, desired = hands(k * dt), target(k * dt)  # the scenario's inputs, not part of the step
         t0 = time.perf_counter()
-        grippers, cmd = c.tick_task(q, b, target(k * dt))
+        grippers, cmd = c.tick_task(q, b, desired)
         sight = c.sight(q, b, person)  # the line-of-sight rows, as in the QP node
         problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(b), cmd, c.limits, c.weights, sight)
         result = c.solver.solve(problem)
@@ -244,7 +246,7 @@ def controller(seconds: float = 4.0) -> dict:
             for chain, qq in ((c.kin.left, q[:7]), (c.kin.right, q[7:])):
                 rox.fwdkin(chain.robot, np.clip(qq, chain.lower, chain.upper))
                 rox.robotjacobian(chain.robot, qq)
-            c.task.command(*[x for g in grippers for x in g[:2]], target(k * dt))
+            c.task.command_reference(*[x for g in grippers for x in g[:2]], desired)
             ref_problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(b), cmd, c.limits, c.weights,
                                    c.sight(q, b, person))
             if result.z is not None:
