@@ -519,13 +519,19 @@ def run(config: RunConfig) -> dict:
             run_plots.keyframe(out / f"keyframe_{tk - config.start_delay:04.1f}s.png", tk - config.start_delay,
                                slot, series, trace)
     if not config.quiet:
-        s = summary["strain"]
-        print(f"{config.path}: {'completed' if summary['completed'] else 'NOT completed'} "
-              f"({summary['reason']}); V mean {s['mean']:.3g} max {s['max']:.3g} "
-              f"(x{s['ratio_to_optimum_mean']:.2f} / x{s['ratio_to_optimum_max']:.2f} of the optimum); "
-              f"sim {summary['sim_time_s']} s in {summary['wall_time_s']} s wall (RTF {summary['real_time_factor']}); "
-              f"results in {out}", flush=True)
+        print(result_line(config.path, summary, out), flush=True)
     return summary
+
+
+def result_line(path, summary: dict, out) -> str:
+    """The run's last line: outcome, reason, V against the optimum, times (strain "n/a" if the sim never ran)."""
+    s = summary["strain"]
+    g = lambda v, spec: "n/a" if v is None else format(v, spec)
+    return (f"{path}: {'completed' if summary['completed'] else 'NOT completed'} "
+            f"({summary['reason']}); V mean {g(s['mean'], '.3g')} max {g(s['max'], '.3g')} "
+            f"(x{g(s['ratio_to_optimum_mean'], '.2f')} / x{g(s['ratio_to_optimum_max'], '.2f')} of the optimum); "
+            f"sim {summary['sim_time_s']} s in {summary['wall_time_s']} s wall (RTF {summary['real_time_factor']}); "
+            f"results in {out}")
 
 
 def _build_nodes(ctx, names, config: RunConfig) -> dict:

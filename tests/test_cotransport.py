@@ -143,3 +143,16 @@ def test_an_interrupted_run_still_writes_its_summary_and_a_complete_recording(tm
     assert not summary["completed"] and summary["stopped_safely"]
     assert summary["recording"]["complete"]
     assert check_recording(tmp_path / "recording.mcap").topics["/joint_states"] > 100
+
+
+def test_the_result_line_of_a_run_whose_sim_never_started():
+    """A run that never got sim time has no strain: its last line says so instead of failing to print."""
+    from bow_sim_bridge.cotransport import result_line
+
+    summary = {"completed": False, "reason": "sim time stopped advancing at 0.00 s", "sim_time_s": 0.0,
+               "wall_time_s": 130.5, "real_time_factor": 0.0,
+               "strain": {"mean": None, "max": None, "ratio_to_optimum_mean": None, "ratio_to_optimum_max": None}}
+    line = result_line("backwards_turn", summary, "/tmp/x")
+    assert "NOT completed (sim time stopped advancing" in line and "V mean n/a max n/a (xn/a / xn/a" in line
+    summary["strain"] = {"mean": 1e-4, "max": 3e-4, "ratio_to_optimum_mean": 1.5, "ratio_to_optimum_max": 4.0}
+    assert "V mean 0.0001 max 0.0003 (x1.50 / x4.00 of the optimum)" in result_line("p", summary, "/tmp/x")
