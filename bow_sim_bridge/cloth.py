@@ -214,8 +214,13 @@ class BulletCloth:
         """Place the grasped nodes with their carriers (only when a carrier has moved)."""
         if not self._dirty:
             return
-        p = self.positions()
+        # every node's position as Bullet has it, copied straight from its tuples into resetMeshData's reused
+        # lists (no numpy round trip: that was half of this update's time), then the grasped nodes placed
+        rows = self._vertices
+        for row, v in zip(rows, self.client.getMeshData(self.body, -1, flags=self._flags)[1]):
+            row[:] = v
         for nodes, target in self.grasp_targets().values():
-            p[nodes] = target
-        self.set_positions(p)
+            for i, v in zip(nodes.tolist(), target.tolist()):
+                rows[i][:] = v
+        self.client.resetMeshData(self.body, vertices=rows)
         self._dirty = False
