@@ -130,6 +130,8 @@ def _plot_lookup(args: argparse.Namespace) -> int:
 def parser() -> argparse.ArgumentParser:
     from bow_sim_bridge.bench import BENCHMARKS  # light: no rclpy or pybullet at import
 
+    from bow_sim_bridge.cotransport import PACED_RTF
+
     p = argparse.ArgumentParser(prog="bow-cloth", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -147,7 +149,8 @@ def parser() -> argparse.ArgumentParser:
                      help="hands from the camera (default) or the person's true hands")
     run.add_argument("--no-feed-forward", action="store_true", help="eq. 5 as in the paper, without feed-forward")
     run.add_argument("--duration", type=float, default=None, help="sim seconds of the path to run (default: all)")
-    run.add_argument("--real-time-factor", type=float, default=1.0, help="sim seconds per wall second (default 1)")
+    run.add_argument("--real-time-factor", type=float, default=PACED_RTF,
+                     help=f"sim seconds per wall second (default {PACED_RTF:g}: what this graph sustains on 2 cores)")
     run.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
     run.add_argument("--fault", default=None, help="inject a fault (see `bow-cloth faults --list`)")
     run.add_argument("--fault-start", type=float, default=2.0, help="path time the fault begins (default 2 s)")

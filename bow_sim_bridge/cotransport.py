@@ -81,6 +81,14 @@ class RunConfig:
                 raise ValueError("fault_start must be >= 0 and fault_duration > 0")
 
 
+# What the main job asks of the fake BOW by default: below the ~0.4 this 2-core machine sustains with every node
+# in one process. Free-running (asking 1), the physics thread ran ahead while the executor waited for the GIL, so
+# perception and control lagged further in sim time the faster the physics got: with the compiled controller
+# one camera-perception backwards turn ran at 0.51 and pulled the sheet apart (max stretch 2.05); paced at 0.3
+# the same run completed (V/V* 3.6). The fault suite paces itself likewise (faults.FAULT_RTF).
+PACED_RTF = 0.3
+
+
 def node_parameters(node: str, config: RunConfig) -> dict:
     """The node's parameters: its config/<node>.yaml, then what this run sets, then ``config.overrides``."""
     import yaml

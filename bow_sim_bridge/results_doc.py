@@ -27,13 +27,13 @@ PAPER = {  # what section IV-B reports, for the table
 
 
 def run_all(results: str | Path) -> None:
-    from bow_sim_bridge.cotransport import RunConfig, run
+    from bow_sim_bridge.cotransport import PACED_RTF, RunConfig, run
 
     results = Path(results)
-    for p in PATH_NAMES:
-        run(RunConfig(path=p, out=str(results / p)))
+    for p in PATH_NAMES:  # paced as the main job is (see cotransport.PACED_RTF)
+        run(RunConfig(path=p, out=str(results / p), real_time_factor=PACED_RTF))
     for name, kw in COMPARISONS.items():
-        run(RunConfig(out=str(results / name), **kw))
+        run(RunConfig(out=str(results / name), real_time_factor=PACED_RTF, **kw))
 
 
 def _load(results: Path, name: str):
