@@ -41,16 +41,6 @@ def _chain(urdf_file: str, root: str, tip: str):
 SKELETON_JOINTS = (1, 3, 5)  # s1, e1, w1: with the tip, the segments upper arm, forearm, wrist + gripper
 
 
-def base_columns(p_w: np.ndarray, base: tuple) -> np.ndarray:
-    """The base's columns (..., 3, 2) of the linear Jacobian of points ``p_w`` (..., 3) in odom, u = (v, omega)
-    of eq. 2: v moves every point along the heading, omega turns it about the vertical through base_link."""
-    x, y, theta = base
-    J = np.zeros(np.shape(p_w)[:-1] + (3, 2))
-    J[..., 0, 0], J[..., 1, 0] = math.cos(theta), math.sin(theta)
-    J[..., 0, 1], J[..., 1, 1] = -(p_w[..., 1] - y), p_w[..., 0] - x  # z x (p - p_base)
-    return J
-
-
 def point_in_odom(p_base: np.ndarray, base: tuple) -> tuple[np.ndarray, np.ndarray]:
     """A point fixed to base_link, in odom, and its linear Jacobian (3, 16) with respect to u (base columns)."""
     x, y, theta = base
@@ -58,7 +48,7 @@ def point_in_odom(p_base: np.ndarray, base: tuple) -> tuple[np.ndarray, np.ndarr
     px, py, pz = np.asarray(p_base, dtype=float).tolist()
     wx, wy = x + c * px - s * py, y + s * px + c * py
     J = np.zeros((3, 16))
-    J[0, 14], J[1, 14], J[0, 15], J[1, 15] = c, s, -(wy - y), wx - x  # as base_columns
+    J[0, 14], J[1, 14], J[0, 15], J[1, 15] = c, s, -(wy - y), wx - x  # eq. 2: v along the heading, omega about base_link's vertical
     return np.array([wx, wy, pz]), J
 
 
