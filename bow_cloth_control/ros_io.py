@@ -37,9 +37,22 @@ _QOS = {
 }
 
 
+# The robot's side of a command topic queues like ros2_control's command controllers (they subscribe with
+# rclcpp::SystemDefaultsQoS: keep last 10): commands from two publishers that arrive in the same instant are
+# each validated and counted in order (the last one wins), not overwritten unseen in a one-deep queue.
+DRIVER_COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+
+
 def qos(topic: Topic) -> QoSProfile:
     """The QoS profile of a contract topic."""
     return _QOS[topic.qos]
+
+
+def driver_qos(topic: Topic) -> QoSProfile:
+    """The profile the robot (its driver, or the fake BOW) subscribes to a contract topic with: the topic's own,
+    but a command topic's queue 10 deep (``DRIVER_COMMAND_QOS``). Compatible with every publisher's profile."""
+    return DRIVER_COMMAND_QOS if topic.qos is Qos.COMMAND else qos(topic)
 
 
 def msg_class(topic: Topic) -> type:

@@ -196,13 +196,13 @@ class FakeBow(Node):
             self.pub_description.publish(String(data=f.read()))
 
         self.create_subscription(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name, self._on_arm_command,
-                                 ros_io.qos(bow.ARM_VELOCITY_COMMAND))
+                                 ros_io.driver_qos(bow.ARM_VELOCITY_COMMAND))
         self.create_subscription(Float64MultiArray, bow.HEAD_PAN_COMMAND.name, self._on_head_command,
-                                 ros_io.qos(bow.HEAD_PAN_COMMAND))
+                                 ros_io.driver_qos(bow.HEAD_PAN_COMMAND))
         self.create_subscription(JointState, bow.JOINT_VELOCITY_COMMAND.name, self._on_named_command,
-                                 ros_io.qos(bow.JOINT_VELOCITY_COMMAND))
+                                 ros_io.driver_qos(bow.JOINT_VELOCITY_COMMAND))
         twist_type = TwistStamped if p.cmd_vel_stamped else Twist
-        self.create_subscription(twist_type, bow.CMD_VEL.name, self._on_cmd_vel, ros_io.qos(bow.CMD_VEL))
+        self.create_subscription(twist_type, bow.CMD_VEL.name, self._on_cmd_vel, ros_io.driver_qos(bow.CMD_VEL))
 
         self._frozen = {t.strip() for t in p.fault_freeze.split(",") if t.strip()}
         unknown = self._frozen - {t.name for t in bow.TOPICS}

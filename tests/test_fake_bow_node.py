@@ -201,6 +201,31 @@ def test_rejected_input_never_moves_the_robot(graph):
     assert int(values["arm_rejected"]) >= 3 and p.diag[-1].status[0].level == DiagnosticStatus.WARN
 
 
+def test_commands_arriving_together_are_each_checked(graph):
+    """A bad and a good arm command sent in one instant (two publishers on one sim tick, as a fault injector
+    beside the QP): the robot's 10-deep command queue hands both to the fake BOW, which rejects and counts
+    the bad one and acts on the good one (a 1-deep queue dropped the bad one unseen)."""
+    ex, fake_bow, probe = graph
+    sim = fake_bow()
+    p = probe()
+    i = bow.ARM_JOINTS.index("left_e1")
+    q0 = sim.world.q[i]
+    good = np.zeros(14)
+    good[i] = 0.5
+    bursts = 0
+
+    def send_pair():
+        nonlocal bursts
+        p.arm_velocities([0.1] * 13)
+        p.arm_velocities(good)
+        bursts += 1
+
+    _publish_for(ex, sim, 0.3, send_pair)
+    assert spin_until(ex, lambda: sim.counts["arm_accepted"] == bursts, 5.0), sim.counts
+    assert sim.counts["arm_rejected"] == bursts, (sim.counts, bursts)
+    assert sim.world.q[i] > q0 + 0.1  # the good command moved the arm
+
+
 def test_named_command_and_stale_stamp(graph):
     ex, fake_bow, probe = graph
     sim = fake_bow()
