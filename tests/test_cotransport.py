@@ -21,7 +21,7 @@ from bow_sim_bridge.recording import RecordingError, check_recording
 
 # paced as the main job is, below what the graph sustains here: free-running, sim time is made by the physics
 # thread while the one-process executor waits for the GIL, and run-to-run differences measured the scheduler
-# (one camera run in ~20 ended 3.4 cm from its ground-truth twin, against the usual 1-3 mm)
+# (one camera run, seen once, ended 3.4 cm from its ground-truth twin, against the usual 1-3 mm)
 SHORT = dict(path="backwards_turn", start_delay=2.0, duration=3.0, tail=0.5, quiet=True, keyframes=(1.0,),
              real_time_factor=PACED_RTF)
 
