@@ -38,6 +38,46 @@ def _node_rtf(seconds: float, **params) -> float:
     return round(rtf, 2)
 
 
+def _bare_sheet_ms(triangles, steps: int = 480) -> float:
+    """Median wall time [ms] of one 240 Hz Bullet step of the 31 x 31 sheet written with ``triangles``, alone in
+    an empty world, its four corners anchored (no robot, no grasp update): what the mesh itself costs."""
+    import dataclasses
+
+    from bow_sim_bridge.cloth import BulletCloth, ClothMesh
+    from bow_sim_bridge.world import new_client
+
+    mesh = ClothMesh.build()
+    mesh = dataclasses.replace(mesh, triangles=np.asarray(triangles),
+                               patches={c: np.array([k]) for c, k in mesh.corners.items()})
+    client = new_client()
+    try:
+        client.setGravity(0, 0, -9.81)
+        client.setTimeStep(1.0 / 240.0)
+        T = np.eye(4)
+        T[2, 3] = 1.0
+        BulletCloth(client, mesh, T)
+        samples = []
+        for _ in range(steps):
+            t0 = time.perf_counter()
+            client.stepSimulation()
+            samples.append(time.perf_counter() - t0)
+    finally:
+        client.disconnect()
+    return round(statistics.median(samples[steps // 5:]) * 1e3, 3)
+
+
+def _authors_triangles(grid: np.ndarray) -> np.ndarray:
+    """The authors' triangulation (Bullet's CreatePatch with generated diagonals): two triangles per grid quad,
+    one diagonal alternating from quad to quad; pybullet then adds its bending links two links apart."""
+    a, b = grid[:-1, :-1].ravel(), grid[:-1, 1:].ravel()
+    c, d = grid[1:, 1:].ravel(), grid[1:, :-1].ravel()
+    jj, ii = np.meshgrid(np.arange(grid.shape[0] - 1), np.arange(grid.shape[1] - 1), indexing="ij")
+    odd = ((ii + jj) & 1).ravel().astype(bool)[:, None]
+    first = np.where(odd, np.stack([a, b, c], 1), np.stack([d, a, b], 1))
+    second = np.where(odd, np.stack([a, c, d], 1), np.stack([d, b, c], 1))
+    return np.concatenate([first, second])
+
+
 def cloth(seconds: float = 4.0) -> dict:
     """Fake BOW with the sheet and the person: step time split into robot, sheet and rendering, grasp error,
     and the real-time factor of the whole node (robot, sheet, person, 320x240 RGB-D camera at 15 Hz).
@@ -45,7 +85,9 @@ def cloth(seconds: float = 4.0) -> dict:
     ``cloth_step_ms``: one Bullet step of the 31 x 31 sheet (2-neighbourhood) with its grasp update;
     ``grasp_error_mm_max``: largest distance of a grasped node from its gripper or glove over 4 s of the
     backwards turn with the base following; ``rtf_full`` at the default sheet rate (240 Hz) and
-    ``rtf_full_cloth_120hz`` at the authors' 120 Hz.
+    ``rtf_full_cloth_120hz`` at the authors' 120 Hz; ``bare_sheet_ms`` and ``bare_sheet_authors_mesh_ms``: one
+    Bullet step of the sheet alone in an empty world as shipped (both diagonals) and as the authors' CreatePatch
+    wrote it (one alternating diagonal), in the same process.
     """
     import numpy as np
 
@@ -86,6 +128,13 @@ def cloth(seconds: float = 4.0) -> dict:
     figures = {"robot_step_ms": ms(robot), "cloth_grasp_update_ms": ms(grasp), "cloth_physics_ms": ms(physics),
                "cloth_step_ms": round(ms(grasp) + ms(physics), 3), "render_320x240_ms": ms(renders),
                "grasp_error_mm_max": round(max(errors) * 1e3, 6)}
+    # what the mesh costs, same process: the shipped sheet (both diagonals) and the authors' (one alternating
+    # diagonal), each alone in an empty world; pybullet adds its bending links to either
+    from bow_sim_bridge.cloth import ClothMesh
+
+    shipped = ClothMesh.build()
+    figures["bare_sheet_ms"] = _bare_sheet_ms(shipped.triangles)
+    figures["bare_sheet_authors_mesh_ms"] = _bare_sheet_ms(_authors_triangles(shipped.grid))
     print({k: v for k, v in figures.items()}, flush=True)
     common = dict(person_path="backwards_turn", camera_rate=15.0, camera_width=320, camera_height=240)
     figures["rtf_full"] = _node_rtf(seconds, **common)
