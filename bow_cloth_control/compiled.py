@@ -4,7 +4,7 @@ The step the two controller nodes run each tick is ~150 small array operations; 
 few microseconds of call overhead on 3-vectors and 3 x 3 matrices, far more than its arithmetic (the
 step took ~900 us, the issue asks for 300). Here the same arithmetic is written as plain loops and
 compiled once (``cache=True``: the machine code is kept beside this file, so only the first process
-after an install pays the compile, a few seconds); ``nogil=True`` lets the physics thread run meanwhile
+after an install pays the compile, ~20 s here); ``nogil=True`` lets the physics thread run meanwhile
 when the graph shares one process.
 
 These kernels are the implementation :class:`~bow_cloth_control.kinematics.BowKinematics` and
@@ -406,7 +406,7 @@ def task_command(p_l, R_l, p_r, R_r, p_d, q_d, w_d, q_t_left, q_t_right, gains, 
 def warm_up() -> float:
     """Run every kernel once on arrays of the types the controller passes, so that no control tick waits for
     numba: loading the cached machine code takes ~0.4 s per process, compiling it (the first process after
-    an install or a change of this file) ~30 s. Returns the seconds it took (once per process)."""
+    an install or a change of this file) ~20 s. Returns the seconds it took (once per process)."""
     t0 = time.perf_counter()
     z = np.zeros
     bow_kinematics(z((2, 7)), 0.0, 0.0, 0.0, z((2, 7, 3)), z((2, 7, 3, 3)), z((2, 7, 3, 3)), z((2, 8, 3)),
@@ -425,3 +425,10 @@ def warm_up() -> float:
     hand_frame(p, np.ones(3), 1e-6)
     closest_params(p, p, p, p)
     return time.perf_counter() - t0
+
+
+def compile_note(seconds: float) -> str | None:
+    """The line a node logs when :func:`warm_up` took ``seconds``: None when the kernels came from the cache."""
+    if seconds <= 2.0:
+        return None
+    return f"compiled the controller's kernels in {seconds:.0f} s (once after an install: numba caches them)"

@@ -30,14 +30,10 @@ class WholeBodyController:
         self.limits = limits or QpLimits(self.kin.lower, self.kin.upper, self.kin.velocity)
         self.q_nominal = None if q_nominal is None else np.asarray(q_nominal, dtype=float)
         self.solver = QpSolver(6, N_INEQUALITY)
-        self._camera = HeadCamera()  # read from the URDF now: the first tick with hands must not wait for it
+        self.camera = HeadCamera()  # read from the URDF now: the first tick with hands must not wait for it
 
     def T_odom_torso(self, base) -> np.ndarray:
         return self.kin.T_odom_torso(base)
-
-    @property
-    def camera(self) -> HeadCamera:
-        return self._camera
 
     def capture(self, q: np.ndarray, base) -> None:
         """Fix the grippers' orientation offsets (eq. 7) and the posture target to the current state."""

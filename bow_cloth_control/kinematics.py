@@ -48,7 +48,8 @@ def point_in_odom(p_base: np.ndarray, base: tuple) -> tuple[np.ndarray, np.ndarr
     px, py, pz = np.asarray(p_base, dtype=float).tolist()
     wx, wy = x + c * px - s * py, y + s * px + c * py
     J = np.zeros((3, 16))
-    J[0, 14], J[1, 14], J[0, 15], J[1, 15] = c, s, -(wy - y), wx - x  # eq. 2: v along the heading, omega about base_link's vertical
+    # eq. 2: v moves the point along the heading, omega turns it about base_link's vertical
+    J[0, 14], J[1, 14], J[0, 15], J[1, 15] = c, s, -(wy - y), wx - x
     return np.array([wx, wy, pz]), J
 
 

@@ -21,6 +21,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
+from bow_cloth_control import compiled
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.kinematics import BowKinematics
@@ -111,9 +112,9 @@ class TaskControllerNode(Node):
         self.pub_diag = pub(bow.DIAGNOSTICS)
         self.create_timer(1.0 / p.control_rate, self._tick)
         self.create_timer(p.diagnostics_period, self._publish_diagnostics)
-        if self.kin.kernel_load_s > 2.0:
-            self.get_logger().info(f"compiled the controller's kernels in {self.kin.kernel_load_s:.0f} s (once after an "
-                                   "install: numba caches them)")
+        note = compiled.compile_note(self.kin.kernel_load_s)
+        if note:
+            self.get_logger().info(note)
         self.get_logger().info(f"task controller at {p.control_rate:g} Hz, K_t = ({p.gain_orientation}, "
                                f"{p.gain_position}, {p.gain_width}), K_E = {p.gain_keep_orientation}, "
                                f"feed-forward {'on' if p.feed_forward else 'off'}")

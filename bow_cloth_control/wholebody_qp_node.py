@@ -23,6 +23,7 @@ from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
+from bow_cloth_control import compiled
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.controller import WholeBodyController
@@ -103,9 +104,9 @@ class WholeBodyQpNode(Node):
                                               ros_io.qos(bow.DIAGNOSTICS))
         self.create_timer(1.0 / p.control_rate, self._tick)
         self.create_timer(p.diagnostics_period, self._publish_diagnostics)
-        if self.controller.kin.kernel_load_s > 2.0:
-            self.get_logger().info(f"compiled the controller's kernels in {self.controller.kin.kernel_load_s:.0f} s (once after an "
-                                   "install: numba caches them)")
+        note = compiled.compile_note(self.controller.kin.kernel_load_s)
+        if note:
+            self.get_logger().info(note)
         self.get_logger().info(f"whole-body QP at {p.control_rate:g} Hz (proxsuite, eps_abs 1e-9)")
 
     def _reject(self, reason: str) -> None:

@@ -296,7 +296,8 @@ def write_reliability(rows: list[dict], doc: str) -> None:
              "robot's joint velocities and base twist are zero. Most runs end with the sheet pulled apart: the robot "
              "stops, the simulated person (no reaction model) walks on. Rejections counted: the count in the "
              "node's last /diagnostics status, against the bad messages the injector sent; fewer are counted than "
-             "sent where the topic keeps only the newest messages (the robot queues commands 10 deep, the nodes their state inputs 10 deep and other commands 1 deep) and a newer "
+             "sent where the topic keeps only the newest messages (the robot queues commands 10 deep, the nodes "
+             "their state inputs 10 deep and other commands 1 deep) and a newer "
              "one (often the controllers' own valid message) replaced a bad one before the node took it, so it "
              "never reached the node; more where one bad message is rejected at more than one of the node's "
              "inputs or the node also rejected something else (a start-up image before its camera_info).", "",
