@@ -2,7 +2,8 @@
 
 The step the two controller nodes run each tick is ~150 small array operations; in numpy each costs a
 few microseconds of call overhead on 3-vectors and 3 x 3 matrices, far more than its arithmetic (the
-step took ~900 us, the issue asks for 300). Here the same arithmetic is written as plain loops and
+step took ~900 us in numpy; a 100 Hz loop beside the rest of the graph needs a few hundred). Here the
+same arithmetic is written as plain loops and
 compiled once (``cache=True``: the machine code is kept beside this file, so only the first process
 after an install pays the compile, ~20 s here); ``nogil=True`` lets the physics thread run meanwhile
 when the graph shares one process.
@@ -10,7 +11,7 @@ when the graph shares one process.
 These kernels are the implementation :class:`~bow_cloth_control.kinematics.BowKinematics` and
 :func:`~bow_cloth_control.wholebody_qp.build_qp` call; the tests hold them to general-robotics-toolbox's
 kinematics, finite differences, pybullet's link states, an exact KKT solve, and the readable numpy
-versions kept beside them (:class:`~bow_cloth_control.kinematics.ArmChain`).
+versions in :mod:`bow_cloth_control.reference`.
 """
 from __future__ import annotations
 
@@ -21,9 +22,9 @@ import time
 import numba
 import numpy as np
 
-_jit = numba.njit(cache=True, nogil=True)
+from bow_cloth_control.interface import N_U
 
-N_U = 16
+_jit = numba.njit(cache=True, nogil=True)
 
 
 @_jit
@@ -327,7 +328,7 @@ def hand_frame(p_left, p_right, min_horizontal):
 
 
 @_jit
-def _R2q(R):
+def R2q(R):
     """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method), scalar part >= 0."""
     m00, m11, m22 = R[0, 0], R[1, 1], R[2, 2]
     tr = m00 + m11 + m22
@@ -360,7 +361,7 @@ def _qmul_conj(a, b):
 
 @_jit
 def task_command(p_l, R_l, p_r, R_r, p_d, q_d, w_d, q_t_left, q_t_right, gains, feed_forward, min_horizontal):
-    """Eqs. 5-7 (see :mod:`bow_cloth_control.task_controller`, whose Python functions are the reference).
+    """Eqs. 5-7 (the readable version: :func:`bow_cloth_control.reference.task_command`).
 
     The grippers' poses; the desired frame (p_d, q_d, w_d); the captured offsets q_RtRl, q_RtRr; gains
     (K_orientation, K_position, K_width, K_E); feed_forward (7,) (zeros for none). Returns (out (22,), status
@@ -375,7 +376,7 @@ def task_command(p_l, R_l, p_r, R_r, p_d, q_d, w_d, q_t_left, q_t_right, gains, 
         p[r] = 0.5 * (p_l[r] + p_r[r])
     dx, dy, dz = p_l[0] - p_r[0], p_l[1] - p_r[1], p_l[2] - p_r[2]
     w = math.sqrt(dx * dx + dy * dy + dz * dz)
-    q = _R2q(R)
+    q = R2q(R)
     e = _qmul_conj(q, q_d)  # eq. 5: e_q = q (x) conj(q^d)
     psi = out[12:19]
     for r in range(3):
@@ -393,7 +394,7 @@ def task_command(p_l, R_l, p_r, R_r, p_d, q_d, w_d, q_t_left, q_t_right, gains, 
     # eq. 7: e_ql = q_ORl (x) conj(q_RtRl) (x) conj(q^d), omega = omega_ff - K_E e_q0 e_qv
     for side in range(2):
         Rs, off = (R_l, q_t_left) if side == 0 else (R_r, q_t_right)
-        es = _qmul_conj(_qmul_conj(_R2q(Rs), off), q_d)
+        es = _qmul_conj(_qmul_conj(R2q(Rs), off), q_d)
         for r in range(3):
             out[6 + 3 * side + r] = feed_forward[r] - gains[3] * es[0] * es[1 + r]
     out[19] = math.sqrt((p[0] - p_d[0]) ** 2 + (p[1] - p_d[1]) ** 2 + (p[2] - p_d[2]) ** 2)

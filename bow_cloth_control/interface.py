@@ -28,6 +28,7 @@ ARM_JOINTS = LEFT_ARM_JOINTS + RIGHT_ARM_JOINTS  # order of the 14 arm velocity 
 HEAD_JOINT = "head_pan"
 JOINT_STATE_NAMES = ARM_JOINTS + (HEAD_JOINT,)  # order of /joint_states
 N_ARM_JOINTS = len(ARM_JOINTS)
+N_U = N_ARM_JOINTS + 2  # the whole-body command u = [u_L (7), u_R (7), v, omega]
 
 
 class Qos(Enum):

@@ -1,9 +1,10 @@
 """Kinematics of the BOW from its URDF (the one the fake BOW loads), with general-robotics-toolbox.
 
 Product-of-exponentials chains are read from ``config/bow.urdf`` with ``rox.urdf``; transforms are
-(4, 4) homogeneous matrices named ``T_<to>_<from>``. :class:`ArmChain` walks a chain in numpy (readable,
-the reference); :class:`BowKinematics`, which the controller calls every tick, runs the same walk for both
-arms compiled (:func:`bow_cloth_control.compiled.bow_kinematics`).
+(4, 4) homogeneous matrices named ``T_<to>_<from>``. :class:`ArmChain` holds a chain's arrays;
+:class:`BowKinematics`, which the controller calls every tick, walks both arms compiled
+(:func:`bow_cloth_control.compiled.bow_kinematics`); :mod:`bow_cloth_control.reference` walks them in numpy,
+the readable reference the tests hold the compiled walk to.
 """
 from __future__ import annotations
 
@@ -80,24 +81,11 @@ class HeadCamera:
                          o2 + v2 * c + (h0 * v1 - h1 * v0) * s + h2 * k])
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis (numpy's np.cross costs ~30 us a call; this ~3 us)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-_I3 = np.eye(3)
-
-
 class ArmChain:
     """One arm as a product-of-exponentials chain (rox's H, P, R_tool), root ``torso``, tip the gripper, or
-    several arms of the same length stacked (:meth:`stack`), each array then with a leading arm axis.
-
-    ``fk_jacobian(q)`` -> (R (3, 3), p (3,), J (6, 7)) in the torso frame, J in the paper's [omega; v]
-    order for the tool point: the same as ``rox.fwdkin`` / ``rox.robotjacobian``, without their overhead
-    (stacked: q (k, 7) -> R (k, 3, 3), p (k, 3), J (k, 6, 7)).
-    """
+    several arms of the same length stacked (:meth:`stack`), each array then with a leading arm axis: the
+    arrays the compiled walk takes, and the joint limits. The numpy walk over them is
+    :func:`bow_cloth_control.reference.fk_jacobian`."""
 
     def __init__(self, robot):
         self.robot = robot
@@ -109,13 +97,13 @@ class ArmChain:
         self.upper = np.asarray(robot.joint_upper_limit, dtype=float)
         self.velocity = np.asarray(robot.joint_vel_limit, dtype=float)
         self.n = self.H.shape[1]
-        self._Ht = self.H.T.copy()  # (n, 3): the joints' axes in their own frames
-        h = self._Ht
-        self._K = np.zeros((self.n, 3, 3))  # skew(h_i)
-        self._K[:, 0, 1], self._K[:, 0, 2], self._K[:, 1, 2] = -h[:, 2], h[:, 1], -h[:, 0]
-        self._K -= self._K.transpose(0, 2, 1)
-        self._K2 = self._K @ self._K
-        self._Pt = self.P.T.copy()  # (n + 1, 3)
+        self.Ht = self.H.T.copy()  # (n, 3): the joints' axes in their own frames
+        h = self.Ht
+        self.K = np.zeros((self.n, 3, 3))  # skew(h_i)
+        self.K[:, 0, 1], self.K[:, 0, 2], self.K[:, 1, 2] = -h[:, 2], h[:, 1], -h[:, 0]
+        self.K -= self.K.transpose(0, 2, 1)
+        self.K2 = self.K @ self.K
+        self.Pt = self.P.T.copy()  # (n + 1, 3)
 
     @classmethod
     def stack(cls, chains) -> "ArmChain":
@@ -126,61 +114,15 @@ class ArmChain:
         out.n = chains[0].n
         if any(c.n != out.n for c in chains):
             raise ValueError("stacked chains must have the same number of joints")
-        for name in ("H", "P", "R_tool", "p_tool", "lower", "upper", "velocity", "_Ht", "_K", "_K2", "_Pt"):
+        for name in ("H", "P", "R_tool", "p_tool", "lower", "upper", "velocity", "Ht", "K", "K2", "Pt"):
             setattr(out, name, np.stack([getattr(c, name) for c in chains]))
         return out
-
-    def _walk(self, q: np.ndarray):
-        """Down the chain: every joint's axis and origin (..., n, 3) in the torso frame, and the last frame
-        (R (..., 3, 3), p (..., 3))."""
-        q = np.asarray(q, dtype=float)
-        rot = _I3 + np.sin(q)[..., None, None] * self._K + (1.0 - np.cos(q))[..., None, None] * self._K2
-        batch = q.shape[:-1]
-        R = np.broadcast_to(_I3, batch + (3, 3))
-        p = self._Pt[..., 0, :]
-        frames, origins = np.empty(batch + (self.n, 3, 3)), np.empty(batch + (self.n, 3))
-        for i in range(self.n):
-            frames[..., i, :, :] = R  # frame before joint i: its axis is R h_i
-            origins[..., i, :] = p
-            R = R @ rot[..., i, :, :]
-            p = p + (R @ self._Pt[..., i + 1, :, None])[..., 0]
-        return (frames @ self._Ht[..., None])[..., 0], origins, R, p
-
-    def tool_point(self, R: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """The tool point (..., 3) from the last frame of a walk."""
-        return p + (R @ self.p_tool[..., None])[..., 0]
-
-    def fk_jacobian(self, q: np.ndarray):
-        axes, origins, R, p = self._walk(q)
-        p_tool = self.tool_point(R, p)
-        R_tool = R @ self.R_tool
-        J = np.empty(p.shape[:-1] + (6, self.n))
-        J[..., :3, :] = np.swapaxes(axes, -1, -2)
-        J[..., 3:, :] = np.swapaxes(cross(axes, p_tool[..., None, :] - origins), -1, -2)
-        return R_tool, p_tool, J
-
-    def points_jacobians(self, q: np.ndarray, joints) -> tuple[np.ndarray, np.ndarray]:
-        """The origins of the given joints (indices) and the tool point, (..., k + 1, 3) in the torso frame,
-        with their linear Jacobians (..., k + 1, 3, n): the arm's skeleton, for clearance constraints."""
-        axes, origins, R, p = self._walk(q)
-        return self._points(axes, origins, R, p, joints)
-
-    def _points(self, axes, origins, R, p, joints):
-        tip = self.tool_point(R, p)
-        points = np.concatenate([origins[..., list(joints), :], tip[..., None, :]], axis=-2)
-        idx = np.array(list(joints) + [self.n])
-        # column j of point k: axis_j x (x_k - o_j), for the joints before the point only
-        J = cross(axes[..., None, :, :], points[..., :, None, :] - origins[..., None, :, :])  # (..., k, n, 3)
-        J *= (np.arange(self.n)[None, :] < idx[:, None])[:, :, None]
-        return points, np.swapaxes(J, -1, -2)
 
 
 class BowKinematics:
     """Both gripper tips of the BOW in ``odom`` and their Jacobians with respect to u = [u_L (7), u_R (7),
     v, omega] (16): the arm columns from the URDF chains, the base columns from the unicycle model (eq. 2).
     """
-
-    N_U = 16
 
     def __init__(self, urdf_file: str | None = None):
         f = str(urdf_file or urdf_path())
@@ -192,7 +134,7 @@ class BowKinematics:
         self.T_base_torso = homogeneous(T.R, T.p)
         a = self.arms
         self._consts = tuple(np.ascontiguousarray(x, dtype=float) for x in (
-            a._Ht, a._K, a._K2, a._Pt, a.R_tool, a.p_tool, self.T_base_torso[:3, :3], self.T_base_torso[:3, 3]))
+            a.Ht, a.K, a.K2, a.Pt, a.R_tool, a.p_tool, self.T_base_torso[:3, :3], self.T_base_torso[:3, 3]))
         self._skeleton = np.array(SKELETON_JOINTS, dtype=np.int64)
         self.kernel_load_s = compiled.warm_up()  # seconds this process waited for the compiled kernels (once)
         # (q and base as bytes, the kernel's output): grippers and skeletons of one tick share one call (and its

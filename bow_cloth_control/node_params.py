@@ -8,7 +8,7 @@ range, of the wrong type, or to parameters that cannot change while running, wit
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, make_dataclass
 from typing import Any, Sequence
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -125,6 +125,5 @@ def guard_updates(node, schema: Sequence[Param], on_change=None) -> None:
 
 def params_dataclass(name: str, schema: Sequence[Param], namespace: dict | None = None) -> type:
     """A frozen dataclass with one field per parameter of ``schema`` (the names are written once)."""
-    from dataclasses import make_dataclass
 
     return make_dataclass(name, [(p.name, type(p.default)) for p in schema], frozen=True, namespace=namespace)

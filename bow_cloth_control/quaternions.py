@@ -1,4 +1,4 @@
-"""Unit quaternions, scalar-first (w, x, y, z) as in the paper and general-robotics-toolbox (pure).
+"""Unit quaternions, scalar-first (w, x, y, z) as in the paper and general-robotics-toolbox.
 
 Small and fast: the control loop calls these every tick; the tests check them against ``rox``.
 """
@@ -7,6 +7,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from bow_cloth_control import compiled
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -44,21 +46,6 @@ def quat_angle(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def R2q(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method, as ``rox.R2q``)."""
-    R = np.asarray(R, dtype=float).tolist()
-    m00, m11, m22 = R[0][0], R[1][1], R[2][2]
-    tr = m00 + m11 + m22
-    if tr > 0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = [0.25 * s, (R[2][1] - R[1][2]) / s, (R[0][2] - R[2][0]) / s, (R[1][0] - R[0][1]) / s]
-    elif m00 > m11 and m00 > m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
-        q = [(R[2][1] - R[1][2]) / s, 0.25 * s, (R[0][1] + R[1][0]) / s, (R[0][2] + R[2][0]) / s]
-    elif m11 > m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
-        q = [(R[0][2] - R[2][0]) / s, (R[0][1] + R[1][0]) / s, 0.25 * s, (R[1][2] + R[2][1]) / s]
-    else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
-        q = [(R[1][0] - R[0][1]) / s, (R[0][2] + R[2][0]) / s, (R[1][2] + R[2][1]) / s, 0.25 * s]
-    q = np.array(q)
-    return q if q[0] >= 0 else -q
+    """Unit quaternion (w, x, y, z) of a rotation matrix (3, 3), scalar part >= 0 (Shepperd's method, as
+    ``rox.R2q``): the compiled kernel the control tick uses, so there is one implementation."""
+    return compiled.R2q(np.ascontiguousarray(R, dtype=float))

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from geometry_msgs.msg import TwistStamped
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
@@ -56,8 +57,6 @@ class RobotStateInput:
 
 
 def zero_twist_stamped(stamp, frame_id: str):
-    from geometry_msgs.msg import TwistStamped
-
     msg = TwistStamped()
     msg.header.stamp, msg.header.frame_id = stamp, frame_id
     return msg

@@ -12,10 +12,13 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Pose
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import CameraInfo, Image, JointState
+from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2, PointField
 
 from bow_cloth_control.interface import Qos, Topic
+from bow_cloth_control.task_frame import TaskFrame, TaskFrameError, task_frame
 
 
 class RejectedInput(ValueError):
@@ -218,7 +221,6 @@ def base_velocity_from_twist(twist) -> tuple[float, float]:
 def point_cloud_msg(points: np.ndarray, stamp: TimeMsg, frame_id: str, extra: dict | None = None):
     """``PointCloud2`` of points (n, 3) [m] with float32 fields x, y, z and one float32 field per ``extra``
     entry (name -> (n,) values); dense, little-endian, unordered (height 1)."""
-    from sensor_msgs.msg import PointCloud2, PointField
 
     columns = [np.asarray(points, dtype=np.float32).reshape(-1, 3)]
     names = ["x", "y", "z"]
@@ -241,7 +243,6 @@ def point_cloud_msg(points: np.ndarray, stamp: TimeMsg, frame_id: str, extra: di
 
 def point_cloud_from_msg(msg) -> dict:
     """Field name -> (n,) float32 array of a dense float32 ``PointCloud2``."""
-    from sensor_msgs.msg import PointField
 
     if any(f.datatype != PointField.FLOAT32 or f.count != 1 for f in msg.fields):
         raise RejectedInput("only float32 point fields are supported")
@@ -254,7 +255,6 @@ def point_cloud_from_msg(msg) -> dict:
 
 def pose_msg(position: np.ndarray, quat_xyzw=(0.0, 0.0, 0.0, 1.0)):
     """``geometry_msgs/Pose`` of a position (3,) [m] and an (x, y, z, w) quaternion."""
-    from geometry_msgs.msg import Pose
 
     pose = Pose()
     pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position)
@@ -275,6 +275,26 @@ def position_from_msg(pose) -> np.ndarray:
 
 
 # --- node helpers ---------------------------------------------------------------------------------
+def desired_frame_from_msgs(frame_msg, hands_msg) -> TaskFrame:
+    """psi_R^d from the PoseStamped + PoseArray pair (the lookup's output, the task controller's input); raises
+    RejectedInput on NaN, a non-unit quaternion, or a frame that is not the mid-point of its hands."""
+    if len(hands_msg.poses) != 2:
+        raise RejectedInput(f"desired_hands must hold 2 poses, got {len(hands_msg.poses)}")
+    left, right = (position_from_msg(p) for p in hands_msg.poses)
+    o = frame_msg.pose.orientation
+    q = np.array([o.w, o.x, o.y, o.z])
+    p = position_from_msg(frame_msg.pose)
+    if not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-3:
+        raise RejectedInput("desired orientation is not a unit quaternion")
+    try:
+        implied = task_frame(left, right)
+    except TaskFrameError as err:
+        raise RejectedInput(f"desired hands: {err}") from None
+    if np.linalg.norm(implied.p - p) > 1e-3:
+        raise RejectedInput("desired frame position is not the mid-point of the desired hands")
+    return TaskFrame(p, q / np.linalg.norm(q), implied.w)
+
+
 class StampPair:
     """Pairs two message streams by header stamp (e.g. a frame and its hands): ``on_pair(a, b)`` is called
     once both messages of one stamp have arrived; an unmatched message is replaced by the next one."""
@@ -293,7 +313,6 @@ class StampPair:
 
 def status_msg(name: str, hardware_id: str, level, message: str, values: dict, stamp):
     """A one-status ``DiagnosticArray``."""
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
     status = DiagnosticStatus(name=name, hardware_id=hardware_id, level=level, message=message)
     status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bow_cloth_control import compiled
-from bow_cloth_control.quaternions import R2q, quat_angle, quat_conj, quat_error_term, quat_multiply
+from bow_cloth_control.quaternions import R2q, quat_conj, quat_multiply
 from bow_cloth_control.task_frame import MIN_HORIZONTAL, TaskFrame, task_frame
 
 
@@ -54,15 +54,6 @@ class TaskCommand:
     position_error: float  # [m]
     orientation_error: float  # [rad]
     width_error: float  # [m]
-
-
-def task_velocity(current: TaskFrame, desired: TaskFrame, gains: TaskGains,
-                  feed_forward: np.ndarray | None = None) -> np.ndarray:
-    """Eq. 5: (7,) [omega (3), v (3), w_dot], plus the desired frame's velocity (7,) if given."""
-    e = quat_multiply(current.quat_wxyz, quat_conj(desired.quat_wxyz))
-    u = -np.concatenate([gains.orientation * quat_error_term(e), gains.position * (current.p - desired.p),
-                         [gains.width * (current.w - desired.w)]])
-    return u if feed_forward is None else u + feed_forward
 
 
 def rotation_vector(q: np.ndarray) -> np.ndarray:
@@ -138,18 +129,6 @@ class TargetPredictor:
         return TaskFrame(newest.p + v[3:6] * dt, q / np.linalg.norm(q), newest.w + v[6] * dt), v
 
 
-def gripper_velocities(frame: TaskFrame, psi_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 6: (v_Rl^d, v_Rr^d) (3,) each from the task velocity (7,)."""
-    y0, y1, y2 = frame.R[:, 1].tolist()
-    o0, o1, o2, _, _, _, w_dot = np.asarray(psi_dot, dtype=float).tolist()
-    k = 0.5 * frame.w
-    # (w / 2) y x omega: the hands' velocities from the frame's turn; (w_dot / 2) y: from its stretch
-    d = np.array([k * (y1 * o2 - y2 * o1) - 0.5 * w_dot * y0, k * (y2 * o0 - y0 * o2) - 0.5 * w_dot * y1,
-                  k * (y0 * o1 - y1 * o0) - 0.5 * w_dot * y2])
-    v = psi_dot[3:6]
-    return v - d, v + d
-
-
 class TaskController:
     """Eqs. 5-7 with the orientation offsets of the grippers captured by :meth:`capture`."""
 
@@ -185,25 +164,6 @@ class TaskController:
             task_frame(p_left, p_right)  # raises TaskFrameError saying why
         return TaskCommand(out[0:3], out[3:6], out[6:9], out[9:12], out[12:19], float(out[19]), float(out[20]),
                            float(out[21]))
-
-    def command_reference(self, R_left, p_left, R_right, p_right, desired: TaskFrame,
-                          feed_forward: np.ndarray | None = None) -> TaskCommand:
-        """:meth:`command` composed of the readable functions of this module (the tests' reference for the
-        compiled one the nodes run)."""
-        if not self.ready:
-            raise RuntimeError("capture() the gripper orientation offsets first")
-        current = task_frame(p_left, p_right)
-        psi_dot = task_velocity(current, desired, self.gains, feed_forward)
-        omega_ff = np.zeros(3) if feed_forward is None else feed_forward[:3]
-        v_left, v_right = gripper_velocities(current, psi_dot)
-        q_d_inv = quat_conj(desired.quat_wxyz)
-        omegas = []
-        for R, q_off in ((R_left, self.q_t_left), (R_right, self.q_t_right)):
-            e = quat_multiply(quat_multiply(R2q(R), quat_conj(q_off)), q_d_inv)
-            omegas.append(omega_ff - self.gains.keep_orientation * quat_error_term(e))
-        angle = quat_angle(current.quat_wxyz, desired.quat_wxyz)
-        return TaskCommand(v_left, v_right, omegas[0], omegas[1], psi_dot,
-                           float(np.linalg.norm(current.p - desired.p)), angle, float(current.w - desired.w))
 
 
 _NO_FEED_FORWARD = np.zeros(7)

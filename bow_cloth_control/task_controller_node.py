@@ -21,15 +21,13 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
-from bow_cloth_control import compiled
+from bow_cloth_control import compiled, ros_io
 from bow_cloth_control import interface as bow
-from bow_cloth_control import ros_io
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
 from bow_cloth_control.robot_state import RobotStateInput, zero_twist_stamped
 from bow_cloth_control.task_controller import TargetPredictor, TaskController, TaskGains
-from bow_cloth_control.task_frame import TaskFrame, TaskFrameError, task_frame
 
 SCHEMA = (
     Param("control_rate", 100.0, "rate of the control loop (sim time)", "Hz", 1.0, 1000.0),
@@ -61,25 +59,6 @@ SCHEMA = (
 TaskControllerParams = params_dataclass("TaskControllerParams", SCHEMA)
 
 
-def desired_frame_from_msgs(frame_msg, hands_msg) -> TaskFrame:
-    """psi_R^d from the PoseStamped + PoseArray pair; raises RejectedInput on NaN or inconsistency."""
-    if len(hands_msg.poses) != 2:
-        raise ros_io.RejectedInput(f"desired_hands must hold 2 poses, got {len(hands_msg.poses)}")
-    left, right = (ros_io.position_from_msg(p) for p in hands_msg.poses)
-    o = frame_msg.pose.orientation
-    q = np.array([o.w, o.x, o.y, o.z])
-    p = ros_io.position_from_msg(frame_msg.pose)
-    if not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-3:
-        raise ros_io.RejectedInput("desired orientation is not a unit quaternion")
-    try:
-        implied = task_frame(left, right)
-    except TaskFrameError as err:
-        raise ros_io.RejectedInput(f"desired hands: {err}") from None
-    if np.linalg.norm(implied.p - p) > 1e-3:
-        raise ros_io.RejectedInput("desired frame position is not the mid-point of the desired hands")
-    return TaskFrame(p, q / np.linalg.norm(q), implied.w)
-
-
 def clamp_norm(v: np.ndarray, limit: float) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v if n <= limit else v * (limit / n)
@@ -104,10 +83,12 @@ class TaskControllerNode(Node):
         self.gave_up = ""  # the reason while latched in "stopped"
         self.t_rejected = -math.inf  # sim time of the last rejected desired frame
         self._tick_time = 0.0
-        sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
+        def sub(t, cb):
+            return self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
         sub(bow.DESIRED_TASK_FRAME, lambda m: self._pair.put(0, m))
         sub(bow.DESIRED_HANDS, lambda m: self._pair.put(1, m))
-        pub = lambda t: self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+        def pub(t):
+            return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
         self.pub_left, self.pub_right = pub(bow.LEFT_GRIPPER_TWIST), pub(bow.RIGHT_GRIPPER_TWIST)
         self.pub_diag = pub(bow.DIAGNOSTICS)
         self.create_timer(1.0 / p.control_rate, self._tick)
@@ -126,7 +107,7 @@ class TaskControllerNode(Node):
 
     def _on_desired(self, f, h) -> None:
         try:
-            self.desired = desired_frame_from_msgs(f, h)
+            self.desired = ros_io.desired_frame_from_msgs(f, h)
         except ros_io.RejectedInput as err:
             self.desired = None  # never act on an older target once a bad one came
             self.predictor.reset()

@@ -25,8 +25,9 @@ Inequalities (eq. 11), each row  l <= C u <= u:
   (z_torso >= z_chair); the grippers stay d_grippers apart: dh/du u >= -gamma_c h;
 - line of sight (beyond the paper, in eq. 11's form): each arm's upper arm and forearm (segments s1-e1,
   e1-w1; the wrist and gripper hold the sheet's corner, which the person holds too) stay
-  ``sight_clearance`` away from the head camera's sight line to each of the person's hands, h = d(arm, camera->hand) - d_sight, so that the arms never hide the gloves the robot
-  follows. Four rows (arm x hand), the nearest segment each; zero rows when no hands are known.
+  ``sight_clearance`` away from the head camera's sight line to each of the person's hands,
+  h = d(arm, camera->hand) - d_sight, so that the arms never hide the gloves the robot follows.
+  Four rows (arm x hand), the nearest segment each; zero rows when no hands are known.
 """
 from __future__ import annotations
 
@@ -38,9 +39,9 @@ import numpy as np
 import proxsuite
 
 from bow_cloth_control import compiled
+from bow_cloth_control.interface import N_U
 from bow_cloth_control.task_controller import TaskCommand
 
-N_U = 16
 UNBOUNDED = 1e20  # proxsuite's "no bound" (it takes no inf)
 
 

@@ -5,9 +5,10 @@ Subscribes to ``/task_controller/{left,right}_gripper_twist`` (paired by stamp),
 ``sight_clearance``); at ``control_rate`` (sim time) solves the QP and publishes
 ``/arm_velocity_controller/commands`` (14 values, ARM_JOINTS order), ``/cmd_vel`` (TwistStamped, or Twist
 with ``cmd_vel_stamped:=false``), within the URDF's velocity limits, and, while it tracks, the head pan
-towards the hands on ``/head_position_controller/commands`` (``head_tracking``). Stale or rejected input, or a QP that cannot be solved even relaxed,
-gives a zero command in the same period, said in ``/diagnostics`` and counted. All-zero gripper twists
-(the task controller holding) give an exactly zero command, without the null-space posture motion.
+towards the hands on ``/head_position_controller/commands`` (``head_tracking``). Stale or rejected input,
+or a QP that cannot be solved even relaxed, gives a zero command in the same period, said in ``/diagnostics``
+and counted. All-zero gripper twists (the task controller holding) give an exactly zero command, without the
+null-space posture motion.
 
     ros2 run bow_cloth_control wholebody_qp --ros-args --params-file config/wholebody_qp.yaml
 """
@@ -23,9 +24,8 @@ from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from bow_cloth_control import compiled
+from bow_cloth_control import compiled, ros_io
 from bow_cloth_control import interface as bow
-from bow_cloth_control import ros_io
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
@@ -88,7 +88,8 @@ class WholeBodyQpNode(Node):
         self.mode, self.reason, self.qp_status = "waiting", "", "none"
         self.solve_us = self.tick_us = 0.0
         self.margin = math.nan
-        sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
+        def sub(t, cb):
+            return self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
         sub(bow.LEFT_GRIPPER_TWIST, lambda m: self._pair.put(0, m))
         sub(bow.RIGHT_GRIPPER_TWIST, lambda m: self._pair.put(1, m))
         self.hands, self.t_hands = None, -math.inf

@@ -1,4 +1,5 @@
 """bow_cloth_perception: hand extraction from the head RGB-D camera and the human task frame (eq. 1).
 
-Registered as an ament package; its node arrives with the hand-extraction issue.
+Glove detection and 3-D centres (:mod:`~bow_cloth_perception.hands`), the per-hand filter
+(:mod:`~bow_cloth_perception.tracking`) and the node (:mod:`~bow_cloth_perception.hand_extraction_node`).
 """

@@ -77,7 +77,8 @@ class HandExtractionParams:
     diagnostics_period: float
 
     def detector(self) -> DetectorParams:
-        i = lambda v: tuple(int(round(x)) for x in v)
+        def i(v):
+            return tuple(int(round(x)) for x in v)
         return DetectorParams(GloveColour("left", i(self.left_hsv_low), i(self.left_hsv_high)),
                               GloveColour("right", i(self.right_hsv_low), i(self.right_hsv_high)),
                               self.glove_radius, self.min_pixels, depth_min=self.depth_min, depth_max=self.depth_max)
@@ -155,13 +156,15 @@ class HandExtraction(Node):
         self._latency = deque(maxlen=100)  # wall time from image arrival to publication [s]
         self._process = deque(maxlen=100)
 
-        sub = lambda topic, cb: self.create_subscription(ros_io.msg_class(topic), topic.name, cb, ros_io.qos(topic))
+        def sub(topic, cb):
+            return self.create_subscription(ros_io.msg_class(topic), topic.name, cb, ros_io.qos(topic))
         sub(bow.COLOR_IMAGE, lambda m: self._on_image(self._colour, m, COLOUR_ENCODINGS))
         sub(bow.DEPTH_IMAGE, lambda m: self._on_image(self._depth, m, DEPTH_ENCODINGS))
         sub(bow.COLOR_INFO, self._on_info)
         sub(bow.ODOM, self._on_odom)
         sub(bow.JOINT_STATES, self._on_joints)
-        pub = lambda topic: self.create_publisher(ros_io.msg_class(topic), topic.name, ros_io.qos(topic))
+        def pub(topic):
+            return self.create_publisher(ros_io.msg_class(topic), topic.name, ros_io.qos(topic))
         self.pub_hands = pub(bow.HUMAN_HANDS)
         self.pub_frame = pub(bow.HUMAN_TASK_FRAME)
         self.pub_diag = pub(bow.DIAGNOSTICS)
@@ -288,7 +291,8 @@ class HandExtraction(Node):
             level, message = DiagnosticStatus.WARN, f"hand lost: {', '.join(lost)} ({self.last_reason})"
         else:
             level, message = DiagnosticStatus.OK, "tracking both hands"
-        ms = lambda xs: f"{np.median(xs) * 1e3:.2f}" if xs else "nan"
+        def ms(xs):
+            return f"{np.median(xs) * 1e3:.2f}" if xs else "nan"
         values = dict(c, detection_rate_left=f"{c['detected_left'] / frames:.3f}",
                       detection_rate_right=f"{c['detected_right'] / frames:.3f}",
                       latency_ms_median=ms(self._latency), processing_ms_median=ms(self._process),

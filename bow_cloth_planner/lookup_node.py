@@ -22,7 +22,6 @@ from bow_cloth_control import ros_io
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates, params_dataclass
 from bow_cloth_control.resources import config_dir
-from bow_cloth_control.task_controller_node import desired_frame_from_msgs
 from bow_cloth_planner.table import PoseTable, desired_robot_frame
 
 SCHEMA = (
@@ -62,10 +61,12 @@ class PoseLookup(Node):
         self.counts = {"published": 0, "clamped": 0, "rejected": 0, "held": 0}
         self.t_rejected = -math.inf
         self.reason, self.last_clamped = "", False
-        sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
+        def sub(t, cb):
+            return self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
         sub(bow.HUMAN_TASK_FRAME, lambda m: self._pair.put(0, m))
         sub(bow.HUMAN_HANDS, lambda m: self._pair.put(1, m))
-        pub = lambda t: self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+        def pub(t):
+            return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
         self.pub_frame, self.pub_hands, self.pub_diag = pub(bow.DESIRED_TASK_FRAME), pub(bow.DESIRED_HANDS), \
             pub(bow.DIAGNOSTICS)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
@@ -83,7 +84,7 @@ class PoseLookup(Node):
         if t <= self.t_last:
             return self._reject(f"human frame stamped {t:.3f} s is not newer than the last ({self.t_last:.3f} s)")
         try:
-            human = desired_frame_from_msgs(f, h)
+            human = ros_io.desired_frame_from_msgs(f, h)
             desired, clamped = desired_robot_frame(human, self.table)
         except (ros_io.RejectedInput, ValueError) as err:
             self.t_rejected = self.get_clock().now().nanoseconds * 1e-9
@@ -112,13 +113,6 @@ class PoseLookup(Node):
 def main(args=None) -> int:
     """``ros2 run bow_cloth_planner pose_lookup`` / ``bow-pose-lookup``."""
     return run(PoseLookup, "pose_lookup", args)
-
-
-def build_lookup_main() -> int:
-    """``ros2 run bow_cloth_planner build_lookup`` / ``bow-build-lookup``: ``bow-cloth build-lookup``."""
-    from bow_sim_bridge.cli import main as cli
-
-    return cli(["build-lookup", *sys.argv[1:]])
 
 
 if __name__ == "__main__":

@@ -27,9 +27,12 @@ result, since COBYLA's linear models stall on the flat, noisy parts of V.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
 from scipy.optimize import minimize
 
 from bow_sim_bridge.cloth import BulletCloth, ClothMesh, ClothSpec, strain
@@ -124,11 +127,9 @@ class SheetEvaluator:
     """V(p) at equilibrium for carrier poses, in a Bullet soft body of its own (warm-started, cached)."""
 
     def __init__(self, spec: ClothSpec = ClothSpec(), settings: PlannerSettings = PlannerSettings()):
-        from bow_sim_bridge.world import new_client
-
         self.mesh = ClothMesh.build(spec)
         self.settings = settings
-        self.client = new_client()
+        self.client = BulletClient(connection_mode=pybullet.DIRECT)  # the sheet alone, in a server of its own
         self.client.setGravity(0.0, 0.0, -9.81)
         self.client.setTimeStep(settings.dt)
         span = spec.span
@@ -196,21 +197,22 @@ class CellResult:
 
 def optimise_cell(w_h: float, alpha: float, evaluator: SheetEvaluator, start: RobotPose | None = None) -> CellResult:
     """The optimum of eq. 4 for one human configuration (w_H [m], alpha [rad])."""
-    import time
 
     s = evaluator.settings
     span = evaluator.mesh.spec.span
     start = start or RobotPose(span - 0.02, 0.0, w_h, -alpha)
     symmetric = abs(alpha) < 1e-12
     x0 = np.array([start.d_x, start.d_z, start.w] + ([] if symmetric else [start.beta]))
-    pose = lambda x: RobotPose(x[0], x[1], x[2], 0.0 if symmetric else x[3])
+    def pose(x):
+        return RobotPose(x[0], x[1], x[2], 0.0 if symmetric else x[3])
     t0, n0 = time.perf_counter(), evaluator.evaluations
     cons = [{"type": "ineq", "fun": (lambda x, k=k: constraints(w_h, alpha, pose(x), s)[k])}
             for k in constraints(w_h, alpha, start, s)]
     res = minimize(lambda x: 1e3 * evaluator.evaluate(w_h, alpha, pose(x)), x0, method="COBYLA", constraints=cons,
                    options={"maxiter": s.max_evaluations, "rhobeg": s.rhobeg, "tol": 1e-4})
     x = np.array(res.x)
-    feasible = lambda z: min(constraints(w_h, alpha, pose(z), s).values()) >= 0.0
+    def feasible(z):
+        return min(constraints(w_h, alpha, pose(z), s).values()) >= 0.0
     if not feasible(x):
         x = x0
     v, step, used = evaluator.evaluate(w_h, alpha, pose(x)), s.polish_step, 0

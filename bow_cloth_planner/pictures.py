@@ -4,26 +4,19 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.colors import LogNorm
 
 from bow_cloth_planner.optimal_pose import SheetEvaluator, human_hands
 from bow_cloth_planner.table import PoseTable
 from bow_sim_bridge.cloth import strain
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+matplotlib.use("Agg")  # figures go to files; never a window
 
 
 def plot_grid(table: PoseTable, out: Path) -> Path:
-    plt = _plt()
-    from matplotlib.colors import LogNorm
-
     fig, ax = plt.subplots(figsize=(7, 4.5))
     im = ax.pcolormesh(np.degrees(table.alpha), table.w, table.V * 1e6, shading="nearest", cmap="viridis",
                        norm=LogNorm())  # hands wider than the sheet's edge stretch it: orders of magnitude more
@@ -37,9 +30,9 @@ def plot_grid(table: PoseTable, out: Path) -> Path:
     return out
 
 
-def plot_cell(table: PoseTable, w_h: float, alpha_deg: float, out: Path, evaluator: SheetEvaluator | None = None) -> Path:
+def plot_cell(table: PoseTable, w_h: float, alpha_deg: float, out: Path,
+              evaluator: SheetEvaluator | None = None) -> Path:
     """The optimal sheet for one configuration, nodes coloured by cost; grippers red, hands blue."""
-    plt = _plt()
     alpha = math.radians(alpha_deg)
     pose, clamped = table.lookup(w_h, alpha)
     ev = evaluator or SheetEvaluator()

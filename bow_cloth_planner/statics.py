@@ -7,9 +7,9 @@ like springs of one effective stiffness. We model the sheet as those springs,
 
 with the grasp patches fixed, and minimise E over the free nodes by Newton's method with a sparse
 Hessian (each link's block projected to positive semi-definite, so compressed links cannot make the
-step uphill) and a backtracking line search, warm-started from the previous solution. ``k`` is calibrated so that the static sag of the sheet held
-flat at its four corners equals the soft body's (:func:`calibrate_stiffness`: k = 1574 N/m for the
-soft body's 3.5 cm at 1/240 s).
+step uphill) and a backtracking line search, warm-started from the previous solution. ``k`` is calibrated so
+that the static sag of the sheet held flat at its four corners equals the soft body's
+(:func:`calibrate_stiffness`: k = 1574 N/m for the soft body's 3.5 cm at 1/240 s).
 
 Not used by the table: measured against the soft body, the spring model's V falls monotonically as the
 sheet slackens (its optimum is always on a constraint), while the soft body's V has an interior minimum

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing as mp
 import os
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict
 from pathlib import Path
 
@@ -18,7 +20,7 @@ import numpy as np
 
 from bow_cloth_control.quaternions import R2q
 from bow_cloth_control.task_frame import TaskFrame
-from bow_cloth_planner.optimal_pose import PlannerSettings, RobotPose
+from bow_cloth_planner.optimal_pose import PlannerSettings, RobotPose, SheetEvaluator, optimise_cell
 from bow_sim_bridge.cloth import ClothSpec
 
 W_GRID = tuple(round(0.20 + 0.05 * k, 2) for k in range(8))  # [m] 0.20 ... 0.55
@@ -28,7 +30,6 @@ FORMAT = "bow-cloth pose lookup v1"
 
 def _row(w_h: float, alphas_deg, settings_dict: dict, spec_dict: dict) -> list[dict]:
     """Optimise one row of cells (fixed w_H, alpha ascending), warm-starting each from the last."""
-    from bow_cloth_planner.optimal_pose import SheetEvaluator, optimise_cell
 
     evaluator = SheetEvaluator(ClothSpec(**spec_dict), PlannerSettings(**settings_dict))
     out, start = [], None
@@ -42,8 +43,6 @@ def _row(w_h: float, alphas_deg, settings_dict: dict, spec_dict: dict) -> list[d
 def build(out_path: str, spec: ClothSpec = ClothSpec(), settings: PlannerSettings = PlannerSettings(),
           jobs: int = 2, w_grid=W_GRID, alpha_grid_deg=ALPHA_GRID_DEG, log=print) -> dict:
     """Build (or resume) the table; rows in parallel over ``jobs`` processes. Returns the table."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     out = Path(out_path)
     partial = out.with_suffix(out.suffix + ".partial.jsonl")

@@ -2,5 +2,7 @@
 
 Core modules (no rclpy): :mod:`~bow_sim_bridge.unicycle` (eq. 2), :mod:`~bow_sim_bridge.camera`
 (pinhole intrinsics and pybullet's matrices), :mod:`~bow_sim_bridge.world` (robot, joint integration,
-rendering). Node: :mod:`~bow_sim_bridge.fake_bow_node`. Front door: :mod:`~bow_sim_bridge.cli`.
+rendering), :mod:`~bow_sim_bridge.cloth` (the sheet and V of eq. 3), :mod:`~bow_sim_bridge.person` (the
+simulated person and the paper's paths), :mod:`~bow_sim_bridge.scene` (robot, sheet and person together).
+Nodes: :mod:`~bow_sim_bridge.fake_bow_node`, :mod:`~bow_sim_bridge.ground_truth_hands`.
 """

@@ -3,7 +3,7 @@
 Pure module (numpy + pybullet, no rclpy), used by the fake BOW and by the offline planner.
 
 Mesh (fig. 1). Nodes on a regular grid over ``width`` x ``length`` [m]; each node is linked to its
-whole 2-neighbourhood as the issue and pybullet count it: the 8 surrounding nodes (structural links
+whole 2-neighbourhood as pybullet counts it: the 8 surrounding nodes (structural links
 along the grid, shear links along both diagonals). In Bullet each grid quad is written as four
 overlapping triangles, one pair per diagonal, so the soft body's links are exactly these links.
 
@@ -27,6 +27,7 @@ import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
+import pybullet
 
 CORNERS = ("robot_left", "robot_right", "human_left", "human_right")
 
@@ -154,8 +155,6 @@ class BulletCloth:
     """
 
     def __init__(self, client, mesh: ClothMesh, T_world_sheet: np.ndarray):
-        import pybullet
-
         self.client = client
         self.mesh = mesh
         self._flags = pybullet.MESH_DATA_SIMULATION_MESH

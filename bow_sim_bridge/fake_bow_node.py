@@ -176,7 +176,8 @@ class FakeBow(Node):
         self._render_time = 0.0
         self._render_start = 0.0
 
-        pub = lambda topic: self.create_publisher(ros_io.msg_class(topic), topic.name, ros_io.qos(topic))
+        def pub(topic):
+            return self.create_publisher(ros_io.msg_class(topic), topic.name, ros_io.qos(topic))
         self.pub_clock = pub(bow.CLOCK)
         self.pub_joints = pub(bow.JOINT_STATES)
         self.pub_odom = pub(bow.ODOM)
@@ -216,7 +217,8 @@ class FakeBow(Node):
             f"fake BOW: {p.physics_rate:g} Hz physics, real-time factor {p.real_time_factor:g}, state at "
             f"{p.state_rate:g} Hz, camera {p.camera_width}x{p.camera_height} at {p.camera_rate:g} Hz"
             f"{' (own process)' if self.renderer else ''}, "
-            + (f"sheet at {p.cloth_rate:g} Hz, person path '{p.person_path or 'none'}', " if self.scene else "no sheet, ")
+            + (f"sheet at {p.cloth_rate:g} Hz, person path '{p.person_path or 'none'}', " if self.scene
+               else "no sheet, ")
             + f"URDF {self.urdf_file}")
         self.context.on_shutdown(self._stop.set)
         self._waiting_for = [n.strip().lstrip("/") for n in p.wait_for_nodes.split(",") if n.strip()]
@@ -448,7 +450,8 @@ class FakeBow(Node):
         msg.header.stamp, msg.header.frame_id = stamp, bow.FRAME_ODOM
         msg.vector.x, msg.vector.y, msg.vector.z = s.V, s.max_stretch, s.min_stretch
         self.pub_strain.publish(msg)  # ground truth: never frozen
-        person = PoseStamped(pose=ros_io.pose_msg([sc.person.x, sc.person.y, 0.0], ros_io.yaw_quat_xyzw(sc.person.theta)))
+        person = PoseStamped(pose=ros_io.pose_msg([sc.person.x, sc.person.y, 0.0],
+                                                  ros_io.yaw_quat_xyzw(sc.person.theta)))
         person.header.stamp, person.header.frame_id = stamp, bow.FRAME_ODOM
         self.pub_person.publish(person)
         hands = PoseArray(poses=[ros_io.pose_msg(h, ros_io.yaw_quat_xyzw(sc.person.theta)) for h in sc.hands])

@@ -33,7 +33,8 @@ class GroundTruthHands(Node):
         guard_updates(self, SCHEMA)
         self.t_next = -math.inf
         self.counts = {"published": 0, "rejected": 0}
-        pub = lambda t: self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+        def pub(t):
+            return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
         self.pub_hands, self.pub_frame = pub(bow.HUMAN_HANDS), pub(bow.HUMAN_TASK_FRAME)
         self.create_subscription(PoseArray, bow.GT_HANDS.name, self._on_hands, ros_io.qos(bow.GT_HANDS))
 

@@ -22,7 +22,6 @@ The paper does not say which way the corner turn goes; ours turns to the person'
 from __future__ import annotations
 
 import bisect
-
 import math
 from dataclasses import dataclass
 from functools import cached_property

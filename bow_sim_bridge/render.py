@@ -17,7 +17,9 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from bow_sim_bridge.camera import PinholeCamera
+from bow_sim_bridge.scene import CoTransportScene
 from bow_sim_bridge.unicycle import Pose2D
+from bow_sim_bridge.world import BowWorld, new_client
 
 
 @dataclass(frozen=True)
@@ -59,9 +61,6 @@ class RenderCopy:
     """A scene built from a :class:`SceneConfig` that renders snapshots (used in the child process)."""
 
     def __init__(self, config: SceneConfig):
-        from bow_sim_bridge.scene import CoTransportScene
-        from bow_sim_bridge.world import BowWorld, new_client
-
         self.camera = config.camera
         self.world = BowWorld(new_client(), config.urdf_path, 1.0, np.array(config.arm_q0), config.base,
                               config.head_pan)

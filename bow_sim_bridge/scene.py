@@ -3,8 +3,8 @@ walking a path, and the path's obstacles, all in one pybullet client.
 
 At start the sheet lies flat at its rest shape from the robot's gripper tips (its robot edge) towards
 the way the base faces; the person stands facing the robot with their gloves on the far corners, hands
-at the grippers' height and the held edge's length apart (so the sheet starts unstrained; the planner
-issue moves this to the optimal pose). The person waits ``start_delay`` seconds (the sheet settles),
+at the grippers' height and the held edge's length apart (so the sheet starts unstrained; the controllers
+then bring it to the optimal pose). The person waits ``start_delay`` seconds (the sheet settles),
 then walks the path. Every physics step the person and the four grasp patches are moved before Bullet
 steps the sheet.
 """
@@ -52,7 +52,8 @@ class PersonBody:
 
     def __init__(self, client, spec: SceneSpec):
         self.client = client
-        visual = lambda **kw: client.createVisualShape(**kw)
+        def visual(**kw):
+            return client.createVisualShape(**kw)
         self.torso = client.createMultiBody(0, -1, visual(shapeType=pybullet.GEOM_CYLINDER, radius=0.17,
                                                           length=1.0, rgbaColor=BODY_RGBA))
         self.head = client.createMultiBody(0, -1, visual(shapeType=pybullet.GEOM_SPHERE, radius=0.11,
@@ -132,7 +133,8 @@ class CoTransportScene:
 
     def _carriers(self) -> dict:
         w = self.world
-        T_hand = lambda p: yaw_transform(p, self.person.theta)
+        def T_hand(p):
+            return yaw_transform(p, self.person.theta)
         return {"robot_left": w.link_transform(LINK_LEFT_GRIPPER), "robot_right": w.link_transform(LINK_RIGHT_GRIPPER),
                 "human_left": T_hand(self.hands[0]), "human_right": T_hand(self.hands[1])}
 
@@ -150,12 +152,6 @@ class CoTransportScene:
         for corner, T in self._carriers().items():
             self.cloth.move(corner, T)
         self.cloth.before_step()
-
-    def person_twist(self, t: float) -> tuple[float, float, float]:
-        """(forward, lateral [m/s], turn [rad/s]) of the person at sim time ``t``."""
-        path = self.spec.path
-        tp = self.path_time(t)
-        return path.twist_at(tp)[:3] if path is not None and tp >= 0 else (0.0, 0.0, 0.0)
 
     def strain(self, positions: np.ndarray | None = None):
         return strain(self.mesh, self.cloth.positions() if positions is None else positions)

@@ -4,7 +4,7 @@ import threading
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from bow_sim_bridge.bringup_check import run_checks
+from bow_cloth_bringup.bringup_check import run_checks
 from bow_sim_bridge.fake_bow_node import FakeBow
 
 

@@ -4,6 +4,7 @@ test_kinematics), and the QP's self-collision rows against finite differences of
 guard (the joint-limit, line-of-sight and task rows are checked in test_controller and test_line_of_sight)."""
 import numpy as np
 
+from bow_cloth_control import reference
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.kinematics import SKELETON_JOINTS, BowKinematics, planar_transform
 from bow_cloth_control.task_controller import TaskCommand
@@ -24,14 +25,14 @@ def test_compiled_walk_equals_the_numpy_chain():
         skeletons = KIN.arm_skeletons(q, base)
         for k, (chain, (R, p, J)) in enumerate(zip((KIN.left, KIN.right), KIN.grippers(q, base))):
             qq = q[7 * k:7 * k + 7]
-            R_t, p_t, J_t = chain.fk_jacobian(qq)  # torso frame, [omega; v]
+            R_t, p_t, J_t = reference.fk_jacobian(chain, qq)  # torso frame, [omega; v]
             np.testing.assert_allclose(R, R0 @ R_t, atol=1e-12)
             np.testing.assert_allclose(p, R0 @ p_t + p0, atol=1e-12)
             np.testing.assert_allclose(J[:3, 7 * k:7 * k + 7], R0 @ J_t[:3], atol=1e-12)
             np.testing.assert_allclose(J[3:, 7 * k:7 * k + 7], R0 @ J_t[3:], atol=1e-12)
             other = slice(7, 14) if k == 0 else slice(0, 7)
             assert not J[:, other].any()  # one arm does not move the other's gripper
-            P, Jp = chain.points_jacobians(qq, SKELETON_JOINTS)
+            P, Jp = reference.points_jacobians(chain, qq, SKELETON_JOINTS)
             np.testing.assert_allclose(skeletons[k][0], P @ R0.T + p0, atol=1e-12)
             np.testing.assert_allclose(skeletons[k][1][:, :, 7 * k:7 * k + 7], R0 @ Jp, atol=1e-12)
 
@@ -73,8 +74,8 @@ def test_self_collision_rows_are_the_rates_of_their_distances():
 
 def test_compiled_task_law_equals_the_readable_one():
     """Eqs. 5-7 as the nodes run them (compiled) against the module's own functions composed in Python."""
-    import pytest
     import general_robotics_toolbox as rox
+    import pytest
 
     from bow_cloth_control.task_controller import TaskController, TaskGains
     from bow_cloth_control.task_frame import TaskFrame, TaskFrameError
@@ -90,7 +91,8 @@ def test_compiled_task_law_equals_the_readable_one():
         quat = rox.R2q(rox.rot(rng.normal(size=3) / 1.0, rng.uniform(-np.pi, np.pi)))
         desired = TaskFrame(rng.normal(size=3), quat, float(rng.uniform(0.2, 0.6)))
         ff = None if k % 2 else rng.normal(size=7)
-        new, ref = ctl.command(R_l, p_l, R_r, p_r, desired, ff), ctl.command_reference(R_l, p_l, R_r, p_r, desired, ff)
+        new = ctl.command(R_l, p_l, R_r, p_r, desired, ff)
+        ref = reference.task_command(ctl, R_l, p_l, R_r, p_r, desired, ff)
         for name in ("v_left", "v_right", "omega_left", "omega_right", "task_velocity"):
             np.testing.assert_allclose(getattr(new, name), getattr(ref, name), atol=1e-12, err_msg=name)
         for name in ("position_error", "orientation_error", "width_error"):

@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 import rclpy
 import yaml
+from conftest import make_context
 
 from bow_cloth_control.resources import config_dir
 from bow_cloth_control.task_controller_node import TaskControllerNode
@@ -13,9 +14,8 @@ from bow_cloth_control.wholebody_qp_node import WholeBodyQpNode
 from bow_cloth_perception.hand_extraction_node import HandExtraction
 from bow_cloth_planner.lookup_node import PoseLookup
 from bow_sim_bridge.fake_bow_node import FakeBow
-from conftest import make_context
 
-# node name in a YAML file -> the node class that reads it (later issues add theirs)
+# node name in a YAML file -> the node class that reads it
 NODES = {"fake_bow": FakeBow, "hand_extraction": HandExtraction, "task_controller": TaskControllerNode,
          "wholebody_qp": WholeBodyQpNode, "pose_lookup": PoseLookup}
 FILES = sorted(config_dir().glob("*.yaml"))

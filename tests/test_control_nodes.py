@@ -7,6 +7,7 @@ import math
 import general_robotics_toolbox as rox
 import numpy as np
 import pytest
+from conftest import spin_until
 from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -18,7 +19,6 @@ from bow_cloth_control.task_controller_node import TaskControllerNode
 from bow_cloth_control.task_frame import TaskFrame, task_frame
 from bow_cloth_control.wholebody_qp_node import WholeBodyQpNode
 from bow_sim_bridge.fake_bow_node import FakeBow
-from conftest import spin_until
 
 SIM = [Parameter("use_sim_time", value=True)]
 
@@ -28,7 +28,8 @@ class Target(Node):
 
     def __init__(self, context):
         super().__init__("target", context=context, parameter_overrides=SIM)
-        p = lambda t: self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+        def p(t):
+            return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
         self.pub_frame, self.pub_hands = p(bow.DESIRED_TASK_FRAME), p(bow.DESIRED_HANDS)
         self.arm, self.base, self.diag = [], [], []
         for t, store in ((bow.ARM_VELOCITY_COMMAND, self.arm), (bow.CMD_VEL, self.base), (bow.DIAGNOSTICS, self.diag)):

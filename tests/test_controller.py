@@ -7,7 +7,8 @@ import pytest
 
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.quaternions import R2q, q2R, quat_multiply
-from bow_cloth_control.task_controller import TaskGains, gripper_velocities, task_velocity
+from bow_cloth_control.reference import gripper_velocities, task_velocity
+from bow_cloth_control.task_controller import TaskGains
 from bow_cloth_control.task_frame import TaskFrame, task_frame
 from bow_cloth_control.wholebody_qp import QpProblem
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
@@ -147,12 +148,14 @@ def test_base_leads_straight_ahead_and_arms_engage_sideways():
     c, q = _controller()
     (_, p_l, _), (_, p_r, _) = c.kin.grippers(q, (0, 0, 0))
     f = task_frame(p_l, p_r)
-    ahead = lambda t: TaskFrame(f.p + [0.25 * t, 0.0, 0.0], f.quat_wxyz, f.w)
+    def ahead(t):
+        return TaskFrame(f.p + [0.25 * t, 0.0, 0.0], f.quat_wxyz, f.w)
     _, _, log = _rollout(c, q, Pose2D(), ahead, 6.0)
     u = log[-1][3]
     assert u[14] > 0.2 and np.max(np.abs(u[:14])) < 0.1  # the base moves the task; arms nearly still
     c, q = _controller()
-    sideways = lambda t: TaskFrame(f.p + [0.0, 0.15, 0.0], f.quat_wxyz, f.w)
+    def sideways(t):
+        return TaskFrame(f.p + [0.0, 0.15, 0.0], f.quat_wxyz, f.w)
     _, _, log = _rollout(c, q, Pose2D(), sideways, 3.0)
     arm_motion = max(np.max(np.abs(e[3][:14])) for e in log)
     assert arm_motion > 0.1 and log[-1][0] < 0.02  # the arms reach where the base cannot slide

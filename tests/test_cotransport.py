@@ -15,9 +15,12 @@ import domain_coordinator
 import numpy as np
 import pytest
 
-from bow_sim_bridge.cotransport import PACED_RTF, RunConfig, run
-from bow_sim_bridge.metrics import trace_from_recording
-from bow_sim_bridge.recording import RecordingError, check_recording
+from bow_cloth_bringup.cotransport import RunConfig, run
+from bow_cloth_bringup.metrics import trace_from_recording
+from bow_cloth_bringup.pacing import PACED_RTF
+from bow_cloth_bringup.recording import RecordingError, check_recording
+
+pytestmark = pytest.mark.slow
 
 # paced as the main job is, below what the graph sustains here: free-running, sim time is made by the physics
 # thread while the one-process executor waits for the GIL, and run-to-run differences measured the scheduler
@@ -132,7 +135,7 @@ def test_an_interrupted_run_still_writes_its_summary_and_a_complete_recording(tm
     """The main job as a user starts it; a signal mid-run ends it like any other ending."""
     with domain_coordinator.domain_id() as domain:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-        proc = subprocess.Popen([sys.executable, "-m", "bow_sim_bridge.cli", "run", "--perception", "ground_truth",
+        proc = subprocess.Popen([sys.executable, "-m", "bow_cloth_bringup.cli", "run", "--perception", "ground_truth",
                                  "--out", str(tmp_path)], env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True)
         lines = []
@@ -151,7 +154,7 @@ def test_an_interrupted_run_still_writes_its_summary_and_a_complete_recording(tm
 
 def test_the_result_line_of_a_run_whose_sim_never_started():
     """A run that never got sim time has no strain: its last line says so instead of failing to print."""
-    from bow_sim_bridge.cotransport import result_line
+    from bow_cloth_bringup.cotransport import result_line
 
     summary = {"completed": False, "reason": "sim time stopped advancing at 0.00 s", "sim_time_s": 0.0,
                "wall_time_s": 130.5, "real_time_factor": 0.0,

@@ -14,18 +14,20 @@ from pathlib import Path
 
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
+from conftest import spin_until
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
-from conftest import spin_until
+
+pytestmark = pytest.mark.slow
 
 PACKAGES = ("bow_cloth_perception", "bow_cloth_planner", "bow_cloth_control", "bow_sim_bridge")
-# package -> {node executable: node name} (later issues add theirs here)
+# package -> {node executable: node name}
 EXECUTABLES = {"bow_sim_bridge": {"fake_bow": "fake_bow", "ground_truth_hands": "ground_truth_hands"},
                "bow_cloth_perception": {"hand_extraction": "hand_extraction"},
                "bow_cloth_control": {"task_controller": "task_controller", "wholebody_qp": "wholebody_qp"},
@@ -174,7 +176,7 @@ def test_front_door_help(argv):
 def test_build_lookup_is_reachable_with_ros2_run():
     path = ros2run_executable("bow_cloth_planner", "build_lookup")
     proc = subprocess.run([str(path), "--help"], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 0 and "build-lookup" in proc.stdout
+    assert proc.returncode == 0 and "usage: build_lookup" in proc.stdout and "--max-evaluations" in proc.stdout
 
 
 def test_front_door_rejects_unknown_path(ros_domain):

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
@@ -19,7 +20,6 @@ from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_sim_bridge.fake_bow_node import FakeBow
 from bow_sim_bridge.unicycle import Pose2D, integrate
-from conftest import spin_until
 
 DT = 1.0 / 240.0
 
@@ -30,7 +30,8 @@ class Probe(Node):
     def __init__(self, context, cmd_vel_type=TwistStamped):
         super().__init__("probe", context=context)
         self.odom, self.joints, self.diag, self.images, self.infos = [], [], [], {}, {}
-        sub = lambda t, cb: self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
+        def sub(t, cb):
+            return self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
         sub(bow.ODOM, self.odom.append)
         sub(bow.JOINT_STATES, self.joints.append)
         sub(bow.DIAGNOSTICS, self.diag.append)

@@ -4,7 +4,10 @@ Everything judged is read back from the run's recording (the sim's joint states,
 import domain_coordinator
 import pytest
 
-from bow_sim_bridge.faults import FAULTS, run_suite
+from bow_cloth_bringup.fault_suite import run_suite
+from bow_cloth_bringup.faults import FAULTS
+
+pytestmark = pytest.mark.slow
 
 CI_FAULTS = ["joint_states_freeze", "state_delay", "nan_hands", "absurd_hands", "malformed_arm_command",
              "malformed_joint_states", "wrong_encoding", "flood_arm_command", "kill_wholebody_qp",
@@ -32,7 +35,7 @@ def test_fault(name, tmp_path, monkeypatch):
 
 
 def test_unknown_or_impossible_faults_are_refused():
-    from bow_sim_bridge.cotransport import RunConfig
+    from bow_cloth_bringup.cotransport import RunConfig
 
     with pytest.raises(ValueError, match="unknown fault"):
         RunConfig(fault="gremlins")

@@ -6,8 +6,7 @@ import general_robotics_toolbox as rox
 import numpy as np
 import pytest
 
-from bow_cloth_control.task_controller import (TargetPredictor, TaskController, TaskGains, rotation_quat,
-                                               rotation_vector)
+from bow_cloth_control.task_controller import TargetPredictor, TaskController, TaskGains, rotation_quat, rotation_vector
 from bow_cloth_control.task_frame import TaskFrame
 
 OMEGA = np.array([0.05, -0.1, 0.2])  # [rad/s] about a fixed axis in odom

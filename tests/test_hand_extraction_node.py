@@ -2,23 +2,23 @@
 with bad input and a glove leaving the view."""
 from __future__ import annotations
 
+import general_robotics_toolbox as rox
 import numpy as np
 import pytest
+from conftest import spin_until
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
+from synthetic import GREEN, PURPLE, K, frame
 
-import general_robotics_toolbox as rox
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.kinematics import HeadCamera
 from bow_cloth_control.task_frame import task_frame
 from bow_cloth_perception.hand_extraction_node import HandExtraction
 from bow_sim_bridge.fake_bow_node import FakeBow
-from conftest import spin_until
-from synthetic import GREEN, K, PURPLE, frame
 
 
 class Listener(Node):
@@ -83,7 +83,8 @@ class Camera(Node):
 
     def __init__(self, context):
         super().__init__("synthetic_camera", context=context)
-        p = lambda topic: self.create_publisher(ros_io.msg_class(topic), topic.name, ros_io.qos(topic))
+        def p(topic):
+            return self.create_publisher(ros_io.msg_class(topic), topic.name, ros_io.qos(topic))
         self.colour, self.depth, self.info = p(bow.COLOR_IMAGE), p(bow.DEPTH_IMAGE), p(bow.COLOR_INFO)
         self.odom, self.joints = p(bow.ODOM), p(bow.JOINT_STATES)
         self.t = 0.0

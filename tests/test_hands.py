@@ -1,9 +1,9 @@
 """Glove segmentation and sphere-fitted hand centres against exact synthetic ground truth."""
 import numpy as np
 import pytest
+from synthetic import GREEN, PURPLE, K, frame
 
 from bow_cloth_perception.hands import DetectorParams, detect_hands, fit_sphere
-from synthetic import GREEN, K, PURPLE, frame
 
 R = 0.045
 

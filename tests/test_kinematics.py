@@ -6,6 +6,7 @@ import numpy as np
 import pybullet
 import pytest
 
+from bow_cloth_control import reference
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.unicycle import Pose2D, integrate
@@ -29,7 +30,7 @@ def _rotvec(R):
 def test_arm_chains_match_rox():
     for q, _ in _states(20):
         for chain, qq in ((KIN.left, q[:7]), (KIN.right, q[7:])):
-            R, p, J = chain.fk_jacobian(qq)
+            R, p, J = reference.fk_jacobian(chain, qq)
             T = rox.fwdkin(chain.robot, qq)
             np.testing.assert_allclose(R, T.R, atol=1e-12)
             np.testing.assert_allclose(p, T.p, atol=1e-12)

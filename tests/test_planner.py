@@ -7,6 +7,7 @@ from dataclasses import asdict
 
 import numpy as np
 import pytest
+from conftest import spin_until
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -18,7 +19,6 @@ from bow_cloth_planner.lookup_node import PoseLookup, frame_msgs
 from bow_cloth_planner.optimal_pose import PlannerSettings, RobotPose, SheetEvaluator, constraints
 from bow_cloth_planner.table import FORMAT, PoseTable, desired_robot_frame, level_frame, mirror_check
 from bow_sim_bridge.cloth import ClothSpec
-from conftest import spin_until
 
 TABLE_FILE = config_dir() / "pose_lookup.json"
 TABLE = json.loads(TABLE_FILE.read_text())
@@ -40,6 +40,7 @@ def test_stored_optima_satisfy_every_constraint():
         assert c["V"] > 0
 
 
+@pytest.mark.slow  # ~40 s of soft-body settles
 @pytest.mark.parametrize("w_h,alpha_deg", [(0.40, 0), (0.30, 15)])
 def test_brute_force_search_around_the_optimum_finds_nothing_lower(w_h, alpha_deg):
     cell = next(c for c in TABLE["cells"] if c["w_h"] == w_h and c["alpha_deg"] == alpha_deg)
@@ -122,7 +123,8 @@ def test_symmetric_human_poses_give_mirrored_robot_poses():
 class Human(Node):
     def __init__(self, context):
         super().__init__("human", context=context)
-        p = lambda t: self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+        def p(t):
+            return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
         self.pub_frame, self.pub_hands = p(bow.HUMAN_TASK_FRAME), p(bow.HUMAN_HANDS)
         self.frames, self.hands = [], []
         self.create_subscription(ros_io.msg_class(bow.DESIRED_TASK_FRAME), bow.DESIRED_TASK_FRAME.name,

@@ -2,9 +2,9 @@
 world shows: the robot, the person and the sheet where the physics put them, not where they started."""
 import numpy as np
 
+from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.camera import PinholeCamera
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
-from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.render import RenderCopy, SceneConfig, snapshot
 from bow_sim_bridge.scene import CoTransportScene, SceneSpec
 from bow_sim_bridge.unicycle import Pose2D
@@ -24,6 +24,7 @@ def test_render_copy_draws_the_moved_sheet_where_the_world_does():
     _, depth_world = world.render(camera)
     _, depth_start = copy.render(snapshot(world, None))  # the robot moved, the sheet and person not given
     _, depth_copy = copy.render(snapshot(world, scene))
-    differ = lambda a, b: np.mean(~np.isclose(a, b, atol=0.01, equal_nan=True))
+    def differ(a, b):
+        return np.mean(~np.isclose(a, b, atol=0.01, equal_nan=True))
     assert differ(depth_start, depth_world) > 0.01  # the sheet moved in view: a stale one is visible
     assert differ(depth_copy, depth_world) < 0.002

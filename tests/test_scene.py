@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import spin_until
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -15,7 +16,6 @@ from bow_sim_bridge.fake_bow_node import CARRY_ARMS, FakeBow
 from bow_sim_bridge.person import PATHS, hand_positions
 from bow_sim_bridge.scene import CoTransportScene, SceneSpec
 from bow_sim_bridge.world import BowWorld, new_client
-from conftest import spin_until
 
 
 def _scene(path="backwards_turn", delay=0.5, physics_every=1):

@@ -1,12 +1,15 @@
 """A short soak (the CI version of ``bow-cloth bench soak``): the person shuttles back and forth, every node in
 its own process; resident memory of every process stays flat after warm-up and the latency does not grow."""
 import domain_coordinator
+import pytest
 import yaml
 
-from bow_sim_bridge.bench import soak_figures
-from bow_sim_bridge.cotransport import RunConfig, run
-from bow_sim_bridge.metrics import trace_from_recording
+from bow_cloth_bringup.bench.graph import soak_figures
+from bow_cloth_bringup.cotransport import RunConfig, run
+from bow_cloth_bringup.metrics import trace_from_recording
 from bow_sim_bridge.person import load_path, shuttle_path
+
+pytestmark = pytest.mark.slow
 
 
 def test_shuttle_path_goes_back_and_forth():

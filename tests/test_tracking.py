@@ -32,7 +32,8 @@ def test_default_noise_follows_a_hand():
         track.update(t, z)
         errors.append(np.linalg.norm(track.estimate().position - truth))
         raw.append(np.linalg.norm(z - truth))
-    rms = lambda e: np.sqrt(np.mean(np.square(e[10:])))
+    def rms(e):
+        return np.sqrt(np.mean(np.square(e[10:])))
     assert rms(errors) < rms(raw)  # it smooths (little at 15 Hz with a hand's 2 m/s^2 of acceleration)
     np.testing.assert_allclose(track.estimate().velocity, v, atol=0.1)
 

@@ -3,16 +3,18 @@
 <package format="3">
   <name>bow_cloth_perception</name>
   <version>0.1.0</version>
-  <description>Hand extraction from the head RGB-D camera and the human task frame (eq. 1).</description>
+  <description>Hand extraction: the person's gloves and the human task frame (eq. 1) from the head camera.</description>
   <maintainer email="dev@bow-cloth.invalid">bow-cloth developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
+  <!-- our packages, ROS messages, then Python packages (rosdep keys; pip installs them from pyproject.toml) -->
   <exec_depend>bow_cloth_control</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

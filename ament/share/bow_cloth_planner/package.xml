@@ -3,16 +3,20 @@
 <package format="3">
   <name>bow_cloth_planner</name>
   <version>0.1.0</version>
-  <description>Offline optimal relative pose (eq. 4) over a Bullet cloth and the online lookup node.</description>
+  <description>The optimal relative pose of eq. 4 over the sheet model, its table and the lookup node.</description>
   <maintainer email="dev@bow-cloth.invalid">bow-cloth developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
+  <!-- our packages, ROS messages, then Python packages (rosdep keys; pip installs them from pyproject.toml) -->
   <exec_depend>bow_cloth_control</exec_depend>
   <exec_depend>bow_sim_bridge</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-pybullet-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

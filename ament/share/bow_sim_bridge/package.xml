@@ -3,12 +3,13 @@
 <package format="3">
   <name>bow_sim_bridge</name>
   <version>0.1.0</version>
-  <description>Fake Baxter-On-Wheels: pybullet robot, cloth and simulated person speaking the real robot's topics.</description>
+  <description>Fake Baxter-On-Wheels: pybullet robot, sheet and simulated person speaking the real robot's topics.</description>
   <maintainer email="dev@bow-cloth.invalid">bow-cloth developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
+  <!-- our packages, ROS messages, then Python packages (rosdep keys; pip installs them from pyproject.toml) -->
   <exec_depend>bow_cloth_control</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -17,6 +18,8 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-pybullet-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

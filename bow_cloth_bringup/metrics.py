@@ -18,9 +18,14 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
 
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
 from bow_cloth_control.quaternions import quat_angle
 from bow_cloth_control.task_frame import TaskFrame, task_frame
+from bow_cloth_planner.table import desired_robot_frame, level_frame
 
 
 @dataclass
@@ -58,11 +63,6 @@ class RunTrace:
 def trace_from_recording(path, keyframe_times=()) -> tuple[RunTrace, dict, tuple | None]:
     """(the series, key frames {t: {"image": (t, rgb), "points": (t, fields)}}, the person's first pose) from a
     run's MCAP recording. Arrival times are the recording's log times (the recorder's sim clock)."""
-    from mcap.reader import make_reader
-    from rclpy.serialization import deserialize_message
-
-    from bow_cloth_control import interface as bow
-    from bow_cloth_control import ros_io
 
     classes = {t.name: ros_io.msg_class(t) for t in bow.TOPICS}
     wanted = {bow.CLOTH_STRAIN.name, bow.GT_HANDS.name, bow.GT_PERSON_POSE.name, bow.HUMAN_HANDS.name,
@@ -71,7 +71,8 @@ def trace_from_recording(path, keyframe_times=()) -> tuple[RunTrace, dict, tuple
     tr = RunTrace()
     keyframes = {t: {} for t in keyframe_times}
     first_person, index, desired_pose, desired_w, skipped = None, None, {}, {}, 0
-    stamp = lambda m: ros_io.time_from_msg(m.header.stamp)
+    def stamp(m):
+        return ros_io.time_from_msg(m.header.stamp)
     with open(path, "rb") as f:
         for _, channel, message in make_reader(f).iter_messages(topics=sorted(wanted), log_time_order=True):
             topic, arrival = channel.topic, message.log_time * 1e-9
@@ -143,20 +144,9 @@ def _interp_rows(t_query: np.ndarray, t: np.ndarray, rows: np.ndarray) -> np.nda
     return np.column_stack([np.interp(t_query, t, rows[:, j]) for j in range(rows.shape[1])])
 
 
-def human_frames(hands: np.ndarray) -> list[TaskFrame | None]:
-    out = []
-    for row in hands:
-        try:
-            out.append(task_frame(row[1:4], row[4:7]))
-        except ValueError:
-            out.append(None)
-    return out
-
-
 def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, float, float]],
             start_delay: float) -> dict:
     """All metrics; ``phases`` are (name, start, end) in sim time; ``limits`` has ``lower``/``upper`` (14,)."""
-    from bow_cloth_planner.table import desired_robot_frame, level_frame
 
     a = trace.arrays()
     out: dict = {}

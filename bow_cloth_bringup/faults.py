@@ -19,6 +19,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from geometry_msgs.msg import PoseArray, PoseStamped
+from mcap.reader import make_reader
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import Image
+from std_msgs.msg import Float64MultiArray
+
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
 
 
 @dataclass(frozen=True)
@@ -91,18 +101,13 @@ class FaultInjector:
     """Publishes the message fault ``name`` during [start, start + duration) of sim time, on a node of its own."""
 
     def __init__(self, context, name: str, start: float, duration: float):
-        from rclpy.node import Node
-        from rclpy.parameter import Parameter
-
-        from bow_cloth_control import interface as bow
-        from bow_cloth_control import ros_io
-
         self.name, self.start, self.end = name, start, start + duration
         self.node = Node("fault_injector", context=context,
                          parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.sent = 0
         self.t_first = None  # sim time of the first bad message: when the input became untrustworthy
-        pub = lambda t: self.node.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+        def pub(t):
+            return self.node.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
         rate = {"malformed_joint_states": 120.0, "wrong_encoding": 15.0, "malformed_arm_command": 100.0,
                 "flood_arm_command": 1000.0}.get(name, 30.0)
         if name.endswith("_hands"):
@@ -115,17 +120,12 @@ class FaultInjector:
             self.pubs = (pub(bow.ARM_VELOCITY_COMMAND),)
         else:
             raise ValueError(f"{name} is not a message fault")
-        self._bow, self._ros_io = bow, ros_io
         self.node.create_timer(1.0 / rate, self._tick)
 
     def _tick(self) -> None:
-        from geometry_msgs.msg import PoseArray, PoseStamped
-        from std_msgs.msg import Float64MultiArray
-
         t = self.node.get_clock().now().nanoseconds * 1e-9
         if not self.start <= t < self.end:
             return
-        bow, ros_io = self._bow, self._ros_io
         stamp = ros_io.time_msg(t)
         if self.t_first is None:
             self.t_first = t
@@ -147,8 +147,6 @@ class FaultInjector:
             names = ("left_s0", "bogus") if self.sent % 2 else bow.JOINT_STATE_NAMES
             self.pubs[0].publish(ros_io.joint_state_msg(names, np.zeros(len(names) + 1), np.zeros(3), stamp))
         elif self.name == "wrong_encoding":
-            from sensor_msgs.msg import Image
-
             img = Image(height=240, width=320, encoding="yuv422", step=640, data=bytes(240 * 640))
             img.header.stamp, img.header.frame_id = stamp, bow.FRAME_CAMERA_OPTICAL
             self.pubs[0].publish(img)
@@ -171,11 +169,6 @@ def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary:
     if first_bad is not None:
         duration -= first_bad - start
         start = first_bad
-    from mcap.reader import make_reader
-    from rclpy.serialization import deserialize_message
-
-    from bow_cloth_control import interface as bow
-    from bow_cloth_control import ros_io
 
     topics = {bow.CMD_VEL.name, bow.ARM_VELOCITY_COMMAND.name, bow.JOINT_STATES.name, bow.ODOM.name}
     classes = {t.name: ros_io.msg_class(t) for t in bow.TOPICS}
@@ -249,75 +242,3 @@ def _counted(summary: dict, spec: FaultSpec):
         return int(values.get(key, 0))
     except ValueError:
         return 0
-
-
-# The fault runs pace the sim below what this 2-core machine sustains with every node in one process (~0.4):
-# free-running, the physics thread (pybullet holds the GIL while it steps) advances sim time while the executor
-# waits for the GIL, so a reaction's latency in sim time measured the scheduler rather than the nodes (absurd
-# hands: 0.08-0.23 s of sim time over 8 free-running runs for a 0.2 s budget). Paced, sim time stands in for
-# the robot's real time, which does not run ahead while our own executor is starved by the simulator.
-FAULT_RTF = 0.25
-
-
-def run_suite(out_dir: str = "results/faults", doc: str | None = "docs/reliability.md", names=None,
-              quiet: bool = True) -> list[dict]:
-    """Every fault (or ``names``) in a short backwards-turn run; writes the table to ``doc``."""
-    import json
-    from pathlib import Path
-
-    from bow_sim_bridge.cotransport import RunConfig, run
-
-    rows = []
-    for name in names or FAULTS:
-        spec = FAULTS[name]
-        cfg = RunConfig(path="backwards_turn", out=str(Path(out_dir) / name), start_delay=2.0,
-                        duration=None if spec.kind == "path" else 5.0, tail=1.0, keyframes=(), quiet=quiet,
-                        processes=spec.needs_processes, fault=name, fault_start=2.0, fault_duration=1.0,
-                        max_hold=4.0, real_time_factor=FAULT_RTF)
-        summary = run(cfg)
-        rows.append(summary["fault"])
-        print(json.dumps(summary["fault"]), flush=True)
-    if doc:
-        write_reliability(rows, doc)
-    return rows
-
-
-def write_reliability(rows: list[dict], doc: str) -> None:
-    from pathlib import Path
-
-    lines = ["# Reliability: faults injected into the co-transport run", "",
-             "Generated by `bow-cloth faults` (each fault in a short backwards-turn run: the sheet settles 2 s, the "
-             "person backs up, the fault acts from path time 2 s for 1 s; node faults run with `--processes`; the "
-             f"sim is paced at a real-time factor of {FAULT_RTF:g}, below the ~0.4 this machine sustains with every "
-             "node, so that sim time stands in for the robot's real time: free-running, the physics thread ran "
-             "ahead while the one-process executor waited for the GIL, and reaction times measured that). "
-             "Do not edit by hand. Time to a safe command: from the fault's start until both the base and the "
-             "arm commands are all zero (due within the input's own timeout plus 0.1 s); time to rest: until the "
-             "robot's joint velocities and base twist are zero. Most runs end with the sheet pulled apart: the robot "
-             "stops, the simulated person (no reaction model) walks on. Rejections counted: the count in the "
-             "node's last /diagnostics status, against the bad messages the injector sent; fewer are counted than "
-             "sent where the topic keeps only the newest messages (the robot queues commands 10 deep, the nodes "
-             "their state inputs 10 deep and other commands 1 deep) and a newer "
-             "one (often the controllers' own valid message) replaced a bad one before the node took it, so it "
-             "never reached the node; more where one bad message is rejected at more than one of the node's "
-             "inputs or the node also rejected something else (a start-up image before its camera_info).", "",
-             "| fault | what | time to safe command [s] | in time | time to rest [s] | recovered | limits crossed | "
-             "crashed | rejections counted / bad messages sent | summary + recording complete | run ended |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        recovered = "-" if r["recovered"] is None else r["recovered"]
-        lines.append(f"| {r['fault']} | {r['description']} | {_s(r['time_to_safe_command_s'])} | "
-                     f"{r['safe_in_time']} | {_s(r['time_to_rest_s'])} | {recovered} | "
-                     f"{', '.join(r['limits_crossed']) or 'none'} | {r['crashed']} | {_counts(r)} | "
-                     f"{r['summary_complete'] and r['recording_complete']} | {r['reason'][:120]} |")
-    Path(doc).write_text("\n".join(lines) + "\n")
-
-
-def _counts(r: dict) -> str:
-    if r["rejections_counted"] is None:
-        return "-"
-    return f"{r['rejections_counted']} / {_s(r.get('messages_sent'), '{}')}"
-
-
-def _s(x, fmt: str = "{:.3f}") -> str:
-    return "-" if x is None else fmt.format(x)

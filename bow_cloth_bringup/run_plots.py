@@ -5,16 +5,11 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+matplotlib.use("Agg")  # figures go to files; never a window
 
 
 def _phase_bands(ax, phases, label: bool = True) -> None:
@@ -27,7 +22,6 @@ def _phase_bands(ax, phases, label: bool = True) -> None:
 
 
 def strain_plot(file: Path, series: dict, phases, path: str) -> None:
-    plt = _plt()
     fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     t = series["t"]
     _phase_bands(ax0, phases)
@@ -48,7 +42,6 @@ def strain_plot(file: Path, series: dict, phases, path: str) -> None:
 
 
 def paths_plot(file: Path, series: dict, trace: dict, path, first_person, name: str) -> None:
-    plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 8))
     person, base, g = trace["gt_person"], series["base"], series["grippers"]
     if first_person is not None:
@@ -95,7 +88,6 @@ def _arrows(ax, t, pose, colour) -> None:
 
 def keyframe(file: Path, t_path: float, slot: dict, series: dict, trace: dict) -> None:
     """The head camera's image at that time beside a 3-D view of the sheet, grippers and person."""
-    plt = _plt()
     fig = plt.figure(figsize=(12, 5))
     ax0 = fig.add_subplot(1, 2, 1)
     if "image" in slot:

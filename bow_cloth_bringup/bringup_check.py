@@ -20,6 +20,15 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from urdf_parser_py.urdf import URDF
+
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+from bow_cloth_control.resources import urdf_path
 
 # topic -> minimum rate [Hz] over the listening window
 RATES = {"/joint_states": 50.0, "/odom": 20.0, "/head_camera/color/image_raw": 5.0,
@@ -40,7 +49,6 @@ class Check:
 
 def urdf_joint_limits(urdf_xml: str) -> dict:
     """joint name -> (lower, upper, velocity) of the revolute joints of a URDF text."""
-    from urdf_parser_py.urdf import URDF
 
     robot = URDF.from_xml_string(urdf_xml)
     return {j.name: (j.limit.lower, j.limit.upper, j.limit.velocity) for j in robot.joints
@@ -52,15 +60,6 @@ def check(timeout: float = 5.0, domain_id: int | None = None, print_lines: bool 
 
 
 def run_checks(timeout: float = 5.0, domain_id: int | None = None, print_lines: bool = True) -> list[Check]:
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-
-    from bow_cloth_control import interface as bow
-    from bow_cloth_control import ros_io
-    from bow_cloth_control.resources import urdf_path
-
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     checks: list[Check] = []

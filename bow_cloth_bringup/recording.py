@@ -13,6 +13,13 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
+from ament_index_python.packages import get_package_share_directory
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from bow_cloth_control import ros_io
+
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
               "uint32", "int64", "uint64", "string", "wstring"}
 SEPARATOR = "=" * 80
@@ -23,8 +30,6 @@ class RecordingError(RuntimeError):
 
 
 def _msg_text(type_name: str) -> str:
-    from ament_index_python.packages import get_package_share_directory
-
     pkg, kind, name = type_name.split("/")
     return (Path(get_package_share_directory(pkg)) / kind / f"{name}.msg").read_text(encoding="utf-8")
 
@@ -70,10 +75,6 @@ class McapRecorder:
     """Record ``topics`` (interface ``Topic`` objects) seen by ``node`` into ``path``; thread-safe."""
 
     def __init__(self, node, path: str | Path, topics, clock=None):
-        from mcap.writer import CompressionType, Writer
-
-        from bow_cloth_control import ros_io
-
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")
@@ -85,7 +86,8 @@ class McapRecorder:
         self.closed = False
         self._subs = []
         for topic in topics:
-            schema = self._writer.register_schema(topic.msg_type, "ros2msg", message_definition(topic.msg_type).encode())
+            definition = message_definition(topic.msg_type).encode()
+            schema = self._writer.register_schema(topic.msg_type, "ros2msg", definition)
             channel = self._writer.register_channel(topic.name, "cdr", schema)
             self.counts[topic.name] = 0
             cb = (lambda ch, name: lambda data: self._write(ch, name, data))(channel, topic.name)
@@ -122,8 +124,6 @@ class RecordingInfo:
 
 def check_recording(path: str | Path) -> RecordingInfo:
     """Read the recording's summary; raises RecordingError on a truncated or unreadable file."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
 
     path = Path(path)
     if not path.exists():

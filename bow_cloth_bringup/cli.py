@@ -3,19 +3,29 @@
     bow-cloth run [PATH] [--all] [--out DIR]   the co-transport run: plots, summary and recording
     bow-cloth results                   docs/results.md from the results of `run --all`
     bow-cloth check                     bring-up check against a running robot (fake or real)
-    bow-cloth bringup                   the robot alone through a scripted motion (issue 2's demo)
+    bow-cloth bringup                   the robot alone through a scripted drive, turn and arm motion
     bow-cloth bench NAME                a benchmark; its last line is one JSON object of figures
     bow-cloth build-lookup              the optimal relative pose table of eq. 4
     bow-cloth plot-lookup               its pictures
 
-Each subcommand imports what it needs only when it runs, so ``bow-cloth --help`` is instant.
+Each subcommand's module is imported only when it runs (:func:`_module`), so ``bow-cloth --help`` is instant.
 """
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import sys
+
+from bow_cloth_bringup.bench import BENCHMARKS
+from bow_cloth_bringup.pacing import PACED_RTF
+from bow_cloth_planner import build_lookup
+
+
+def _module(name: str):
+    """A module of this package, imported when its subcommand runs: they load rclpy, pybullet and numba (~1.5 s)."""
+    return importlib.import_module(f"bow_cloth_bringup.{name}")
 
 
 def _prepare_environment() -> None:
@@ -25,9 +35,9 @@ def _prepare_environment() -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from bow_sim_bridge.cotransport import PATH_NAMES, RunConfig, run
-    from bow_sim_bridge.person import PathError, load_path
-
+    cotransport, person = _module("cotransport"), importlib.import_module("bow_sim_bridge.person")
+    PATH_NAMES, RunConfig, run = cotransport.PATH_NAMES, cotransport.RunConfig, cotransport.run
+    PathError, load_path = person.PathError, person.load_path
     paths = list(PATH_NAMES) if args.all else [args.path]
     for p in paths:
         try:
@@ -56,8 +66,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _faults(args: argparse.Namespace) -> int:
-    from bow_sim_bridge.faults import FAULTS, run_suite
-
+    FAULTS, run_suite = _module("faults").FAULTS, _module("fault_suite").run_suite
     if args.list:
         for f in FAULTS.values():
             print(f"{f.name:24s} {f.kind:8s} {f.description}")
@@ -71,67 +80,46 @@ def _faults(args: argparse.Namespace) -> int:
 
 
 def _bringup(args: argparse.Namespace) -> int:
-    from bow_sim_bridge import bringup_demo
-
-    summary = bringup_demo.run("bringup", args.out, real_time_factor=args.real_time_factor, domain_id=args.domain_id)
+    summary = _module("bringup_demo").run("bringup", args.out, real_time_factor=args.real_time_factor,
+                                          domain_id=args.domain_id)
     return 0 if summary["completed"] and summary["stopped_safely"] else 1
 
 
 def _results(args: argparse.Namespace) -> int:
-    from bow_sim_bridge.results_doc import run_all, write_results
-
+    results_doc = _module("results_doc")
     if args.run:
-        run_all(args.results)
-    print(write_results(args.results, args.out))
+        results_doc.run_all(args.results)
+    print(results_doc.write_results(args.results, args.out))
     return 0
 
 
 def _check(args: argparse.Namespace) -> int:
-    from bow_sim_bridge.bringup_check import check
-
-    return 0 if check(timeout=args.timeout, domain_id=args.domain_id) else 1
+    return 0 if _module("bringup_check").check(timeout=args.timeout, domain_id=args.domain_id) else 1
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from bow_sim_bridge import bench
-
     kwargs = {} if args.seconds is None else {"seconds": args.seconds}
-    figures = bench.BENCHMARKS[args.name](**kwargs)
+    figures = _module("bench").load(args.name)(**kwargs)
     print(json.dumps(figures, sort_keys=True))
     return 0
 
 
 def _build_lookup(args: argparse.Namespace) -> int:
-    from bow_cloth_planner.optimal_pose import PlannerSettings
-    from bow_cloth_planner.table import build
-
-    if args.jobs < 1:
-        print("bow-cloth build-lookup: --jobs must be >= 1", file=sys.stderr)
-        return 2
-    build(args.out, settings=PlannerSettings(max_evaluations=args.max_evaluations), jobs=args.jobs)
-    return 0
+    return build_lookup.run(args)
 
 
 def _plot_lookup(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from bow_cloth_planner.pictures import plot_cell, plot_grid
-    from bow_cloth_planner.table import PoseTable
-
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    table = PoseTable.load(args.table)
-    print(plot_grid(table, out / "V_over_grid.png"))
+    pictures, table = (importlib.import_module(f"bow_cloth_planner.{m}") for m in ("pictures", "table"))
+    out = args.out
+    os.makedirs(out, exist_ok=True)
+    loaded = table.PoseTable.load(args.table)
+    print(pictures.plot_grid(loaded, os.path.join(out, "V_over_grid.png")))
     for w, a in (args.cell or [(0.4, 0.0)]):
-        print(plot_cell(table, w, a, out / f"optimum_w{w:.2f}_tilt{a:+g}.png"))
+        print(pictures.plot_cell(loaded, w, a, os.path.join(out, f"optimum_w{w:.2f}_tilt{a:+g}.png")))
     return 0
 
 
 def parser() -> argparse.ArgumentParser:
-    from bow_sim_bridge.bench import BENCHMARKS  # light: no rclpy or pybullet at import
-
-    from bow_sim_bridge.cotransport import PACED_RTF
-
     p = argparse.ArgumentParser(prog="bow-cloth", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -166,7 +154,7 @@ def parser() -> argparse.ArgumentParser:
     faults.set_defaults(func=_faults)
 
     bringup = sub.add_parser("bringup", help="the fake BOW alone through a scripted drive, turn and arm motion",
-                             description="Issue 2's bring-up scenario: summary.json, bringup.png, camera.png.")
+                             description="The bring-up scenario: summary.json, bringup.png, camera.png.")
     bringup.add_argument("--out", default="results/bringup")
     bringup.add_argument("--real-time-factor", type=float, default=1.0)
     bringup.add_argument("--domain-id", type=int, default=None)
@@ -187,35 +175,25 @@ def parser() -> argparse.ArgumentParser:
     check.set_defaults(func=_check)
 
     bench = sub.add_parser("bench", help="run a benchmark; prints its figures as JSON on the last line",
-                           description="Benchmarks: " + "; ".join(f"{k}: {v.__doc__.splitlines()[0]}"
-                                                                   for k, v in BENCHMARKS.items()))
+                           description="Benchmarks: " + "; ".join(f"{k}: {v[2]}" for k, v in BENCHMARKS.items()))
     bench.add_argument("name", choices=sorted(BENCHMARKS))
     bench.add_argument("--seconds", type=float, default=None,
                        help="wall time per measured case (default 4); soak: sim time (default 1800)")
     bench.set_defaults(func=_bench)
 
     lookup = sub.add_parser("build-lookup", help="optimise eq. 4 over the grid of human configurations",
-                            description="Build the optimal relative pose table (eq. 4) over hand separation x hand "
-                                        "tilt, rows in parallel, resumable (partial results beside --out).")
-    lookup.add_argument("--out", default=_default_table(), help="table file (default: the shipped config one)")
-    lookup.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="processes (default: the cores)")
-    lookup.add_argument("--max-evaluations", type=int, default=30, help="COBYLA's V evaluations per cell (default 30)")
+                            description=build_lookup.DESCRIPTION)
+    build_lookup.add_arguments(lookup)
     lookup.set_defaults(func=_build_lookup)
 
     plot = sub.add_parser("plot-lookup", help="pictures of the pose table: V over the grid, optimal sheets",
                           description="Write V_over_grid.png and, per --cell, the optimal sheet coloured by node cost.")
-    plot.add_argument("--table", default=_default_table(), help="table file (default: the shipped one)")
+    plot.add_argument("--table", default=build_lookup.default_table(), help="table file (default: the shipped one)")
     plot.add_argument("--cell", nargs=2, type=float, action="append", metavar=("W_H", "TILT_DEG"),
                       help="a configuration to draw (repeatable; default 0.4 0)")
     plot.add_argument("--out", default="results/lookup", help="folder (default results/lookup)")
     plot.set_defaults(func=_plot_lookup)
     return p
-
-
-def _default_table() -> str:
-    from bow_cloth_control.resources import config_dir
-
-    return str(config_dir() / "pose_lookup.json")
 
 
 def main(argv=None) -> int:

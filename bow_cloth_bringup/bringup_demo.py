@@ -1,10 +1,9 @@
-"""The bring-up scenario behind ``bow-cloth run``: the fake BOW driven through a scripted motion.
+"""The bring-up scenario behind ``bow-cloth bringup``: the fake BOW driven through a scripted motion.
 
 A commander node on sim time sends the base and arm commands of a short script (drive, turn, arm
 motion, then silence so the command timeout must stop the robot); a recorder keeps what the robot
 reported. The run writes ``summary.json``, ``bringup.png`` (top-down path against the unicycle model's
 prediction, joint positions against their limits) and ``camera.png`` (the head camera's last frame).
-The co-transport issues replace the script with the person, the sheet and the controllers.
 """
 from __future__ import annotations
 
@@ -14,7 +13,25 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+import rclpy
+from geometry_msgs.msg import TwistStamped
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray
+
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+from bow_cloth_control.interface import ARM_JOINTS
+from bow_sim_bridge.fake_bow_node import FakeBow
+from bow_sim_bridge.unicycle import Pose2D, integrate
+
+matplotlib.use("Agg")  # figures go to files; never a window
 
 # phase name -> (start [s], end [s], v [m/s], omega [rad/s], arm amplitude [rad/s])
 SCRIPT = (
@@ -46,7 +63,6 @@ def _phase(script, t):
 
 def predicted_path(script, dt: float = 1.0 / 240.0):
     """The unicycle model's path for the script's base commands (x, y, theta arrays), from (0, 0, 0)."""
-    from bow_sim_bridge.unicycle import Pose2D, integrate
 
     pose, xs, ys = Pose2D(), [0.0], [0.0]
     for _, t0, t1, v, omega, _ in script:
@@ -61,17 +77,6 @@ def predicted_path(script, dt: float = 1.0 / 240.0):
 
 def run(path: str, out_dir: str, real_time_factor: float = 1.0, domain_id: int | None = None) -> dict:
     """Run scenario ``path`` and write its results into ``out_dir``; returns the summary."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from std_msgs.msg import Float64MultiArray
-    from geometry_msgs.msg import TwistStamped
-
-    from bow_cloth_control import interface as bow
-    from bow_cloth_control import ros_io
-    from bow_sim_bridge.fake_bow_node import FakeBow
 
     script = PATHS[path]
     end_time = script[-1][2]
@@ -174,7 +179,6 @@ def run(path: str, out_dir: str, real_time_factor: float = 1.0, domain_id: int |
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     _plot(out / "bringup.png", trace, (px, py), limits, script)
     if frames:
-        import cv2
         rgb = ros_io.image_from_msg(frames[-1])
         cv2.imwrite(str(out / "camera.png"), cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR))
     print(f"{path}: {'completed' if summary['completed'] else 'NOT completed'}, "
@@ -184,13 +188,6 @@ def run(path: str, out_dir: str, real_time_factor: float = 1.0, domain_id: int |
 
 
 def _plot(file: Path, trace: Trace, predicted, limits, script) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from bow_cloth_control.interface import ARM_JOINTS
-
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
     ax0.plot(predicted[0], predicted[1], "k--", lw=1, label="unicycle model (eq. 2)")
     ax0.plot(trace.x, trace.y, "C0", lw=2, alpha=0.7, label="fake BOW /odom")

@@ -10,7 +10,8 @@ import json
 import shutil
 from pathlib import Path
 
-from bow_sim_bridge.cotransport import KEYFRAMES, PATH_NAMES
+from bow_cloth_bringup.cotransport import KEYFRAMES, PATH_NAMES, RunConfig, run
+from bow_cloth_bringup.pacing import PACED_RTF
 
 COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=False),
                "backwards_turn_gt": dict(path="backwards_turn", perception="ground_truth"),
@@ -27,10 +28,8 @@ PAPER = {  # what section IV-B reports, for the table
 
 
 def run_all(results: str | Path) -> None:
-    from bow_sim_bridge.cotransport import PACED_RTF, RunConfig, run
-
     results = Path(results)
-    for p in PATH_NAMES:  # paced as the main job is (see cotransport.PACED_RTF)
+    for p in PATH_NAMES:  # paced as the main job is (pacing.PACED_RTF)
         run(RunConfig(path=p, out=str(results / p), real_time_factor=PACED_RTF))
     for name, kw in COMPARISONS.items():
         run(RunConfig(out=str(results / name), real_time_factor=PACED_RTF, **kw))
@@ -152,7 +151,8 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
                   f"base command {_g(lat.get('image_to_base_command_median'))} s median "
                   f"(p95 {_g(lat.get('image_to_base_command_p95'))} s).", ""]
     lines += _findings(runs)
-    base, noff, gt = runs.get("backwards_turn"), _load(results, "backwards_turn_no_ff"), _load(results, "backwards_turn_gt")
+    base = runs.get("backwards_turn")
+    noff, gt = _load(results, "backwards_turn_no_ff"), _load(results, "backwards_turn_gt")
     gt_noff = _load(results, "backwards_turn_gt_no_ff")
     lines += ["## Beyond the paper: feed-forward of the person's velocity", "",
               "The paper names prediction as the next step. Our task controller adds the desired frame's velocity, "

@@ -1,0 +1,411 @@
+"""The graph of a co-transport run: its nodes in this process or as ``ros2 run`` processes, the monitor that
+records every topic, and the executor that spins them.
+
+:class:`RunningGraph` brings a run's graph up and shuts it down: the controllers first, so that the fake
+BOW's own command timeouts must bring the robot to rest, then the fake BOW and the monitor.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import signal
+import subprocess
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+import yaml
+from ament_index_python.packages import get_package_prefix
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+from bow_cloth_bringup.faults import FAULTS, FaultInjector
+from bow_cloth_bringup.recording import McapRecorder
+from bow_cloth_bringup.run_config import RunConfig
+from bow_cloth_control import compiled, ros_io
+from bow_cloth_control import interface as bow
+from bow_cloth_control.resources import config_dir
+from bow_cloth_control.task_controller_node import TaskControllerNode
+from bow_cloth_control.wholebody_qp_node import WholeBodyQpNode
+from bow_cloth_perception.hand_extraction_node import HandExtraction
+from bow_cloth_planner.lookup_node import PoseLookup
+from bow_sim_bridge.fake_bow_node import FakeBow
+from bow_sim_bridge.ground_truth_hands import GroundTruthHands
+
+EXECUTABLES = {"fake_bow": ("bow_sim_bridge", "fake_bow"),
+               "hand_extraction": ("bow_cloth_perception", "hand_extraction"),
+               "ground_truth_hands": ("bow_sim_bridge", "ground_truth_hands"),
+               "pose_lookup": ("bow_cloth_planner", "pose_lookup"),
+               "task_controller": ("bow_cloth_control", "task_controller"),
+               "wholebody_qp": ("bow_cloth_control", "wholebody_qp")}
+NODE_CLASSES = {"fake_bow": FakeBow, "hand_extraction": HandExtraction, "ground_truth_hands": GroundTruthHands,
+                "pose_lookup": PoseLookup, "task_controller": TaskControllerNode, "wholebody_qp": WholeBodyQpNode}
+
+
+def node_names(config: RunConfig) -> list[str]:
+    """The run's nodes, the fake BOW first."""
+    return ["fake_bow", "hand_extraction" if config.perception == "camera" else "ground_truth_hands",
+            "pose_lookup", "task_controller", "wholebody_qp"]
+
+
+def node_parameters(node: str, config: RunConfig) -> dict:
+    """The node's parameters: its config/<node>.yaml, then what this run sets, then ``config.overrides``."""
+
+    file = config_dir() / f"{node}.yaml"
+    values = yaml.safe_load(file.read_text())[node]["ros__parameters"] if file.exists() else {}
+    values = dict(values or {})
+    values.setdefault("use_sim_time", node != "fake_bow")
+    if node == "fake_bow":
+        values.update(real_time_factor=config.real_time_factor, person_path=config.person_path or config.path,
+                      person_start_delay=config.start_delay, cloth_rate=config.cloth_rate)
+    if node == "task_controller":
+        values["feed_forward"] = config.feed_forward
+    if node in ("task_controller", "wholebody_qp"):
+        values["diagnostics_period"] = 0.25  # the monitor reads their counts from /diagnostics
+    if node == "fake_bow" and config.fault:
+        spec = FAULTS[config.fault]
+        if spec.fake_bow:
+            values.update(spec.fake_bow, fault_start=config.start_delay + config.fault_start,
+                          fault_duration=config.fault_duration)
+    values.update(config.overrides.get(node, {}))
+    return values
+
+
+def _parameters(values: dict):
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+class Monitor:
+    """The run's observer node: records every topic to MCAP (raw: no conversion) and follows, live, only what
+    ends the run (the task controller's status) and the progress line (strain). Sim time is its clock."""
+
+    def __init__(self, context, record_path: Path, images: bool = True):
+        self.node = Node("run_monitor", context=context,
+                         parameter_overrides=[Parameter("use_sim_time", value=True)])
+        self.status: dict[str, tuple] = {}  # diagnostics name -> (level, message, values)
+        self.task_stopped: tuple[float, str] | None = None
+        self.tracked, self.holding_since = False, None  # (sim time, why) the task controller began to hold
+        self.last_V = math.nan
+        image_topics = {bow.COLOR_IMAGE.name, bow.DEPTH_IMAGE.name}
+        self.recorder = McapRecorder(self.node, record_path,
+                                     [t for t in bow.TOPICS if images or t.name not in image_topics])
+
+        def sub(topic, cb):
+            return self.node.create_subscription(ros_io.msg_class(topic), topic.name, cb, ros_io.qos(topic))
+
+        def on_strain(m):
+            self.last_V = m.vector.x
+
+        def on_diag(m):
+            for s in m.status:
+                values = {kv.key: kv.value for kv in s.values}
+                self.status[s.name] = (s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message, values)
+                if s.name.startswith("task_controller"):
+                    mode = values.get("mode")
+                    if mode == "stopped" and not self.task_stopped:
+                        self.task_stopped = (self.sim_time, s.message)
+                    if mode == "tracking":
+                        self.tracked, self.holding_since = True, None
+                    elif mode == "holding" and self.tracked and self.holding_since is None:
+                        self.holding_since = (self.sim_time, s.message)
+
+        sub(bow.CLOTH_STRAIN, on_strain)
+        sub(bow.DIAGNOSTICS, on_diag)
+
+    @property
+    def sim_time(self) -> float:
+        return self.node.get_clock().now().nanoseconds * 1e-9
+
+    def close(self) -> None:
+        self.recorder.close()
+        self.node.destroy_node()
+
+
+class Interrupt:
+    """SIGINT/SIGTERM end the run like its other endings (controllers stopped, recording closed, summary
+    written) instead of killing it half-way; restore() puts the previous handlers back."""
+
+    def __init__(self):
+        self.signal = None
+        self._old = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.signal = signal.Signals(signum).name
+
+    def restore(self) -> None:
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+        self._old = {}
+
+
+class Spinner:
+    """An executor spinning ``nodes`` on a thread of its own until :meth:`stop` (``spin()``, not ``spin_once``
+    in a loop: rclpy rebuilds its wait set per ``spin_once``, which cost a third of the CPU here)."""
+
+    def __init__(self, context, kind: str, nodes):
+        if kind == "events":
+            self.executor = EventsExecutor(context=context)
+        elif kind == "multi":
+            self.executor = MultiThreadedExecutor(num_threads=3, context=context)
+        else:
+            self.executor = SingleThreadedExecutor(context=context)
+        for n in nodes:
+            self.executor.add_node(n)
+        self.error = None
+        self.thread = threading.Thread(target=self._spin, name="run_executor", daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception as err:  # noqa: BLE001 - reported by the run, which then stops
+            if not isinstance(err, ExternalShutdownException):
+                self.error = err
+
+    def remove(self, nodes) -> None:
+        """Stop running ``nodes`` (the executor wakes and rebuilds its wait set without them)."""
+        for n in nodes:
+            self.executor.remove_node(n)
+
+    def stop(self) -> None:
+        self.executor.shutdown(timeout_sec=5.0)
+        self.thread.join(timeout=5.0)
+
+
+class ProcessGraph:
+    """The nodes as separate processes, each started as ``ros2 run <pkg> <exe>`` does (ament index lookup)."""
+
+    def __init__(self, names: list[str], config: RunConfig, env: dict, log_dir: Path):
+        compiled.warm_up()  # compile the controllers' kernels here once, not in each node process at the same time
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs = {}
+        self._env = env
+        for name in names:
+            pkg, exe = EXECUTABLES[name]
+            cmd = [os.path.join(get_package_prefix(pkg), "lib", pkg, exe), "--ros-args"]
+            for k, v in node_parameters(name, config).items():
+                cmd += ["-p", f"{k}:={_param_text(v)}"]
+            log = open(log_dir / f"{name}.log", "w")
+            self.logs[name] = log
+            self.procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+
+    def kill(self, name: str) -> None:
+        """SIGKILL: the node gets no chance to say goodbye (a crash)."""
+        self.procs[name].kill()
+        self.procs[name].wait()
+
+    def restart(self, name: str) -> None:
+        old = self.procs[name]
+        self.procs[name] = subprocess.Popen(old.args, env=self._env, stdout=self.logs[name], stderr=subprocess.STDOUT)
+
+    def dead(self, names=None) -> list[str]:
+        return [f"{n} (exit {p.returncode})" for n, p in self.procs.items()
+                if (names is None or n in names) and p.poll() is not None]
+
+    def stop(self, names=None, timeout: float = 10.0) -> dict:
+        names = list(self.procs) if names is None else names
+        for n in names:
+            if self.procs[n].poll() is None:
+                self.procs[n].send_signal(signal.SIGTERM)
+        codes = {}
+        for n in names:
+            try:
+                codes[n] = self.procs[n].wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.procs[n].kill()
+                codes[n] = self.procs[n].wait()
+            self.logs[n].close()
+        return codes
+
+
+def _param_text(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f"'{v}'" if v else "''"
+    if isinstance(v, list):
+        return "[" + ",".join(repr(float(x)) for x in v) + "]"
+    return repr(v)
+
+
+def _rss_mb(pid: int) -> float | None:
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return round(int(line.split()[1]) / 1024.0, 1)
+    except OSError:
+        return None
+    return None
+
+
+def cpu_share(cpu0: float, wall: float, graph: ProcessGraph | None) -> dict:
+    """CPU seconds per wall second: this process (all in-process nodes, or the monitor) and each child."""
+    t = os.times()
+    share = {"this_process": round((t.user + t.system - cpu0) / wall, 3)}
+    if graph is not None:
+        for name, p in graph.procs.items():
+            try:
+                with open(f"/proc/{p.pid}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+                ticks = os.sysconf("SC_CLK_TCK")
+                share[name] = round((int(fields[11]) + int(fields[12])) / ticks / wall, 3)
+            except (OSError, IndexError):
+                share[name] = None
+    return share
+
+
+def build_nodes(context, names: list[str], config: RunConfig) -> dict:
+    """The nodes of the run in this process (the fake BOW built unstarted: :meth:`FakeBow.start` starts it)."""
+    nodes = {}
+    for name in names:
+        kwargs = {"autostart": False} if name == "fake_bow" else {}
+        overrides = _parameters(node_parameters(name, config))
+        nodes[name] = NODE_CLASSES[name](context=context, parameter_overrides=overrides, **kwargs)
+    return nodes
+
+
+@dataclass
+class Stopped:
+    """What the graph had said when its controllers were shut down."""
+
+    t_stop: float  # [s] sim time of the shutdown
+    statuses: dict  # diagnostics name -> (level, message, values), the last of each
+    task_stopped: tuple | None  # (sim time, why) the task controller stopped the robot, if it did
+    cpu: dict  # CPU seconds per wall second, per process
+    wall: float  # [s] wall time of the run, up to the robot's rest
+    memory: dict  # process -> [(sim time, RSS MB)]
+    first_bad: float | None  # message faults: sim time of the first bad message
+    sent: int | None  # message faults: how many were sent
+
+
+class RunningGraph:
+    """A run's graph, up from construction until :meth:`close`: the monitor, the nodes (in this process on one
+    executor, or as processes), a fault injector for message faults, and the executor's thread."""
+
+    def __init__(self, config: RunConfig, names: list[str], record: Path, out: Path):
+        self.config, self.names = config, names
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=config.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self.wall0, self._cpu0 = time.monotonic(), _cpu_seconds()
+        self.processes: ProcessGraph | None = None
+        self.nodes: dict = {}
+        self.injector: FaultInjector | None = None
+        self.killed: tuple[str, str] | None = None  # node faults: (node, "killed" or "restarted")
+        self.memory: dict[str, list] = {}
+        self._next_sample = time.monotonic()
+        self._monitor_open = False
+        spec = FAULTS[config.fault] if config.fault else None
+        try:
+            self.monitor = Monitor(self.context, record, images=config.record_images)
+            self._monitor_open = True
+            if config.processes:
+                env = dict(os.environ, ROS_DOMAIN_ID=str(self.context.get_domain_id()))
+                overrides = dict(config.overrides)  # the fake BOW starts once every node listens
+                overrides["fake_bow"] = dict(overrides.get("fake_bow", {}),
+                                             wait_for_nodes=",".join(names[1:] + ["run_monitor"]))
+                self.processes = ProcessGraph(names, dataclasses.replace(config, overrides=overrides), env, out)
+            else:
+                self.nodes = build_nodes(self.context, names, config)
+            if spec is not None and spec.kind == "message":
+                start = config.start_delay + config.fault_start
+                self.injector = FaultInjector(self.context, spec.name, start, config.fault_duration)
+            extra = [self.injector.node] if self.injector else []
+            self.spinner = Spinner(self.context, config.executor, [self.monitor.node, *extra, *self.nodes.values()])
+            if self.nodes:
+                self.nodes["fake_bow"].start()
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def sim_time(self) -> float:
+        return self.monitor.sim_time
+
+    def node_fault(self, node: str, start: float, end: float) -> None:
+        """Kill ``node``'s process at sim time ``start``, start it again at ``end``."""
+        t = self.sim_time
+        if self.killed is None and t >= start:
+            self.processes.kill(node)
+            self.killed = (node, "killed")
+        elif self.killed == (node, "killed") and t >= end:
+            self.processes.restart(node)
+            self.killed = (node, "restarted")
+
+    def sample_memory(self) -> None:
+        """Every ``memory_period`` s of wall time: each process's resident memory."""
+        if time.monotonic() < self._next_sample:
+            return
+        self._next_sample += self.config.memory_period
+        pids = [("this_process", os.getpid())]
+        if self.processes:
+            pids += [(n, p.pid) for n, p in self.processes.procs.items()]
+        for name, pid in pids:
+            rss = _rss_mb(pid)
+            if rss is not None:
+                self.memory.setdefault(name, []).append((round(self.sim_time, 2), rss))
+
+    def failure(self) -> str | None:
+        """Why the graph cannot go on (a node died, a callback raised), or None."""
+        if self.processes:
+            dead = self.processes.dead([n for n in self.names if self.killed != (n, "killed")])
+            if dead:
+                return "a node died: " + ", ".join(dead)
+        if self.spinner.error is not None:
+            return f"a callback raised: {self.spinner.error!r}"
+        return None
+
+    def shut_down(self) -> Stopped:
+        """Stop the controllers, wait (up to 0.8 s of sim time) for the robot to come to rest on the fake BOW's
+        own command timeouts, then stop the fake BOW, the executor and the monitor."""
+        t_stop, statuses = self.sim_time, dict(self.monitor.status)
+        cpu = cpu_share(self._cpu0, time.monotonic() - self.wall0, self.processes)
+        controllers = [n for n in self.names if n != "fake_bow"]
+        if self.processes is not None:
+            self.processes.stop(controllers)
+        else:  # the executor stops running them, as if their processes had died (replacing the executor
+            # sometimes left the monitor unspun, and the run waited out its deadline with no sim time recorded)
+            self.spinner.remove([self.nodes[n] for n in controllers])
+        deadline = time.monotonic() + 30.0
+        while (self.sim_time < t_stop + 0.8 and time.monotonic() < deadline
+               and not (self.processes and self.processes.dead(["fake_bow"]))):
+            time.sleep(0.02)
+        wall = time.monotonic() - self.wall0
+        if self.processes is not None:
+            self.processes.stop(["fake_bow"])
+        if self.nodes:
+            self.nodes["fake_bow"].stop()
+        self.spinner.stop()
+        first_bad, sent = (self.injector.t_first, self.injector.sent) if self.injector else (None, None)
+        if self.injector is not None:
+            self.injector.destroy()
+        task_stopped = self.monitor.task_stopped
+        self.monitor.close()
+        self._monitor_open = False
+        for node in self.nodes.values():
+            node.destroy_node()
+        return Stopped(t_stop, statuses, task_stopped, cpu, wall, self.memory, first_bad, sent)
+
+    def close(self) -> None:
+        """Whatever is still up goes down (also after an error half-way through)."""
+        if self.processes is not None:
+            self.processes.stop()
+        if self._monitor_open:
+            self.monitor.close()
+            self._monitor_open = False
+        rclpy.try_shutdown(context=self.context)
+
+
+def _cpu_seconds() -> float:
+    t = os.times()
+    return t.user + t.system

@@ -1,0 +1,54 @@
+"""What one co-transport run is: the path, how the graph runs, what it injects and records."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from bow_cloth_bringup.faults import FAULTS
+
+PATH_NAMES = ("backwards_turn", "forward_park", "rotate_in_place")
+# the paper's figure times (path time [s]): fig. 8 (5, 12, 18 s); fig. 10 (a: initial rotation, b: backing
+# up, c: final rotation; the paper gives no times); fig. 12 (the antagonistic rotation, no times given)
+KEYFRAMES = {"backwards_turn": (5.0, 12.0, 18.0), "forward_park": (6.0, 19.0, 34.0),
+             "rotate_in_place": (4.0, 8.0, 12.0)}
+
+
+@dataclass
+class RunConfig:
+    path: str = "backwards_turn"
+    out: str = "results/backwards_turn"
+    real_time_factor: float = 1.0  # sim seconds per wall second (the fake BOW paces itself)
+    perception: str = "camera"  # "camera": hand extraction; "ground_truth": the person's true hands
+    feed_forward: bool = True
+    processes: bool = False  # each node its own `ros2 run` process
+    start_delay: float = 3.0  # [s] the sheet settles before the person walks
+    duration: float | None = None  # [s] of path time to run; None: the whole path
+    tail: float = 1.0  # [s] after the path (or after the robot stopped)
+    max_hold: float = 2.0  # [s] the run ends when the robot has held still this long after following
+    cloth_rate: float = 240.0  # [Hz] the rate the pose table was optimised at (120 sags 50 % more)
+    executor: str = "single"  # of this process: events (rclpy's EventsExecutor), multi, single
+    keyframes: tuple | None = None  # path times; None: the paper's
+    domain_id: int | None = None
+    quiet: bool = False
+    overrides: dict = field(default_factory=dict)  # node name -> {param: value}, on top of config/*.yaml
+    person_path: str = ""  # what the fake BOW is given (set by run(): the path, or its cut copy)
+    record_images: bool = True  # False: the recording leaves out the camera images (long soaks)
+    fault: str = ""  # a fault of bow_cloth_bringup.faults.FAULTS to inject, or none
+    fault_start: float = 2.0  # [s] of path time
+    fault_duration: float = 1.0  # [s]
+    memory_period: float = 5.0  # [s] of wall time between samples of each process's resident memory
+
+    def __post_init__(self):
+        if self.perception not in ("camera", "ground_truth"):
+            raise ValueError(f"perception must be 'camera' or 'ground_truth', not {self.perception!r}")
+        if not (self.real_time_factor > 0 and math.isfinite(self.real_time_factor)):
+            raise ValueError(f"real_time_factor must be positive, not {self.real_time_factor}")
+        if self.start_delay < 0 or self.tail < 0 or (self.duration is not None and self.duration <= 0):
+            raise ValueError("start_delay and tail must be >= 0 and duration > 0")
+        if self.fault:
+            if self.fault not in FAULTS:
+                raise ValueError(f"unknown fault {self.fault!r} (known: {', '.join(FAULTS)})")
+            if FAULTS[self.fault].needs_processes and not self.processes:
+                raise ValueError(f"fault {self.fault!r} kills a node's process: it needs --processes")
+            if self.fault_start < 0 or self.fault_duration <= 0:
+                raise ValueError("fault_start must be >= 0 and fault_duration > 0")

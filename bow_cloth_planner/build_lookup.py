@@ -1,0 +1,47 @@
+"""``bow-cloth build-lookup`` / ``ros2 run bow_cloth_planner build_lookup``: the table of eq. 4's optima.
+
+    ros2 run bow_cloth_planner build_lookup --out config/pose_lookup.json --jobs 2
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from bow_cloth_control.resources import config_dir
+
+DESCRIPTION = ("Build the optimal relative pose table (eq. 4) over hand separation x hand tilt, rows in parallel, "
+               "resumable (partial results beside --out).")
+
+
+def default_table() -> str:
+    """The shipped table, which the lookup node loads by default."""
+    return str(config_dir() / "pose_lookup.json")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", default=default_table(), help="table file (default: the shipped config one)")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="processes (default: the cores)")
+    parser.add_argument("--max-evaluations", type=int, default=30,
+                        help="COBYLA's V evaluations per cell (default 30)")
+
+
+def run(args: argparse.Namespace, prog: str = "build-lookup") -> int:
+    """Build the table ``args`` ask for; 2 on bad arguments, else 0."""
+    if args.jobs < 1:
+        print(f"{prog}: --jobs must be >= 1", file=sys.stderr)
+        return 2
+    from bow_cloth_planner import optimal_pose, table  # heavy (pybullet, scipy): not for `--help`
+
+    table.build(args.out, settings=optimal_pose.PlannerSettings(max_evaluations=args.max_evaluations), jobs=args.jobs)
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="build_lookup", description=DESCRIPTION)
+    add_arguments(parser)
+    return run(parser.parse_args(argv), prog="build_lookup")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
