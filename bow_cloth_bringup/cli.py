@@ -164,8 +164,8 @@ def parser() -> argparse.ArgumentParser:
                              description="Compare the three runs in RESULTS with the paper, figure by figure.")
     results.add_argument("--results", default="results", help="folder holding <path>/summary.json (default results)")
     results.add_argument("--out", default="docs/results.md")
-    results.add_argument("--run", action="store_true", help="make the runs first (the three paths and two "
-                         "comparisons of the backwards turn; ~15 min)")
+    results.add_argument("--run", action="store_true", help="make the runs first (the three paths with and "
+                         "without feed-forward, and three comparisons of the backwards turn; ~25 min)")
     results.set_defaults(func=_results)
 
     check = sub.add_parser("check", help="bring-up check of a running robot: topics, rates, joints, camera, clock",

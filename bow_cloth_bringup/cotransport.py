@@ -8,7 +8,7 @@
    processes started the way ``ros2 run`` starts them (``processes=True``), and a monitor that records every
    topic to MCAP; :func:`watch` follows it until the path is done (plus ``tail``), the task controller stops
    the robot because it cannot follow (then ``tail`` more to see the robot at rest), the robot holds still
-   on untrustworthy input, a node dies, or the sim stalls, and says why;
+   on untrustworthy input, the sheet's simulation diverges, a node dies, or the sim stalls, and says why;
 3. the controllers are shut down: the fake BOW's own command timeouts must bring the robot to rest;
 4. :func:`summarise`: the figures, from the recording only (both ways of running are measured alike), and
    ``stopped_safely``, what the joint states and odometry said after the shutdown.
@@ -38,6 +38,11 @@ from bow_cloth_planner.table import PoseTable
 from bow_sim_bridge.person import PersonPath, load_path, path_to_yaml
 
 __all__ = ["KEYFRAMES", "PATH_NAMES", "RunConfig", "run", "result_line"]
+
+
+# a link this many times its rest length: the sheet counts as pulled apart. The authors' sheet (kLST 0.1) hangs
+# at rest with its links up to ~1.9x long beside the grasp patches, so twice is within its normal sag
+TORN_STRETCH = 3.0
 
 
 @dataclass(frozen=True)
@@ -129,6 +134,9 @@ def watch(graph: RunningGraph, plan: Plan) -> Ending:
             if held and t >= held[0] + config.max_hold:
                 return Ending(False, f"the robot held still for {config.max_hold:g} s from t = {held[0]:.1f} s "
                                      f"because its inputs were not trustworthy ({held[1]})")
+            if monitor.sheet_failure:
+                t_s, why = monitor.sheet_failure
+                return Ending(False, f"the sheet's simulation failed at t = {t_s:.1f} s: {why}")
             failure = graph.failure()
             if failure:
                 return Ending(False, failure)
@@ -159,9 +167,9 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
     at_rest = bool(len(j) and len(o) and j[-1, 0] > stopped.t_stop + 0.5 and np.all(j[-1, 15:29] == 0.0)
                    and o[-1, 4] == 0.0 and o[-1, 5] == 0.0)
     max_stretch = figures["strain"]["max_stretch"]
-    # the grippers and hands pin their patches of the sheet, so it cannot slip out; "held" means no link of
-    # the mesh ever stretched to twice its rest length (a sheet torn apart, or a robot that ran off)
-    sheet_held = bool(max_stretch is not None and max_stretch < 2.0)
+    # the grippers and hands pin their patches of the sheet, so it cannot slip out; "held" means no link ever
+    # stretched past TORN_STRETCH (a sheet pulled apart, or a robot that ran off)
+    sheet_held = bool(max_stretch is not None and max_stretch < TORN_STRETCH)
     reason = ending.reason
     if ending.completed and not sheet_held:
         reason = f"path '{config.path}' ran to its end but the sheet was pulled apart (max stretch {max_stretch:.2f})"

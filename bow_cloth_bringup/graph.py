@@ -91,6 +91,7 @@ class Monitor:
                          parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.status: dict[str, tuple] = {}  # diagnostics name -> (level, message, values)
         self.task_stopped: tuple[float, str] | None = None
+        self.sheet_failure: tuple[float, str] | None = None  # (sim time, why) the fake BOW's sheet diverged
         self.tracked, self.holding_since = False, None  # (sim time, why) the task controller began to hold
         self.last_V = math.nan
         image_topics = {bow.COLOR_IMAGE.name, bow.DEPTH_IMAGE.name}
@@ -107,6 +108,8 @@ class Monitor:
             for s in m.status:
                 values = {kv.key: kv.value for kv in s.values}
                 self.status[s.name] = (s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message, values)
+                if values.get("sheet") == "diverged" and not self.sheet_failure:
+                    self.sheet_failure = (self.sim_time, s.message)
                 if s.name.startswith("task_controller"):
                     mode = values.get("mode")
                     if mode == "stopped" and not self.task_stopped:

@@ -31,7 +31,7 @@ def run(args: argparse.Namespace, prog: str = "build-lookup") -> int:
     if args.jobs < 1:
         print(f"{prog}: --jobs must be >= 1", file=sys.stderr)
         return 2
-    from bow_cloth_planner import optimal_pose, table  # heavy (pybullet, scipy): not for `--help`
+    from bow_cloth_planner import optimal_pose, table  # heavy (numba, scipy): not for `--help`
 
     table.build(args.out, settings=optimal_pose.PlannerSettings(max_evaluations=args.max_evaluations), jobs=args.jobs)
     return 0

@@ -2,18 +2,25 @@
 
     min_{psi_R} V(p(psi_R, psi_H))   s.t.   h_I(psi_R, psi_H) >= 0
 
-V is evaluated in the same Bullet soft body as the fake BOW's (:class:`~bow_sim_bridge.cloth.BulletCloth`,
-same mesh, mass, grasp patches and 1/240 s step), at static equilibrium: the carriers move to the
-candidate pose in ``move_steps`` and the sheet settles for ``settle_steps``; each evaluation starts from the
-previous one's sheet (warm start), and results are cached.
+V is evaluated as the fake BOW publishes it: in :class:`~bow_sim_bridge.sheet_solver.SheetSolver` with the
+cloth's own solver settings (``ClothSpec.solver``: by default the authors' sheet, kLST 0.1, kDP 0.1, 5
+iterations at 1/120 s), V = ``strain_all_links().V`` (eq. 3 over the structural, diagonal and bending links,
+each counted from both ends), at static equilibrium: the carriers move to the candidate pose in
+``move_steps`` and the sheet settles for ``settle_steps`` (1.3 s of sheet time together; V is the mean of the
+last ``average_steps`` samples). Each evaluation starts from the previous one's sheet (warm start), and
+results are cached. Measured: within 0.13 % of a 25 s settle after a jump across the search space, within
+0.03 % after an optimiser's step, ~0.04 s per evaluation.
 
 Reduction by symmetry. Gravity is the only external field, so V is unchanged by horizontal translations
 and by rotations about the vertical: everything is expressed in the person's *level frame* L (origin at the
 hands' mid-point, x horizontal towards the robot, z up). The person is then described by two numbers, the
-hand separation w_H and the tilt alpha of the hand line about x (the hands' height changes V not at all and
-enters only the reach constraint, fixed at the fake BOW's 0.845 m). The robot frame faces the person
-(yaw pi in L) on the line through the person's frame (d_y = 0): a square stance, an assumption of ours,
-checked by the tests' brute-force search. What is optimised: the distance d_x, the height offset d_z, the
+hand separation w_H and the tilt alpha of the hand line about x (the hands' height changes V not at all
+while the sheet clears the floor, and enters only the reach constraint, fixed at the fake BOW's 0.845 m; the
+evaluator holds L that high, so the solver's floor is where the fake BOW's is). The robot frame faces the
+person (yaw pi in L) on the line through the person's frame (d_y = 0): a square stance, an assumption of
+ours. Measured around the table's optima: at alpha = 0 a sideways offset (2-4 cm) or a yaw (5-10 deg) raises
+V; with the hands tilted it need not: at w_H 0.4 m, alpha 30 deg, d_y = 7 cm towards the higher hand's side
+lowers V by 2.5 %. What is optimised: the distance d_x, the height offset d_z, the
 gripper separation w_R and the tilt beta of the robot's hand line; with alpha = 0 the problem is mirror
 symmetric about the vertical plane through both frames and beta = 0, so three variables. Mirror symmetry
 also gives the cells of -alpha from those of +alpha (beta -> -beta).
@@ -31,19 +38,18 @@ import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 from scipy.optimize import minimize
 
-from bow_sim_bridge.cloth import BulletCloth, ClothMesh, ClothSpec, strain
+from bow_sim_bridge.cloth import ClothMesh, ClothSpec, Strain, transform
+from bow_sim_bridge.sheet_solver import SheetDiverged, SheetSolver
 
 
 @dataclass(frozen=True)
 class PlannerSettings:
-    move_steps: int = 30  # Bullet steps to bring the carriers to a candidate pose
-    settle_steps: int = 120  # then to settle (0.5 s at 1/240 s)
-    average_steps: int = 4  # V is averaged over this many samples, 10 steps apart, at the end
-    dt: float = 1.0 / 240.0
+    move_steps: int = 20  # solver steps (spec.solver.time_step each) to bring the carriers to a candidate pose
+    settle_steps: int = 140  # then to settle; the last samples are taken within these
+    average_steps: int = 3  # V is averaged over this many samples ...
+    sample_every: int = 10  # ... this many steps apart, the last one at the end of the settle
     min_corner_distance: float = 0.15  # [m]
     min_distance: float = 0.30  # [m] robot frame in front of the person's (d_x)
     w_robot: tuple = (0.20, 0.70)  # [m] gripper separation the BOW can hold
@@ -51,10 +57,15 @@ class PlannerSettings:
     hand_height: float = 0.845  # [m] the person's hands above the floor
     gripper_height: tuple = (0.55, 1.15)  # [m] the grippers' reach above the floor
     max_evaluations: int = 30  # COBYLA's budget
-    rhobeg: float = 0.03
-    polish_step: float = 0.04  # then a compass search from this step ...
-    polish_min_step: float = 0.01  # ... halved down to this one
+    rhobeg: float = 0.03  # [m] COBYLA's first trust region ...
+    rhoend: float = 0.002  # [m] ... and its last: it stops there
+    polish_step: float = 0.04  # [m] then a compass search from this step ...
+    polish_min_step: float = 0.01  # [m] ... halved down to this one
     polish_evaluations: int = 30
+    # a cell started from its neighbour's optimum (the table's rows) is near its own: smaller steps, fewer evaluations
+    warm_max_evaluations: int = 16
+    warm_rhobeg: float = 0.01  # [m]
+    warm_polish_step: float = 0.01  # [m]
 
 
 def rot_x(a: float) -> np.ndarray:
@@ -124,56 +135,84 @@ def constraints(w_h: float, alpha: float, robot: RobotPose, s: PlannerSettings) 
 
 
 class SheetEvaluator:
-    """V(p) at equilibrium for carrier poses, in a Bullet soft body of its own (warm-started, cached)."""
+    """V(p) at equilibrium for carrier poses, in a :class:`~bow_sim_bridge.sheet_solver.SheetSolver` of its own
+    (warm-started, cached).
+
+    The level frame L is placed ``settings.hand_height`` above the world's floor, as the fake BOW holds the
+    sheet, so that the solver's floor (``spec.solver.floor_height``) is where it is there. ``positions()`` and
+    ``strain()`` give the sheet of the last evaluation, in L.
+    """
 
     def __init__(self, spec: ClothSpec = ClothSpec(), settings: PlannerSettings = PlannerSettings()):
         self.mesh = ClothMesh.build(spec)
         self.settings = settings
-        self.client = BulletClient(connection_mode=pybullet.DIRECT)  # the sheet alone, in a server of its own
-        self.client.setGravity(0.0, 0.0, -9.81)
-        self.client.setTimeStep(settings.dt)
-        span = spec.span
-        T = np.eye(4)  # the flat sheet from the robot's edge (x = span in L) to the person's (x = 0)
-        T[:3, :3], T[:3, 3] = ROT_Z_PI, [span, 0.0, 0.0]
-        self.cloth = BulletCloth(self.client, self.mesh, T)
-        self.current = carriers(spec.edge_held, 0.0, RobotPose(span, 0.0, spec.edge_held))
-        for corner, Tc in self.current.items():
-            self.cloth.attach(corner, Tc)
-        self._step(self.settings.settle_steps)
+        self.T_world_level = np.eye(4)
+        self.T_world_level[2, 3] = settings.hand_height
         self.cache = {}
         self.evaluations = 0
+        self.restarts = 0  # times the sheet diverged and was rebuilt
+        self._reset()
+
+    def _reset(self) -> None:
+        """A flat sheet from the robot's edge (x = span in L) to the person's (x = 0), settled."""
+        spec = self.mesh.spec
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = ROT_Z_PI, [spec.span, 0.0, 0.0]
+        self.solver = SheetSolver(self.mesh, T_world_sheet=self.T_world_level @ T)
+        self.current = carriers(spec.edge_held, 0.0, RobotPose(spec.span, 0.0, spec.edge_held))
+        for corner, Tc in self.current.items():
+            self.solver.attach(corner, self.T_world_level @ Tc)
+        self._step(self.settings.settle_steps)
 
     def _step(self, n: int) -> None:
         for _ in range(n):
-            self.cloth.before_step()
-            self.client.stepSimulation()
+            self.solver.step()
 
-    def evaluate(self, w_h: float, alpha: float, robot: RobotPose) -> float:
-        key = (round(w_h, 6), round(alpha, 6), round(robot.d_x, 5), round(robot.d_z, 5), round(robot.w, 5),
-               round(robot.beta, 5))
-        if key in self.cache:
-            return self.cache[key]
-        target = carriers(w_h, alpha, robot)
+    def _move(self, target: dict, steps: int) -> None:
+        """Carry the corners from ``self.current`` to ``target`` (corner -> T_L_carrier) in ``steps`` steps."""
         start = self.current
-        s = self.settings
-        for k in range(1, s.move_steps + 1):
-            a = k / s.move_steps
+        for k in range(1, steps + 1):
+            a = k / steps
             for corner in target:  # interpolate position and (small) rotation elementwise, then re-orthonormalise
                 T = (1 - a) * start[corner] + a * target[corner]
                 u, _, vt = np.linalg.svd(T[:3, :3])
                 T[:3, :3] = u @ vt
-                self.cloth.move(corner, T)
-            self._step(1)
+                self.solver.move(corner, self.T_world_level @ T)
+            self.solver.step()
         self.current = target
-        self._step(s.settle_steps - 10 * s.average_steps)
-        values = []
-        for _ in range(s.average_steps):
-            self._step(10)
-            values.append(strain(self.mesh, self.cloth.positions()).V)
+
+    def evaluate(self, w_h: float, alpha: float, robot: RobotPose) -> float:
+        """V [m^2] of eq. 3 over all the solver's links, at equilibrium with the carriers at this pose."""
+        key = (round(w_h, 6), round(alpha, 6), round(robot.d_x, 5), round(robot.d_z, 5), round(robot.w, 5),
+               round(robot.beta, 5))
+        if key in self.cache:
+            return self.cache[key]
+        s = self.settings
+        target = carriers(w_h, alpha, robot)
+        try:
+            self._move(target, s.move_steps)
+            self._step(s.settle_steps - s.sample_every * (s.average_steps - 1))
+        except SheetDiverged:  # a jump too far for one move: from the flat sheet again, four times slower
+            self.restarts += 1
+            self._reset()
+            self._move(target, 4 * s.move_steps)
+            self._step(s.settle_steps)
+        values = [self.solver.strain_all_links().V]
+        for _ in range(s.average_steps - 1):
+            self._step(s.sample_every)
+            values.append(self.solver.strain_all_links().V)
         self.evaluations += 1
         v = float(np.mean(values))
         self.cache[key] = v
         return v
+
+    def positions(self) -> np.ndarray:
+        """The sheet's nodes (N, 3) [m] in L, as the last evaluation left them (a cached V moves nothing)."""
+        return transform(np.linalg.inv(self.T_world_level), self.solver.positions())
+
+    def strain(self) -> Strain:
+        """Eq. 3 over all the solver's links for the sheet as the last evaluation left it."""
+        return self.solver.strain_all_links()
 
 
 @dataclass
@@ -196,10 +235,12 @@ class CellResult:
 
 
 def optimise_cell(w_h: float, alpha: float, evaluator: SheetEvaluator, start: RobotPose | None = None) -> CellResult:
-    """The optimum of eq. 4 for one human configuration (w_H [m], alpha [rad])."""
+    """The optimum of eq. 4 for one human configuration (w_H [m], alpha [rad]); ``start``: a neighbouring
+    cell's optimum to start from (then with the ``warm_*`` settings), else the flat sheet's pose."""
 
     s = evaluator.settings
     span = evaluator.mesh.spec.span
+    warm = start is not None
     start = start or RobotPose(span - 0.02, 0.0, w_h, -alpha)
     symmetric = abs(alpha) < 1e-12
     x0 = np.array([start.d_x, start.d_z, start.w] + ([] if symmetric else [start.beta]))
@@ -209,13 +250,14 @@ def optimise_cell(w_h: float, alpha: float, evaluator: SheetEvaluator, start: Ro
     cons = [{"type": "ineq", "fun": (lambda x, k=k: constraints(w_h, alpha, pose(x), s)[k])}
             for k in constraints(w_h, alpha, start, s)]
     res = minimize(lambda x: 1e3 * evaluator.evaluate(w_h, alpha, pose(x)), x0, method="COBYLA", constraints=cons,
-                   options={"maxiter": s.max_evaluations, "rhobeg": s.rhobeg, "tol": 1e-4})
+                   options={"maxiter": s.warm_max_evaluations if warm else s.max_evaluations,
+                            "rhobeg": s.warm_rhobeg if warm else s.rhobeg, "tol": s.rhoend})
     x = np.array(res.x)
     def feasible(z):
         return min(constraints(w_h, alpha, pose(z), s).values()) >= 0.0
     if not feasible(x):
         x = x0
-    v, step, used = evaluator.evaluate(w_h, alpha, pose(x)), s.polish_step, 0
+    v, step, used = evaluator.evaluate(w_h, alpha, pose(x)), s.warm_polish_step if warm else s.polish_step, 0
     while step >= s.polish_min_step and used < s.polish_evaluations:
         improved = False
         for i in range(len(x)):

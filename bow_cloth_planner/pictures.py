@@ -7,20 +7,17 @@ from pathlib import Path
 import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.colors import LogNorm
 
 from bow_cloth_planner.optimal_pose import SheetEvaluator, human_hands
 from bow_cloth_planner.table import PoseTable
-from bow_sim_bridge.cloth import strain
 
 matplotlib.use("Agg")  # figures go to files; never a window
 
 
 def plot_grid(table: PoseTable, out: Path) -> Path:
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    im = ax.pcolormesh(np.degrees(table.alpha), table.w, table.V * 1e6, shading="nearest", cmap="viridis",
-                       norm=LogNorm())  # hands wider than the sheet's edge stretch it: orders of magnitude more
-    fig.colorbar(im, ax=ax, label="V at the optimum [mm^2] (log)")
+    im = ax.pcolormesh(np.degrees(table.alpha), table.w, table.V, shading="nearest", cmap="viridis")
+    fig.colorbar(im, ax=ax, label="V at the optimum [m^2]")
     ax.set_xlabel("tilt of the person's hand line alpha [deg]")
     ax.set_ylabel("person's hand separation w_H [m]")
     ax.set_title("eq. 4: least strain over the table")
@@ -37,12 +34,12 @@ def plot_cell(table: PoseTable, w_h: float, alpha_deg: float, out: Path,
     pose, clamped = table.lookup(w_h, alpha)
     ev = evaluator or SheetEvaluator()
     V = ev.evaluate(w_h, alpha, pose)
-    p = ev.cloth.positions()
-    s = strain(ev.mesh, p)
+    p = ev.positions()  # in the person's level frame L, as the hands and grippers
+    s = ev.strain()
     fig = plt.figure(figsize=(7, 5.5))
     ax = fig.add_subplot(projection="3d")
-    sc = ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=s.node_cost * 1e6, cmap="coolwarm", s=6)
-    fig.colorbar(sc, ax=ax, shrink=0.6, label="node cost [mm^2]")
+    sc = ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=s.node_cost * 1e4, cmap="coolwarm", s=6)
+    fig.colorbar(sc, ax=ax, shrink=0.6, label="node cost [cm^2]")
     g = np.array(pose.grippers())
     h = np.array(human_hands(w_h, alpha))
     ax.scatter(g[:, 0], g[:, 1], g[:, 2], c="red", s=120, marker="s", label="robot grippers")

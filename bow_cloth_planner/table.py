@@ -1,9 +1,10 @@
 """The lookup table of eq. 4's optima over a grid of human configurations, and its interpolation.
 
-Grid: hand separation w_H (``W_GRID``) x hand-line tilt alpha (``ALPHA_GRID_DEG``); cells with alpha < 0
-are the mirror images of those with alpha > 0 (beta -> -beta), so only alpha >= 0 is optimised. The
-table file (JSON) holds the metadata (cloth, planner settings, grid, optimiser, build time) and per cell
-the optimum (d_x, d_z, w_R, beta), V and the constraint margins.
+Grid: hand separation w_H (``W_GRID``, 15 values 2.5 cm apart) x hand-line tilt alpha (``ALPHA_GRID_DEG``,
+31 values 2 deg apart) = 465 cells; cells with alpha < 0 are the mirror images of those with alpha > 0
+(beta -> -beta), so only the 240 with alpha >= 0 are optimised. The table file (JSON) holds the metadata
+(cloth with its solver settings, planner settings, what V is, grid, optimiser, build time) and per cell the
+optimum (d_x, d_z, w_R, beta), V [m^2] and the constraint margins.
 """
 from __future__ import annotations
 
@@ -11,8 +12,10 @@ import json
 import math
 import multiprocessing as mp
 import os
+import queue
+import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 
@@ -23,51 +26,112 @@ from bow_cloth_control.task_frame import TaskFrame
 from bow_cloth_planner.optimal_pose import PlannerSettings, RobotPose, SheetEvaluator, optimise_cell
 from bow_sim_bridge.cloth import ClothSpec
 
-W_GRID = tuple(round(0.20 + 0.05 * k, 2) for k in range(8))  # [m] 0.20 ... 0.55
-ALPHA_GRID_DEG = tuple(range(-30, 31, 5))  # [deg]
+W_GRID = tuple(round(0.20 + 0.025 * k, 3) for k in range(15))  # [m] 0.200, 0.225 ... 0.550
+ALPHA_GRID_DEG = tuple(range(-30, 31, 2))  # [deg]
 FORMAT = "bow-cloth pose lookup v1"
+V_MEANING = ("eq. 3 over all the solver's links (structural, diagonal, bending: SheetSolver.strain_all_links), "
+             "at static equilibrium in bow_sim_bridge.sheet_solver.SheetSolver with the cloth's solver settings")
 
 
-def _row(w_h: float, alphas_deg, settings_dict: dict, spec_dict: dict) -> list[dict]:
-    """Optimise one row of cells (fixed w_H, alpha ascending), warm-starting each from the last."""
+def _row(w_h: float, alphas_deg, settings_dict: dict, spec_dict: dict, start: dict | None, results) -> int:
+    """Optimise one row of cells (fixed w_H, alpha ascending), warm-starting each from the last (or from
+    ``start``, the row's last finished cell of an interrupted build); each cell is put on ``results`` as it
+    is done. Returns the number of cells."""
 
-    evaluator = SheetEvaluator(ClothSpec(**spec_dict), PlannerSettings(**settings_dict))
-    out, start = [], None
+    evaluator = SheetEvaluator(ClothSpec.from_dict(spec_dict), _planner_settings(settings_dict))
+    pose = RobotPose(**start) if start else None
     for a in alphas_deg:
-        r = optimise_cell(w_h, math.radians(a), evaluator, start)
-        start = r.robot
-        out.append(dict(r.to_dict(), alpha_deg=a))
-    return out
+        r = optimise_cell(w_h, math.radians(a), evaluator, pose)
+        pose = r.robot
+        results.put(dict(r.to_dict(), alpha_deg=a))
+    return len(alphas_deg)
+
+
+class Progress:
+    """One line of progress: a bar, cells done of the total, elapsed and estimated remaining time.
+
+    On a terminal the line is rewritten in place; otherwise (a log file) a line is written at most every
+    ``every`` seconds and at the end."""
+
+    def __init__(self, total: int, done: int, stream, every: float = 10.0):
+        self.total, self.start_done, self.stream, self.every = total, done, stream, every
+        self.t0 = self.last = time.time()
+        self.tty = hasattr(stream, "isatty") and stream.isatty()
+
+    def line(self, done: int) -> str:
+        elapsed = time.time() - self.t0
+        new = done - self.start_done
+        eta = f"ETA {elapsed / new * (self.total - done):.0f} s" if new > 0 else "ETA -"
+        bar = "#" * int(30 * done / self.total)
+        return f"[{bar:<30}] {done}/{self.total} cells, {elapsed:.0f} s elapsed, {eta}"
+
+    def update(self, done: int) -> None:
+        now = time.time()
+        final = done >= self.total
+        if self.tty:
+            self.stream.write("\r" + self.line(done) + ("\n" if final else ""))
+        elif final or now - self.last >= self.every:
+            self.stream.write(self.line(done) + "\n")
+            self.last = now
+        self.stream.flush()
 
 
 def build(out_path: str, spec: ClothSpec = ClothSpec(), settings: PlannerSettings = PlannerSettings(),
-          jobs: int = 2, w_grid=W_GRID, alpha_grid_deg=ALPHA_GRID_DEG, log=print) -> dict:
-    """Build (or resume) the table; rows in parallel over ``jobs`` processes. Returns the table."""
+          jobs: int = 2, w_grid=W_GRID, alpha_grid_deg=ALPHA_GRID_DEG, log=print, progress=None) -> dict:
+    """Build (or resume) the table; rows in parallel over ``jobs`` processes. Returns the table.
+
+    Every finished cell is appended to ``<out>.partial.jsonl`` at once, so an interrupted build resumes
+    from the cell it was at (warm-started from the row's last finished cell). ``progress``: the stream of
+    the progress line (None: sys.stderr; False: no progress line)."""
 
     out = Path(out_path)
     partial = out.with_suffix(out.suffix + ".partial.jsonl")
+    spec_dict, settings_dict = _jsonable(asdict(spec)), _jsonable(asdict(settings))
     done = {}
     if partial.exists():
         for line in partial.read_text().splitlines():
-            c = json.loads(line)
-            if c.get("spec") == asdict(spec) and c.get("settings") == _settings(settings):
+            try:
+                c = json.loads(line)
+            except json.JSONDecodeError:  # a line cut short by the interruption
+                continue
+            if c.get("spec") == spec_dict and c.get("settings") == settings_dict:
                 done[(c["w_h"], c["alpha_deg"])] = c
     positive = [a for a in alpha_grid_deg if a >= 0]
-    rows = [w for w in w_grid if any((w, a) not in done for a in positive)]
-    total, t0 = len(w_grid) * len(positive), time.time()
-    log(f"pose lookup: {total} cells ({len(done)} already done, resuming) over {jobs} processes -> {out}")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-        futures = {pool.submit(_row, w, positive, _settings(settings), asdict(spec)): w for w in rows}
+    total = len(w_grid) * len(positive)
+    resumed = sum(1 for w in w_grid for a in positive if (w, a) in done)
+    t0 = time.time()
+    log(f"pose lookup: {total} cells to optimise ({resumed} already done, resuming), mirrored to "
+        f"{len(w_grid) * len(alpha_grid_deg)}, over {jobs} processes -> {out}")
+    bar = Progress(total, resumed, sys.stderr if progress is None else progress) if progress is not False else None
+    ctx = mp.get_context("spawn")  # fresh interpreters: no forked solver or thread state
+    with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        results = manager.Queue()
+        futures = []
+        for w in w_grid:
+            todo = [a for a in positive if (w, a) not in done]
+            if todo:
+                before = [a for a in positive if a < todo[0]]
+                start = done[(w, before[-1])]["robot"] if before else None
+                futures.append(pool.submit(_row, w, todo, settings_dict, spec_dict, start, results))
+        n = resumed
         with partial.open("a") as f:
-            for fut in as_completed(futures):
-                for c in fut.result():
-                    c.update(spec=asdict(spec), settings=_settings(settings))
-                    done[(c["w_h"], c["alpha_deg"])] = c
-                    f.write(json.dumps(c) + "\n")
+            while n < total:
+                try:
+                    c = results.get(timeout=1.0)
+                except queue.Empty:
+                    for fut in futures:  # a worker that failed would leave its cells missing for ever
+                        if fut.done() and fut.exception() is not None:
+                            raise fut.exception()
+                    continue
+                c.update(spec=spec_dict, settings=settings_dict)
+                f.write(json.dumps(c) + "\n")
                 f.flush()
-                n = sum(1 for k in done if k[0] in w_grid)
-                bar = "#" * int(30 * n / total)
-                log(f"[{bar:<30}] {n}/{total} cells, row w_H = {futures[fut]:.2f} m done, {time.time() - t0:.0f} s")
+                done[(c["w_h"], c["alpha_deg"])] = c
+                n += 1
+                if bar:
+                    bar.update(n)
+        for fut in futures:
+            fut.result()
     cells = []
     for w in w_grid:
         for a in alpha_grid_deg:
@@ -78,14 +142,17 @@ def build(out_path: str, spec: ClothSpec = ClothSpec(), settings: PlannerSetting
             c.pop("spec", None), c.pop("settings", None)
             cells.append(c)
     table = {"format": FORMAT,
-             "metadata": {"cloth": asdict(spec), "planner": _settings(settings),
+             "metadata": {"cloth": spec_dict, "planner": settings_dict, "V": V_MEANING,
                           "grid": {"w_h": list(w_grid), "alpha_deg": list(alpha_grid_deg)},
                           "optimiser": "scipy COBYLA (rhobeg %.3f, at most %d evaluations), then a compass search "
-                                       "(step %.3f halved to %.3f, at most %d evaluations) per cell"
+                                       "(step %.3f halved to %.3f, at most %d evaluations) per cell; a cell started "
+                                       "from its neighbour's optimum: rhobeg %.3f, at most %d, step %.3f"
                                        % (settings.rhobeg, settings.max_evaluations, settings.polish_step,
-                                          settings.polish_min_step, settings.polish_evaluations),
+                                          settings.polish_min_step, settings.polish_evaluations,
+                                          settings.warm_rhobeg, settings.warm_max_evaluations,
+                                          settings.warm_polish_step),
                           "build_time_s": round(time.time() - t0, 1), "cells_optimised": total,
-                          "created": time.strftime("%Y-%m-%dT%H:%M:%S"), "processes": jobs},
+                          "cells_resumed": resumed, "created": time.strftime("%Y-%m-%dT%H:%M:%S"), "processes": jobs},
              "cells": cells}
     out.write_text(json.dumps(table, indent=1) + "\n")
     partial.unlink(missing_ok=True)
@@ -94,9 +161,13 @@ def build(out_path: str, spec: ClothSpec = ClothSpec(), settings: PlannerSetting
     return table
 
 
-def _settings(s: PlannerSettings) -> dict:
-    d = asdict(s)
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+def _jsonable(d: dict) -> dict:
+    """``asdict`` output as it reads back from JSON (tuples as lists, nested dicts alike)."""
+    return json.loads(json.dumps(d))
+
+
+def _planner_settings(d: dict) -> PlannerSettings:
+    return PlannerSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
 class PoseTable:

@@ -22,6 +22,7 @@ gripper or hand is.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -30,6 +31,72 @@ import numpy as np
 import pybullet
 
 CORNERS = ("robot_left", "robot_right", "human_left", "human_right")
+
+MESHES = ("authors", "both_diagonals")
+MASS_OVER = ("free", "all")
+MAX_TIME_STEP = 1.0 / 30.0  # [s]
+
+@dataclass(frozen=True)
+class SheetSettings:
+    """Solver settings. The defaults are the authors' sheet (``ClothSimImpl(31, 31, 0.6, 0.4, 0.5, 0.1, 0.1,
+    0.1)``, 5 iterations at 1/120 s); the mesh, mass and grasp radius come from the ``ClothSpec``."""
+
+    structural_stiffness: float = 0.1  # kLST of the structural and diagonal links, (0, 1]
+    bending_stiffness: float = 0.1  # kLST of the bending links, (0, 1]
+    damping: float = 0.1  # kDP, [0, 1]: the share of each step's velocity removed
+    iterations: int = 5  # position iterations (Gauss-Seidel passes over the links) per step, >= 1
+    time_step: float = 1.0 / 120.0  # [s], (0, 1/30]
+    # "authors": CreatePatch, one diagonal per quad alternating with (ix + iy) parity;
+    # "both_diagonals": the links pybullet's CreateFromTriMesh makes of ClothMesh.triangles (both diagonals)
+    mesh: str = "authors"
+    bending: bool = True  # generateBendingConstraints(2): links between nodes exactly two links apart
+    # "free": setTotalMass over the non-grasped nodes (the authors); "all": over every node, then the
+    # grasped ones zeroed (pybullet's order: setTotalMass in loadSoftBody, anchors afterwards)
+    mass_over: str = "free"
+    mass_from_faces: bool = False  # setTotalMass(m, fromfaces=true) as pybullet; False: equal node masses
+    # pybullet's randomizeConstraints (CreateFromTriMesh's default call, for "both_diagonals", and
+    # processDeformable's after the bending links): Bullet's fixed-seed shuffle of the link order
+    shuffle_links: bool = False
+    floor_height: float = 0.0  # [m] no free node below this world z; -inf for no floor
+    max_stretch_abort: float = 10.0  # a link longer than this times its rest length: the sheet diverged
+    gravity_z: float = -9.81  # [m/s^2] along world z
+
+    def __post_init__(self):
+        for name in ("structural_stiffness", "bending_stiffness"):
+            value = getattr(self, name)
+            if not 0.0 < value <= 1.0:
+                raise ValueError(f"{name} (kLST) must be in (0, 1], got {value!r}")
+        if not 0.0 <= self.damping <= 1.0:
+            raise ValueError(f"damping (kDP) must be in [0, 1], got {self.damping!r}")
+        if isinstance(self.iterations, bool) or not isinstance(self.iterations, (int, np.integer)) \
+                or self.iterations < 1:
+            raise ValueError(f"iterations must be an integer >= 1, got {self.iterations!r}")
+        if not 0.0 < self.time_step <= MAX_TIME_STEP:
+            raise ValueError(f"time_step must be in (0, 1/30] s, got {self.time_step!r}")
+        if self.mesh not in MESHES:
+            raise ValueError(f"mesh must be one of {MESHES}, got {self.mesh!r}")
+        if self.mass_over not in MASS_OVER:
+            raise ValueError(f"mass_over must be one of {MASS_OVER}, got {self.mass_over!r}")
+        if math.isnan(self.floor_height) or self.floor_height == math.inf:
+            raise ValueError(f"floor_height must be a height [m] or -inf (no floor), got {self.floor_height!r}")
+        if not self.max_stretch_abort > 1.0:
+            raise ValueError(f"max_stretch_abort must be > 1 (a stretch ratio), got {self.max_stretch_abort!r}")
+        if not math.isfinite(self.gravity_z):
+            raise ValueError(f"gravity_z must be finite [m/s^2], got {self.gravity_z!r}")
+
+    @classmethod
+    def pybullet_legacy(cls, **changes) -> "SheetSettings":
+        """What pybullet's legacy soft body runs whatever loadSoftBody is given (``processDeformable``):
+        the default material's kLST 1.0, a bending material of kLST 0.5 for generateBendingConstraints(2),
+        20 position iterations, kDP left at 0 (``initDefaults``; kDF 0.5 is friction), links shuffled, mass
+        from faces over every node; the links from ``ClothMesh.triangles``; 1/240 s (pybullet's default; Bullet
+        casts it to float in ``btSoftMultiBodyDynamicsWorld::predictUnconstraintMotion``, 5e-8 relative, which
+        moves no node by a measurable amount)."""
+        base = dict(structural_stiffness=1.0, bending_stiffness=0.5, damping=0.0, iterations=20,
+                    time_step=1.0 / 240.0, mesh="both_diagonals", bending=True, mass_over="all",
+                    mass_from_faces=True, shuffle_links=True)
+        base.update(changes)
+        return cls(**base)
 
 
 @dataclass(frozen=True)
@@ -43,13 +110,22 @@ class ClothSpec:
     mass: float = 0.5  # [kg] total (the authors' value)
     grasp_radius: float = 0.04  # [m] nodes this close to a corner are held with it (the authors' value)
     held_edge: str = "short"  # which edge the person holds: "short" (0.4 m) or "long" (0.6 m)
-    collision_margin: float = 0.002  # [m]
+    collision_margin: float = 0.002  # [m] (pybullet's soft body, BulletCloth, only)
+    solver: SheetSettings = SheetSettings()  # how the sheet is stepped (sheet_solver.SheetSolver)
 
     def __post_init__(self):
         if self.held_edge not in ("short", "long"):
             raise ValueError(f"held_edge must be 'short' or 'long', got {self.held_edge!r}")
         if self.nu < 2 or self.nv < 2 or self.width <= 0 or self.length <= 0 or self.mass <= 0:
             raise ValueError(f"invalid cloth spec {self}")
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ClothSpec":
+        """The spec of ``dataclasses.asdict(spec)`` (a table's metadata, a process boundary)."""
+        d = dict(d)
+        if isinstance(d.get("solver"), dict):
+            d["solver"] = SheetSettings(**d["solver"])
+        return cls(**d)
 
     @property
     def edge_held(self) -> float:

@@ -6,8 +6,10 @@ the head camera's RGB, depth and ``CameraInfo``, ``/robot_description`` and ``/d
 ``/arm_velocity_controller/commands`` (or the named ``/joint_velocity_command``) and ``/cmd_vel``.
 A command older than its timeout (sim time) is replaced by zero; rejected commands never move the robot.
 With ``cloth`` on (the default) the world also holds the sheet between the grippers and the simulated
-person's gloves (:mod:`~bow_sim_bridge.scene`): it publishes the sheet's strain, nodes and markers and
-the person's ground truth. The camera renders in a process of its own (``camera_process``).
+person's gloves (:mod:`~bow_sim_bridge.scene`; stepped by :mod:`~bow_sim_bridge.sheet_solver` at
+``cloth_rate`` with the ``cloth_*`` settings, the authors' by default): it publishes the sheet's strain, nodes
+and markers and the person's ground truth. A sheet that diverges is no longer published; ``/diagnostics``
+says so (ERROR, ``sheet: diverged``). The camera renders in a process of its own (``camera_process``).
 
     ros2 run bow_sim_bridge fake_bow --ros-args --params-file config/fake_bow.yaml
 """
@@ -33,7 +35,7 @@ from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates, params_dataclass
 from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.camera import PinholeCamera
-from bow_sim_bridge.cloth import ClothSpec
+from bow_sim_bridge.cloth import ClothSpec, SheetSettings
 from bow_sim_bridge.markers import cloth_markers
 from bow_sim_bridge.person import PathError, load_path
 from bow_sim_bridge.render import AsyncRenderer, SceneConfig, snapshot
@@ -78,8 +80,17 @@ SCHEMA = (
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
     Param("camera_process", True, "render the camera in a process of its own (false: on the physics thread)"),
     Param("cloth", True, "simulate the sheet and the person"),
-    Param("cloth_rate", 240.0, "Bullet steps of the sheet per sim second: physics_rate or a whole divisor of it "
-          "(240: the sheet sags plausibly; 120: the authors' rate, twice as fast, 50 % more sag)", "Hz", 30.0, 2000.0),
+    Param("cloth_rate", 120.0, "steps of the sheet per sim second (the authors' 120): physics_rate or a whole "
+          "divisor of it", "Hz", 30.0, 2000.0),
+    Param("cloth_structural_stiffness", 0.1, "kLST of the sheet's structural and diagonal links, in (0, 1] "
+          "(the authors' 0.1)", "", 0.0, 1.0),
+    Param("cloth_bending_stiffness", 0.1, "kLST of the sheet's bending links (nodes two links apart), in (0, 1] "
+          "(the authors' 0.1)", "", 0.0, 1.0),
+    Param("cloth_damping", 0.1, "kDP: share of the sheet's velocity removed each step (the authors' 0.1)", "",
+          0.0, 1.0),
+    Param("cloth_iterations", 5, "position iterations per sheet step (the authors' 5)", "", 1, 1000),
+    Param("cloth_mesh", "authors", "the sheet's links: authors (one alternating diagonal per quad, as Bullet's "
+          "CreatePatch) or both_diagonals", choices=("authors", "both_diagonals")),
     Param("cloth_mass", 0.5, "mass of the sheet", "kg", 0.01, 10.0),
     Param("grasp_radius", 0.04, "nodes this close to a corner are held with it", "m", 0.0, 0.2),
     Param("held_edge", "short", "which edge of the 0.6 x 0.4 m sheet each party holds", choices=("short", "long")),
@@ -103,6 +114,27 @@ SCHEMA = (
 
 
 FakeBowParams = params_dataclass("FakeBowParams", SCHEMA)
+
+# SheetSettings field -> the parameter that sets it
+_SHEET_PARAMS = {"structural_stiffness": "cloth_structural_stiffness", "bending_stiffness": "cloth_bending_stiffness",
+                 "damping": "cloth_damping", "iterations": "cloth_iterations", "time_step": "cloth_rate",
+                 "mesh": "cloth_mesh"}
+
+
+def sheet_spec(p) -> ClothSpec:
+    """The sheet the parameters ``p`` describe; a bad setting raises ParameterError naming its parameter."""
+    try:
+        solver = SheetSettings(structural_stiffness=p.cloth_structural_stiffness,
+                               bending_stiffness=p.cloth_bending_stiffness, damping=p.cloth_damping,
+                               iterations=p.cloth_iterations, time_step=1.0 / p.cloth_rate, mesh=p.cloth_mesh)
+    except ValueError as err:
+        field = str(err).split(" ", 1)[0]
+        name = _SHEET_PARAMS.get(field, "cloth_*")
+        raise ParameterError(f"parameter '{name}' = {getattr(p, name, '?')!r} not allowed: {err}") from None
+    try:
+        return ClothSpec(mass=p.cloth_mass, grasp_radius=p.grasp_radius, held_edge=p.held_edge, solver=solver)
+    except ValueError as err:
+        raise ParameterError(f"parameter 'cloth_mass' / 'held_edge': {err}") from None
 
 
 class _Command:
@@ -143,19 +175,21 @@ class FakeBow(Node):
             self.world = BowWorld(
                 new_client(), self.urdf_file, 1.0 / p.physics_rate, np.array(p.initial_arm_positions),
                 Pose2D(*p.initial_base_pose), p.head_pan,
-                BaseLimits(p.base_max_linear_velocity, p.base_max_angular_velocity), int(round(physics_every)))
+                BaseLimits(p.base_max_linear_velocity, p.base_max_angular_velocity))
         except (WorldError, OSError) as err:
             raise ParameterError(f"parameter 'urdf_path' / initial pose: {err}") from None
         self.scene_spec = None
         if p.cloth:
             try:
                 path = load_path(p.person_path) if p.person_path else None
-                spec = ClothSpec(mass=p.cloth_mass, grasp_radius=p.grasp_radius, held_edge=p.held_edge)
             except (PathError, ValueError) as err:
                 raise ParameterError(f"parameter 'person_path' = {p.person_path!r}: {err}") from None
-            self.scene_spec = SceneSpec(spec, path, p.person_start_delay, tuple(p.glove_left_rgb) + (1.0,),
+            self.scene_spec = SceneSpec(sheet_spec(p), path, p.person_start_delay, tuple(p.glove_left_rgb) + (1.0,),
                                         tuple(p.glove_right_rgb) + (1.0,))
-            self.scene = CoTransportScene(self.world, self.scene_spec)
+            try:
+                self.scene = CoTransportScene(self.world, self.scene_spec, drawn=not p.camera_process)
+            except ValueError as err:  # check_sheet: a mass or grasp radius that leaves nothing to simulate
+                raise ParameterError(f"parameter 'cloth_mass' / 'grasp_radius': {err}") from None
         else:
             self.scene = None
         self.camera = PinholeCamera.from_vertical_fov(
@@ -413,6 +447,8 @@ class FakeBow(Node):
     def _publish_camera(self) -> None:
         if self.renderer is None:
             t0 = time.perf_counter()
+            if self.scene is not None:
+                self.scene.draw()
             rgb, depth = self.world.render(self.camera)
             self._render_time = 0.9 * self._render_time + 0.1 * (time.perf_counter() - t0)
             return self._publish_frame(self.world.time, rgb, depth)
@@ -444,7 +480,9 @@ class FakeBow(Node):
 
     def _publish_cloth(self, points: bool, markers: bool) -> None:
         sc, stamp = self.scene, ros_io.time_msg(self.world.time)
-        p = sc.cloth.positions()
+        if sc.sheet_failure is not None:
+            return  # a diverged sheet is never published: /diagnostics says why
+        p = sc.sheet.positions()
         s = sc.strain(p)
         msg = Vector3Stamped()
         msg.header.stamp, msg.header.frame_id = stamp, bow.FRAME_ODOM
@@ -469,7 +507,12 @@ class FakeBow(Node):
         level = DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK
         message = f"{rejected} commands rejected" if rejected else "running"
         if self.scene is not None:
-            counts["strain_V"] = f"{self.scene.strain().V:.6f}"
+            failure = self.scene.sheet_failure
+            counts["sheet"] = "ok" if failure is None else "diverged"
+            if failure is None:
+                counts["strain_V"] = f"{self.scene.strain().V:.6f}"
+            else:
+                level, message = DiagnosticStatus.ERROR, f"not publishing the sheet: {failure}"
             counts["person_phase"] = self.scene.phase
         values = dict(counts, sim_time_s=f"{self.world.time:.3f}", step_ms=f"{self._step_time * 1e3:.3f}",
                       render_ms=f"{self._render_time * 1e3:.2f}", real_time_factor=f"{self._rtf:g}")

@@ -51,10 +51,7 @@ def snapshot(world, scene=None) -> Snapshot:
     if scene is None:
         return Snapshot(world.time, world.q.copy(), world.base, world.head_pan)
     return Snapshot(world.time, world.q.copy(), world.base, world.head_pan, scene.person,
-                    tuple(h.copy() for h in scene.hands), scene.cloth.positions())
-
-
-RENDER_SYNC_STEP = 1e-9  # [s] the render copy's only physics step, after each snapshot (see render())
+                    tuple(h.copy() for h in scene.hands), scene.sheet.positions())
 
 
 class RenderCopy:
@@ -62,20 +59,18 @@ class RenderCopy:
 
     def __init__(self, config: SceneConfig):
         self.camera = config.camera
-        self.world = BowWorld(new_client(), config.urdf_path, 1.0, np.array(config.arm_q0), config.base,
+        spec = config.scene_spec
+        dt = spec.cloth.solver.time_step if spec is not None else 1.0  # never stepped: posed from snapshots
+        self.world = BowWorld(new_client(), config.urdf_path, dt, np.array(config.arm_q0), config.base,
                               config.head_pan)
-        self.scene = CoTransportScene(self.world, config.scene_spec) if config.scene_spec is not None else None
-        self.world.client.setTimeStep(RENDER_SYNC_STEP)
+        self.scene = (CoTransportScene(self.world, config.scene_spec, drawn=True) if config.scene_spec is not None
+                      else None)
 
     def render(self, snap: Snapshot) -> tuple[np.ndarray, np.ndarray]:
         self.world.set_state(snap.q, snap.base, snap.head_pan)
         if self.scene is not None and snap.cloth is not None:
             self.scene.person_body.place(snap.person, *snap.hands)
-            self.scene.cloth.set_positions(snap.cloth)
-            # pybullet draws a soft body from the mesh it syncs in stepSimulation, not from resetMeshData's
-            # nodes: without a step the camera kept showing the sheet where it started. A step this short
-            # moves nothing (1e-9 s)
-            self.world.client.stepSimulation()
+            self.scene.draw(snap.cloth)
         return self.world.render(self.camera)
 
 

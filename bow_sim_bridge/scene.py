@@ -5,8 +5,13 @@ At start the sheet lies flat at its rest shape from the robot's gripper tips (it
 the way the base faces; the person stands facing the robot with their gloves on the far corners, hands
 at the grippers' height and the held edge's length apart (so the sheet starts unstrained; the controllers
 then bring it to the optimal pose). The person waits ``start_delay`` seconds (the sheet settles),
-then walks the path. Every physics step the person and the four grasp patches are moved before Bullet
-steps the sheet.
+then walks the path. Every robot step the person and the four carriers move; the sheet
+(:class:`~bow_sim_bridge.sheet_solver.SheetSolver`, the authors' settings by default) steps at its own time step,
+a whole number of robot steps, and its grasp patches follow the carriers.
+
+The physics world holds no pybullet soft body. With ``drawn`` (a render copy, or a camera rendered on the
+physics thread) a pybullet mesh of the sheet is kept for drawing only: :meth:`CoTransportScene.draw` places its
+nodes where the solver put them.
 """
 from __future__ import annotations
 
@@ -17,8 +22,9 @@ import numpy as np
 import pybullet
 
 from bow_cloth_control.interface import LINK_LEFT_GRIPPER, LINK_RIGHT_GRIPPER
-from bow_sim_bridge.cloth import BulletCloth, ClothMesh, ClothSpec, strain
+from bow_sim_bridge.cloth import BulletCloth, ClothMesh, ClothSpec
 from bow_sim_bridge.person import Hands, PersonPath, hand_positions
+from bow_sim_bridge.sheet_solver import SheetDiverged, SheetSolver
 from bow_sim_bridge.unicycle import Pose2D
 from bow_sim_bridge.world import BowWorld
 
@@ -108,15 +114,31 @@ def initial_layout(world: BowWorld, spec: SceneSpec) -> Layout:
     return Layout(T_world_sheet, person, Hands(spec.hand_forward, float(origin[2]), spec.cloth.edge_held))
 
 
-class CoTransportScene:
-    """Sheet, person and obstacles added to a :class:`BowWorld`; steps with it."""
+DRAW_SYNC_STEP = 1e-9  # [s] the drawn mesh's only physics step, after its nodes are placed (see draw())
 
-    def __init__(self, world: BowWorld, spec: SceneSpec):
+
+class CoTransportScene:
+    """Sheet, person and obstacles added to a :class:`BowWorld`; steps with it.
+
+    ``sheet_failure`` is None while the sheet steps normally; once it diverges (a non-finite state or a link
+    past ``max_stretch_abort`` times its rest length) it says why, and the sheet is no longer stepped."""
+
+    def __init__(self, world: BowWorld, spec: SceneSpec, drawn: bool = False):
         self.world, self.spec = world, spec
         self.layout = initial_layout(world, spec)
         self.mesh = ClothMesh.build(spec.cloth)
-        self.cloth = BulletCloth(world.client, self.mesh, self.layout.T_world_sheet)
-        world.client.changeVisualShape(self.cloth.body, -1, rgbaColor=SHEET_RGBA)
+        ratio = spec.cloth.solver.time_step / world.dt
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ValueError(f"the sheet's time step {spec.cloth.solver.time_step:g} s is not a whole number of "
+                             f"robot steps ({world.dt:g} s)")
+        self.steps_per_sheet_step = int(round(ratio))
+        self.sheet = SheetSolver(self.mesh, None, self.layout.T_world_sheet)
+        self.sheet_failure: str | None = None
+        self._robot_steps = 0
+        self.drawing = None
+        if drawn:
+            self.drawing = BulletCloth(world.client, self.mesh, self.layout.T_world_sheet)
+            world.client.changeVisualShape(self.drawing.body, -1, rgbaColor=SHEET_RGBA)
         self.person_body = PersonBody(world.client, spec)
         self.obstacles = add_obstacles(world.client, spec.path, self._start_frame())
         self.person = self.layout.person_start
@@ -124,8 +146,8 @@ class CoTransportScene:
         self.phase = "wait"
         self.person_body.place(self.person, *self.hands)
         for corner, T in self._carriers().items():
-            self.cloth.attach(corner, T)
-        world.before_physics.append(self.before_physics)
+            self.sheet.attach(corner, T)
+        world.after_step.append(self.after_robot_step)
 
     def _start_frame(self) -> np.ndarray:
         s = self.layout.person_start
@@ -141,7 +163,8 @@ class CoTransportScene:
     def path_time(self, t: float) -> float:
         return t - self.spec.start_delay
 
-    def before_physics(self, t: float) -> None:
+    def after_robot_step(self, t: float) -> None:
+        """Move the person and the carriers to sim time ``t``; step the sheet when its time step is due."""
         path = self.spec.path
         tp = self.path_time(t)
         if path is not None and tp > 0.0:
@@ -150,14 +173,29 @@ class CoTransportScene:
         self.hands = hand_positions(self.person, self.layout.hands)
         self.person_body.place(self.person, *self.hands)
         for corner, T in self._carriers().items():
-            self.cloth.move(corner, T)
-        self.cloth.before_step()
+            self.sheet.move(corner, T)
+        self._robot_steps += 1
+        if self._robot_steps % self.steps_per_sheet_step == 0 and self.sheet_failure is None:
+            try:
+                self.sheet.step()
+            except SheetDiverged as err:
+                self.sheet_failure = str(err)
 
     def strain(self, positions: np.ndarray | None = None):
-        return strain(self.mesh, self.cloth.positions() if positions is None else positions)
+        """Eq. 3 over the sheet's whole link set (structural, diagonal and bending: the paper's 2-neighbourhood)."""
+        return self.sheet.strain_all_links(positions)
+
+    def draw(self, positions: np.ndarray | None = None) -> None:
+        """Place the drawn mesh's nodes (``positions`` (N, 3), or the sheet's now) for the next render."""
+        self.drawing.set_positions(self.sheet.positions() if positions is None else positions)
+        # pybullet draws a soft body from the mesh it syncs in stepSimulation, not from resetMeshData's nodes; a
+        # step this short moves nothing, and nothing else in the world is dynamic
+        c = self.world.client
+        c.setTimeStep(DRAW_SYNC_STEP)
+        c.stepSimulation()
 
     def grasp_error(self, positions: np.ndarray | None = None) -> float:
         """Largest distance [m] of a grasped node from where its carrier holds it."""
-        p = self.cloth.positions() if positions is None else positions
+        p = self.sheet.positions() if positions is None else positions
         return max(float(np.max(np.linalg.norm(p[nodes] - target, axis=1)))
-                   for nodes, target in self.cloth.grasp_targets().values())
+                   for nodes, target in self.sheet.grasp_targets().values())

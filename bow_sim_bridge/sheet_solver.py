@@ -58,79 +58,12 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from bow_sim_bridge.cloth import ClothMesh, ClothSpec, Strain, transform
+from bow_sim_bridge.cloth import ClothMesh, ClothSpec, SheetSettings, Strain, transform
 
 _jit_fma = numba.njit(cache=True, nogil=True, fastmath={"contract"})  # FMA only: NaN checks stay valid
 
-MESHES = ("authors", "both_diagonals")
-MASS_OVER = ("free", "all")
-MAX_TIME_STEP = 1.0 / 30.0  # [s]
-
 OK, NON_FINITE, OVER_STRETCHED = 0, 1, 2
 _STATUS = {OK: "ok", NON_FINITE: "non_finite", OVER_STRETCHED: "over_stretched"}
-
-
-@dataclass(frozen=True)
-class SheetSettings:
-    """Solver settings. The defaults are the authors' sheet (``ClothSimImpl(31, 31, 0.6, 0.4, 0.5, 0.1, 0.1,
-    0.1)``, 5 iterations at 1/120 s); the mesh, mass and grasp radius come from the ``ClothSpec``."""
-
-    structural_stiffness: float = 0.1  # kLST of the structural and diagonal links, (0, 1]
-    bending_stiffness: float = 0.1  # kLST of the bending links, (0, 1]
-    damping: float = 0.1  # kDP, [0, 1]: the share of each step's velocity removed
-    iterations: int = 5  # position iterations (Gauss-Seidel passes over the links) per step, >= 1
-    time_step: float = 1.0 / 120.0  # [s], (0, 1/30]
-    # "authors": CreatePatch, one diagonal per quad alternating with (ix + iy) parity;
-    # "both_diagonals": the links pybullet's CreateFromTriMesh makes of ClothMesh.triangles (both diagonals)
-    mesh: str = "authors"
-    bending: bool = True  # generateBendingConstraints(2): links between nodes exactly two links apart
-    # "free": setTotalMass over the non-grasped nodes (the authors); "all": over every node, then the
-    # grasped ones zeroed (pybullet's order: setTotalMass in loadSoftBody, anchors afterwards)
-    mass_over: str = "free"
-    mass_from_faces: bool = False  # setTotalMass(m, fromfaces=true) as pybullet; False: equal node masses
-    # pybullet's randomizeConstraints (CreateFromTriMesh's default call, for "both_diagonals", and
-    # processDeformable's after the bending links): Bullet's fixed-seed shuffle of the link order
-    shuffle_links: bool = False
-    floor_height: float = 0.0  # [m] no free node below this world z; -inf for no floor
-    max_stretch_abort: float = 10.0  # a link longer than this times its rest length: the sheet diverged
-    gravity_z: float = -9.81  # [m/s^2] along world z
-
-    def __post_init__(self):
-        for name in ("structural_stiffness", "bending_stiffness"):
-            value = getattr(self, name)
-            if not 0.0 < value <= 1.0:
-                raise ValueError(f"{name} (kLST) must be in (0, 1], got {value!r}")
-        if not 0.0 <= self.damping <= 1.0:
-            raise ValueError(f"damping (kDP) must be in [0, 1], got {self.damping!r}")
-        if isinstance(self.iterations, bool) or not isinstance(self.iterations, (int, np.integer)) \
-                or self.iterations < 1:
-            raise ValueError(f"iterations must be an integer >= 1, got {self.iterations!r}")
-        if not 0.0 < self.time_step <= MAX_TIME_STEP:
-            raise ValueError(f"time_step must be in (0, 1/30] s, got {self.time_step!r}")
-        if self.mesh not in MESHES:
-            raise ValueError(f"mesh must be one of {MESHES}, got {self.mesh!r}")
-        if self.mass_over not in MASS_OVER:
-            raise ValueError(f"mass_over must be one of {MASS_OVER}, got {self.mass_over!r}")
-        if math.isnan(self.floor_height) or self.floor_height == math.inf:
-            raise ValueError(f"floor_height must be a height [m] or -inf (no floor), got {self.floor_height!r}")
-        if not self.max_stretch_abort > 1.0:
-            raise ValueError(f"max_stretch_abort must be > 1 (a stretch ratio), got {self.max_stretch_abort!r}")
-        if not math.isfinite(self.gravity_z):
-            raise ValueError(f"gravity_z must be finite [m/s^2], got {self.gravity_z!r}")
-
-    @classmethod
-    def pybullet_legacy(cls, **changes) -> "SheetSettings":
-        """What pybullet's legacy soft body runs whatever loadSoftBody is given (``processDeformable``):
-        the default material's kLST 1.0, a bending material of kLST 0.5 for generateBendingConstraints(2),
-        20 position iterations, kDP left at 0 (``initDefaults``; kDF 0.5 is friction), links shuffled, mass
-        from faces over every node; the links from ``ClothMesh.triangles``; 1/240 s (pybullet's default; Bullet
-        casts it to float in ``btSoftMultiBodyDynamicsWorld::predictUnconstraintMotion``, 5e-8 relative, which
-        moves no node by a measurable amount)."""
-        base = dict(structural_stiffness=1.0, bending_stiffness=0.5, damping=0.0, iterations=20,
-                    time_step=1.0 / 240.0, mesh="both_diagonals", bending=True, mass_over="all",
-                    mass_from_faces=True, shuffle_links=True)
-        base.update(changes)
-        return cls(**base)
 
 
 def check_sheet(mesh: ClothMesh) -> None:
@@ -428,7 +361,8 @@ class SheetDiverged(RuntimeError):
 class SheetSolver:
     """The sheet stepped by :func:`sheet_step`, held by up to four carriers, in the world frame.
 
-    ``SheetSolver(mesh, settings, T_world_sheet)`` places the flat rest shape with ``T_world_sheet`` (4, 4);
+    ``SheetSolver(mesh, settings, T_world_sheet)`` (settings None: the mesh's ``ClothSpec.solver``) places the flat
+    rest shape with ``T_world_sheet`` (4, 4);
     the grasped nodes (``mesh.patches``) are fixed from then on. ``attach(corner, T_world_carrier)`` ties a
     corner's patch to a carrier frame in the pose it has now, ``move(corner, T_world_carrier)`` sets where that
     carrier is, ``step()`` advances one ``settings.time_step``.
@@ -440,9 +374,10 @@ class SheetSolver:
     ``reschedule=False`` runs the links in Bullet's sequence instead of the equivalent waves (slower; for tests).
     """
 
-    def __init__(self, mesh: ClothMesh, settings: SheetSettings = SheetSettings(),
+    def __init__(self, mesh: ClothMesh, settings: SheetSettings | None = None,
                  T_world_sheet: np.ndarray = np.eye(4), *, reschedule: bool = True):
         check_sheet(mesh)
+        settings = mesh.spec.solver if settings is None else settings
         self.mesh, self.settings = mesh, settings
         self.links = build_links(mesh, settings)
         self.masses = node_masses(mesh, self.links, settings)  # (N,) [kg], 0 for grasped nodes
@@ -554,9 +489,7 @@ class SheetSolver:
         a, b = self.links.nodes[:, 0], self.links.nodes[:, 1]
         lengths = np.linalg.norm(p[a] - p[b], axis=1)
         e2 = (lengths - self.links.rest_lengths) ** 2
-        cost = np.zeros(len(p))
-        np.add.at(cost, a, e2)
-        np.add.at(cost, b, e2)
+        cost = np.bincount(a, e2, len(p)) + np.bincount(b, e2, len(p))
         ratio = lengths / self.links.rest_lengths
         return Strain(float(cost.sum()), cost, float(ratio.max()), float(ratio.min()))
 

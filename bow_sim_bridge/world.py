@@ -3,8 +3,8 @@
 The robot is moved kinematically, as a velocity-controlled robot with ideal low-level tracking: each
 physics step integrates the commanded joint velocities (clamped to the URDF's velocity limits, then the
 positions to its position limits) and the base command with the exact unicycle model (eq. 2), writes the
-result into pybullet and steps the physics (which moves whatever else is simulated: the cloth, later).
-No rclpy here; the fake BOW node drives this class.
+result into pybullet, then runs the ``after_step`` hooks (the scene: the person and the sheet). pybullet
+itself never steps this world: nothing in it is dynamic. No rclpy here; the fake BOW node drives this class.
 """
 from __future__ import annotations
 
@@ -51,19 +51,15 @@ class BowWorld:
     """The robot on a floor, stepped at a fixed ``dt``."""
 
     def __init__(self, client: BulletClient, urdf_path: Path, dt: float, arm_q0: np.ndarray,
-                 base_pose: Pose2D = Pose2D(), head_pan: float = 0.0, base_limits: BaseLimits = BaseLimits(),
-                 physics_every: int = 1):
-        """``dt`` [s] is the robot's integration step; Bullet (the sheet) steps every ``physics_every``-th
-        robot step with a time step of ``physics_every * dt``."""
+                 base_pose: Pose2D = Pose2D(), head_pan: float = 0.0, base_limits: BaseLimits = BaseLimits()):
+        """``dt`` [s] is the robot's integration step. Nothing in the world is dynamic (the robot's joints and base
+        are written, the sheet is stepped by its own solver), so pybullet never steps it: it only answers link
+        poses and renders."""
         self.client = client
         self.dt = float(dt)
         self.base_limits = base_limits
-        if physics_every < 1:
-            raise WorldError(f"physics_every must be >= 1, got {physics_every}")
-        self.physics_every = int(physics_every)
         self._steps = 0
         client.resetSimulation()
-        client.setTimeStep(self.dt * self.physics_every)
         client.setGravity(0.0, 0.0, -9.81)
         client.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.floor = client.loadURDF("plane.urdf")
@@ -110,7 +106,7 @@ class BowWorld:
         self.base = base_pose
         self.base_twist = (0.0, 0.0)  # (v [m/s], omega [rad/s]) achieved in the last step
         self.time = 0.0  # sim time [s]
-        self.before_physics = []  # callables run after the robot moved, before each stepSimulation
+        self.after_step = []  # callables of the sim time, run after each step moved the robot (the scene)
         self._write_state()
 
     # --- stepping ---------------------------------------------------------------------------------
@@ -136,10 +132,8 @@ class BowWorld:
         self._steps += 1
         self.time = self._steps * self.dt  # no drift from adding dt up
         self._write_state()
-        if self._steps % self.physics_every == 0:
-            for hook in self.before_physics:
-                hook(self.time)
-            self.client.stepSimulation()
+        for hook in self.after_step:
+            hook(self.time)
 
     def set_state(self, q: np.ndarray, base: Pose2D, head_pan: float) -> None:
         """Place the robot without stepping (a render copy of the world)."""

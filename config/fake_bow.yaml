@@ -4,7 +4,7 @@
 fake_bow:
   ros__parameters:
     urdf_path: ""                  # empty: the shipped config/bow.urdf
-    physics_rate: 240.0            # [Hz] physics steps per sim second (the cloth needs 240)
+    physics_rate: 240.0            # [Hz] robot steps per sim second
     real_time_factor: 1.0          # sim s per wall s; 0 = as fast as possible (changeable at run time)
     state_rate: 120.0              # [Hz] /joint_states and /odom
     camera_rate: 15.0              # [Hz] head RGB-D images; 0 = camera off
@@ -26,9 +26,14 @@ fake_bow:
     head_pan: 0.0                  # [rad]
     diagnostics_period: 1.0        # [s]
     camera_process: true           # render in a process of its own (false: on the physics thread)
-    # the sheet (0.6 x 0.4 m, 31 x 31 nodes, 2-neighbourhood links) and the person
+    # the sheet (0.6 x 0.4 m, 31 x 31 nodes, 0.5 kg, the authors' solver settings) and the person
     cloth: true
-    cloth_rate: 240.0              # [Hz] Bullet steps of the sheet; physics_rate / a whole number
+    cloth_rate: 120.0              # [Hz] sheet steps (the authors' 1/120 s); physics_rate / a whole number
+    cloth_structural_stiffness: 0.1  # kLST of structural and diagonal links, (0, 1] (the authors')
+    cloth_bending_stiffness: 0.1   # kLST of bending links (nodes two links apart), (0, 1]
+    cloth_damping: 0.1             # kDP, share of the velocity removed each step, [0, 1]
+    cloth_iterations: 5            # position iterations per sheet step
+    cloth_mesh: authors            # authors (one alternating diagonal per quad) | both_diagonals
     cloth_mass: 0.5                # [kg]
     grasp_radius: 0.04             # [m] patch of nodes held with each corner
     held_edge: short               # the person and the robot each hold a 0.4 m edge; "long": 0.6 m

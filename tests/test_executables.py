@@ -135,6 +135,8 @@ def test_invalid_parameter_exits_with_one_clear_line(ros_domain):
 @pytest.mark.parametrize("package,executable,param,value", [
     ("bow_sim_bridge", "fake_bow", "person_path", "no_such_path"),
     ("bow_sim_bridge", "fake_bow", "state_rate", "0.0"),
+    ("bow_sim_bridge", "fake_bow", "cloth_structural_stiffness", "0.0"),
+    ("bow_sim_bridge", "fake_bow", "cloth_iterations", "0"),
     ("bow_sim_bridge", "ground_truth_hands", "rate", "0.0"),
     ("bow_cloth_perception", "hand_extraction", "glove_radius", "-0.01"),
     ("bow_cloth_planner", "pose_lookup", "table_path", "/no/such/table.json"),

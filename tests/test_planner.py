@@ -1,9 +1,12 @@
-"""The planner: eq. 4's optima in the shipped table, the table's interpolation, and the lookup node."""
+"""The planner: V in the sheet solver, eq. 4's optima in the shipped table, its build and interpolation, the node."""
 from __future__ import annotations
 
+import io
 import json
 import math
+import tempfile
 from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,20 +19,32 @@ from bow_cloth_control import ros_io
 from bow_cloth_control.resources import config_dir
 from bow_cloth_control.task_frame import task_frame
 from bow_cloth_planner.lookup_node import PoseLookup, frame_msgs
-from bow_cloth_planner.optimal_pose import PlannerSettings, RobotPose, SheetEvaluator, constraints
-from bow_cloth_planner.table import FORMAT, PoseTable, desired_robot_frame, level_frame, mirror_check
-from bow_sim_bridge.cloth import ClothSpec
+from bow_cloth_planner.optimal_pose import PlannerSettings, RobotPose, SheetEvaluator, carriers, constraints
+from bow_cloth_planner.table import FORMAT, PoseTable, build, desired_robot_frame, level_frame, mirror_check
+from bow_sim_bridge.cloth import ClothMesh, ClothSpec, SheetSettings
+from bow_sim_bridge.sheet_solver import SheetSolver
 
 TABLE_FILE = config_dir() / "pose_lookup.json"
 TABLE = json.loads(TABLE_FILE.read_text())
 
 
-def test_shipped_table_matches_the_current_cloth_and_planner():
+def _jsonable(d: dict) -> dict:
+    return json.loads(json.dumps(d))  # as the table stores it: tuples as lists
+
+
+def _cell(w_h: float, alpha_deg: int) -> dict:
+    return next(c for c in TABLE["cells"] if c["w_h"] == w_h and c["alpha_deg"] == alpha_deg)
+
+
+def test_shipped_table_matches_the_current_cloth_solver_and_planner():
     assert TABLE["format"] == FORMAT
-    assert TABLE["metadata"]["cloth"] == asdict(ClothSpec())
-    planner = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(PlannerSettings()).items()}
-    assert TABLE["metadata"]["planner"] == planner
-    assert len(TABLE["cells"]) >= 100
+    meta = TABLE["metadata"]
+    assert meta["cloth"] == _jsonable(asdict(ClothSpec()))  # with the solver settings the fake BOW steps
+    assert ClothSpec.from_dict(meta["cloth"]) == ClothSpec()
+    assert meta["planner"] == _jsonable(asdict(PlannerSettings()))
+    assert "strain_all_links" in meta["V"]
+    assert len(TABLE["cells"]) >= 400 and PoseTable(TABLE).V.size == len(TABLE["cells"])
+    assert 0 < meta["build_time_s"] <= 300 and meta["cells_resumed"] == 0  # one uninterrupted build
 
 
 def test_stored_optima_satisfy_every_constraint():
@@ -37,28 +52,140 @@ def test_stored_optima_satisfy_every_constraint():
     for c in TABLE["cells"]:
         margins = constraints(c["w_h"], c["alpha"], RobotPose(**c["robot"]), s)
         assert min(margins.values()) >= -1e-6, (c["w_h"], c["alpha_deg"], margins)
-        assert c["V"] > 0
+        assert c["V"] > 0 and c["converged"]
 
 
-@pytest.mark.slow  # ~40 s of soft-body settles
-@pytest.mark.parametrize("w_h,alpha_deg", [(0.40, 0), (0.30, 15)])
-def test_brute_force_search_around_the_optimum_finds_nothing_lower(w_h, alpha_deg):
-    cell = next(c for c in TABLE["cells"] if c["w_h"] == w_h and c["alpha_deg"] == alpha_deg)
-    best = RobotPose(**cell["robot"])
+def _direct_V(w_h: float, alpha: float, robot: RobotPose, move_steps: int = 120, settle_steps: int = 3000) -> float:
+    """V of a SheetSolver of its own: flat sheet, carriers straight to the pose, then a long settle (25 s)."""
+    mesh = ClothMesh.build(ClothSpec())
+    lift = np.eye(4)
+    lift[2, 3] = PlannerSettings().hand_height  # the fake BOW's hands, so its floor is where the fake BOW's is
+    flat = np.eye(4)
+    flat[:3, :3], flat[:3, 3] = np.diag([-1.0, -1.0, 1.0]), [mesh.spec.span, 0.0, 0.0]
+    solver = SheetSolver(mesh, T_world_sheet=lift @ flat)
+    start = carriers(mesh.spec.edge_held, 0.0, RobotPose(mesh.spec.span, 0.0, mesh.spec.edge_held))
+    target = carriers(w_h, alpha, robot)
+    for corner, T in start.items():
+        solver.attach(corner, lift @ T)
+    for k in range(1, move_steps + 1):
+        for corner in target:
+            T = start[corner] + k / move_steps * (target[corner] - start[corner])
+            u, _, vt = np.linalg.svd(T[:3, :3])
+            T[:3, :3] = u @ vt
+            solver.move(corner, lift @ T)
+        solver.step()
+    for _ in range(settle_steps):
+        solver.step()
+    return solver.strain_all_links().V
+
+
+def test_evaluator_V_is_the_sheets_equilibrium_whatever_came_before():
+    """The evaluator's V (short settle from the previous pose's sheet) against a solver of its own settled 25 s
+    from the flat sheet, at the paper's grip's optimum and at a tilted, wider one; then again from the cache."""
     ev = SheetEvaluator()
-    v_best = ev.evaluate(w_h, math.radians(alpha_deg), best)
-    assert v_best == pytest.approx(cell["V"], rel=0.05)  # the stored V is reproduced
+    ev.evaluate(0.5, math.radians(-20), RobotPose(0.45, -0.05, 0.5, 0.3))  # somewhere else first
+    for w_h, alpha_deg in ((0.40, 0), (0.50, 24)):
+        robot = RobotPose(**_cell(w_h, alpha_deg)["robot"])
+        alpha = math.radians(alpha_deg)
+        v = ev.evaluate(w_h, alpha, robot)
+        assert v == pytest.approx(_direct_V(w_h, alpha, robot), rel=1e-3)
+        assert ev.strain().V == pytest.approx(v, rel=1e-3)
+        n = ev.evaluations
+        assert ev.evaluate(w_h, alpha, robot) == v and ev.evaluations == n  # cached
+    carried = carriers(0.50, math.radians(24), RobotPose(**_cell(0.50, 24)["robot"]))
+    p = ev.positions()  # in the level frame L: each grasped corner node where its carrier holds it
+    for corner, node in ev.mesh.corners.items():
+        np.testing.assert_allclose(p[node], carried[corner][:3, 3], atol=1e-9)
+
+
+def test_V_at_the_paper_grip_is_within_a_factor_2_of_the_papers():
+    """Hands 0.4 m apart and level: V at the table's optimum against the paper's 0.108 m^2 (fig. 5), and the
+    stored V reproduced by the evaluator; the flat sheet's pose (robot at the sheet's span) strains it more."""
+    c = _cell(0.40, 0)
+    assert 0.108 / 2 <= c["V"] <= 0.108 * 2
+    ev = SheetEvaluator()
+    assert ev.evaluate(0.40, 0.0, RobotPose(**c["robot"])) == pytest.approx(c["V"], rel=1e-3)
+    assert ev.evaluate(0.40, 0.0, RobotPose(ev.mesh.spec.span, 0.0, 0.40)) > 1.5 * c["V"]
+
+
+def test_a_sheet_that_diverges_is_rebuilt_and_approached_slowly():
+    """A jump the solver's stretch limit stops (3.0 here; the flat sheet's links reach 1.9 settled, 3.5 in this
+    jump): the evaluator starts again from the flat sheet and moves four times slower, to the same V."""
+    pose = RobotPose(0.30, 0.0, 0.70)
+    strict = SheetEvaluator(ClothSpec(solver=SheetSettings(max_stretch_abort=3.0)))
+    v = strict.evaluate(0.55, 0.0, pose)
+    assert strict.restarts == 1
+    assert v == pytest.approx(SheetEvaluator().evaluate(0.55, 0.0, pose), rel=1e-3)
+
+
+@pytest.mark.slow  # ~15 s: 45 to 135 settles around each of three optima
+@pytest.mark.parametrize("w_h,alpha_deg", [(0.40, 0), (0.30, 16), (0.55, 30)])
+def test_brute_force_search_around_the_optimum_finds_nothing_lower(w_h, alpha_deg):
+    best = RobotPose(**_cell(w_h, alpha_deg)["robot"])
+    alpha = math.radians(alpha_deg)
+    ev = SheetEvaluator()
+    v_best = ev.evaluate(w_h, alpha, best)
+    assert v_best == pytest.approx(_cell(w_h, alpha_deg)["V"], rel=1e-3)  # the stored V is reproduced
     s = PlannerSettings()
-    lowest = math.inf
-    for dx in (-0.015, 0.0, 0.015):
-        for dz in (-0.03, 0.0, 0.03):
-            for dw in (-0.03, 0.0, 0.03):
-                for db in ((0.0,) if alpha_deg == 0 else (-0.08, 0.0, 0.08)):
+    lowest, searched = math.inf, 0
+    steps = (-0.04, -0.02, 0.0, 0.02, 0.04)  # [m]
+    for dx in steps:
+        for dz in steps:
+            for dw in steps:
+                for db in ((0.0,) if alpha_deg == 0 else (-0.1, 0.0, 0.1)):  # [rad]
                     p = RobotPose(best.d_x + dx, best.d_z + dz, best.w + dw, best.beta + db)
-                    if min(constraints(w_h, math.radians(alpha_deg), p, s).values()) < 0:
+                    if min(constraints(w_h, alpha, p, s).values()) < 0:
                         continue
-                    lowest = min(lowest, ev.evaluate(w_h, math.radians(alpha_deg), p))
-    assert lowest >= 0.95 * v_best, f"found V = {lowest:.3g} below the stored optimum {v_best:.3g}"
+                    lowest = min(lowest, ev.evaluate(w_h, alpha, p))
+                    searched += 1
+    assert searched >= 10
+    # V is flat near the optimum (0.1 % over centimetres): the margin is the settle's error, not 5 %
+    assert lowest >= (1 - 1e-3) * v_best, f"found V = {lowest:.5g} below the stored optimum {v_best:.5g}"
+
+
+def test_build_resumes_from_the_partial_file_and_mirrors():
+    """A one-row build interrupted after its first cell: only the second is optimised (warm-started from the
+    first), the -alpha cell is the +alpha cell mirrored, and the progress line counts the cells."""
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "table.json"
+        first = dict(_cell(0.40, 0), spec=_jsonable(asdict(ClothSpec())), settings=_jsonable(asdict(PlannerSettings())))
+        out.with_suffix(".json.partial.jsonl").write_text(json.dumps(first) + "\n" + '{"cut sh')
+        progress = io.StringIO()
+        table = build(str(out), jobs=1, w_grid=(0.40,), alpha_grid_deg=(-2, 0, 2), log=lambda _: None,
+                      progress=progress)
+        assert not out.with_suffix(".json.partial.jsonl").exists()
+        assert json.loads(out.read_text()) == table
+    meta = table["metadata"]
+    assert meta["cells_optimised"] == 2 and meta["cells_resumed"] == 1
+    assert "2/2 cells" in progress.getvalue() and "elapsed" in progress.getvalue()
+    cells = {c["alpha_deg"]: c for c in table["cells"]}
+    assert cells[0]["robot"] == _cell(0.40, 0)["robot"]
+    assert cells[-2]["robot"] == dict(cells[2]["robot"], beta=-cells[2]["robot"]["beta"])
+    s = PlannerSettings()
+    assert cells[2]["evaluations"] <= s.warm_max_evaluations + s.polish_evaluations  # the warm budget
+    assert cells[2]["V"] == pytest.approx(_cell(0.40, 2)["V"], rel=1e-3)
+    assert mirror_check(PoseTable(table)) == 0.0
+
+
+def test_lookup_on_the_shipped_grid_interpolates_between_its_nodes():
+    table = PoseTable(TABLE)
+    assert len(table.w) >= 15 and len(table.alpha) >= 31
+    for i, j in ((0, 0), (4, 15), (9, 20), (len(table.w) - 1, len(table.alpha) - 1)):
+        pose, clamped = table.lookup(table.w[i], table.alpha[j])  # exact at every node
+        assert not clamped
+        np.testing.assert_allclose([pose.d_x, pose.d_z, pose.w, pose.beta], table.values[i, j], atol=1e-12)
+    rng = np.random.default_rng(0)
+    for _ in range(200):  # between nodes: within the four surrounding cells' range, bilinear in each coordinate
+        w, a = rng.uniform(table.w[0], table.w[-1]), rng.uniform(table.alpha[0], table.alpha[-1])
+        i = min(int(np.searchsorted(table.w, w)) - 1, len(table.w) - 2)
+        j = min(int(np.searchsorted(table.alpha, a)) - 1, len(table.alpha) - 2)
+        around = table.values[i:i + 2, j:j + 2].reshape(4, 4)
+        pose, clamped = table.lookup(w, a)
+        x = np.array([pose.d_x, pose.d_z, pose.w, pose.beta])
+        assert not clamped and np.all(x >= around.min(0) - 1e-12) and np.all(x <= around.max(0) + 1e-12)
+        assert table.optimum_V(w, a) == pytest.approx(
+            np.interp(a, table.alpha[j:j + 2], [np.interp(w, table.w[i:i + 2], table.V[i:i + 2, jj])
+                                                for jj in (j, j + 1)]))
 
 
 def _small_table():

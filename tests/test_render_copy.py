@@ -1,5 +1,5 @@
 """The camera's render copy (the process that draws the fake BOW's head camera) shows what the simulated
-world shows: the robot, the person and the sheet where the physics put them, not where they started."""
+world shows: the robot, the person and the sheet where the sheet's solver put them, not where they started."""
 import numpy as np
 
 from bow_cloth_control.resources import urdf_path
@@ -15,12 +15,13 @@ def test_render_copy_draws_the_moved_sheet_where_the_world_does():
     camera = PinholeCamera.from_vertical_fov(160, 120, 60.0)
     spec = SceneSpec(start_delay=0.0)
     world = BowWorld(new_client(), urdf_path(), 1.0 / 240.0, np.array(CARRY_ARMS), Pose2D(), 0.0)
-    scene = CoTransportScene(world, spec)
+    scene = CoTransportScene(world, spec, drawn=True)  # the world draws its own copy of the solver's sheet
     copy = RenderCopy(SceneConfig(str(urdf_path()), tuple(CARRY_ARMS), Pose2D(), 0.0, camera, spec))
     u = np.zeros(14)
     u[1] = u[8] = -0.4  # both shoulders lift: the grippers and the sheet's held edge rise
     for _ in range(240):  # 1 s
         world.step(u, 0.0, 0.3)  # and the base turns
+    scene.draw()
     _, depth_world = world.render(camera)
     _, depth_start = copy.render(snapshot(world, None))  # the robot moved, the sheet and person not given
     _, depth_copy = copy.render(snapshot(world, scene))

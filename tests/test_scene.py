@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 from conftest import spin_until
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -12,20 +13,22 @@ from rclpy.parameter import Parameter
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.resources import urdf_path
+from bow_sim_bridge.cloth import ClothSpec, SheetSettings
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS, FakeBow
 from bow_sim_bridge.person import PATHS, hand_positions
 from bow_sim_bridge.scene import CoTransportScene, SceneSpec
 from bow_sim_bridge.world import BowWorld, new_client
 
 
-def _scene(path="backwards_turn", delay=0.5, physics_every=1):
-    world = BowWorld(new_client(), urdf_path(), 1 / 240, np.array(CARRY_ARMS), physics_every=physics_every)
-    return world, CoTransportScene(world, SceneSpec(path=PATHS[path], start_delay=delay))
+def _scene(path="backwards_turn", delay=0.5, sheet_rate=120.0):
+    world = BowWorld(new_client(), urdf_path(), 1 / 240, np.array(CARRY_ARMS))
+    cloth = ClothSpec(solver=SheetSettings(time_step=1.0 / sheet_rate))
+    return world, CoTransportScene(world, SceneSpec(cloth=cloth, path=PATHS[path], start_delay=delay))
 
 
 def test_start_layout_holds_the_sheet_flat_between_grippers_and_gloves():
     world, scene = _scene()
-    p = scene.cloth.positions()
+    p = scene.sheet.positions()
     assert scene.strain(p).V == pytest.approx(0.0, abs=1e-9)
     left, right = scene.hands
     assert np.linalg.norm(left - right) == pytest.approx(0.4, abs=1e-6)
@@ -35,38 +38,44 @@ def test_start_layout_holds_the_sheet_flat_between_grippers_and_gloves():
     assert p[scene.mesh.corners["robot_left"]] == pytest.approx(g_left, abs=1e-4)  # the carry pose is 0.4 m to 0.1 mm
 
 
-@pytest.mark.parametrize("physics_every", [1, 2], ids=["cloth 240 Hz", "cloth 120 Hz"])
-def test_person_walks_the_path_and_the_sheet_follows_when_the_robot_does(physics_every):
-    """The robot drives exactly as the person backs up (the first 8 s of backwards_turn): the sheet
-    stays near its settled strain, and every grasped node stays with its gripper or glove."""
-    world, scene = _scene(physics_every=physics_every)
+@pytest.mark.parametrize("sheet_rate", [240.0, 120.0], ids=["sheet 240 Hz", "sheet 120 Hz"])
+def test_person_walks_the_path_and_the_sheet_follows_when_the_robot_does(sheet_rate):
+    """The robot drives exactly as the person backs up (the first 4 s of backwards_turn): the sheet stays near
+    the strain it settled to at rest, and every grasped node stays with its gripper or glove."""
+    world, scene = _scene(delay=1.0, sheet_rate=sheet_rate)
+    every = int(round(240 / sheet_rate))
     start = scene.layout.person_start
-    worst, values = 0.0, []
+    worst, settled, walking = 0.0, None, []
     for k in range(int(5.0 * 240)):
         moving = world.time >= scene.spec.start_delay
+        if moving and settled is None:
+            settled = scene.strain().V  # the sheet hanging at rest, before anyone moves
         world.step(np.zeros(14), 0.25 if moving else 0.0, 0.0)
-        if k % physics_every == physics_every - 1:
-            p = scene.cloth.positions()
+        if k % every == every - 1:
+            p = scene.sheet.positions()
             worst = max(worst, scene.grasp_error(p))
-            if k % 24 == 23:
-                values.append(scene.strain(p).V)
+            if moving and k % 24 == 23:
+                walking.append(scene.strain(p).V)
     t_path = world.time - scene.spec.start_delay
     expected = PATHS["backwards_turn"].pose_at(t_path, start)
     assert (scene.person.x, scene.person.y, scene.person.theta) == pytest.approx(
         (expected.x, expected.y, expected.theta), abs=1e-9)
     assert np.allclose(scene.hands, hand_positions(expected, scene.layout.hands))
     assert worst < 5e-3
-    assert max(values) < 0.01 and values[-1] < 5 * values[len(values) // 2] + 1e-4
+    # kDP damps absolute velocity (Bullet's model): carried at 0.25 m/s the sheet trails a little, ~15 % more V
+    assert settled > 0 and max(walking) < 1.3 * settled and abs(walking[-1] - settled) < 0.2 * settled, walking
 
 
 def test_strain_grows_when_the_robot_does_not_follow():
-    world, scene = _scene(delay=0.0)
+    still_world, still = _scene(delay=1e6)  # nobody moves: the sheet hanging at rest
+    world, scene = _scene(delay=0.0)  # the person backs up at once, the robot stays
     v = []
     for k in range(int(2.0 * 240)):
         world.step(np.zeros(14), 0.0, 0.0)
+        still_world.step(np.zeros(14), 0.0, 0.0)
         if k % 120 == 119:
             v.append(scene.strain().V)
-    assert v[-1] > 10 * v[0] and all(b > a for a, b in zip(v, v[1:]))
+    assert v[-1] > 10 * still.strain().V and all(b > a for a, b in zip(v, v[1:]))
 
 
 def _green(rgb):
@@ -129,5 +138,46 @@ def test_fake_bow_publishes_the_sheet_and_ground_truth(ros_context, camera_proce
         ex.remove_node(rec)
         ex.remove_node(sim)
         rec.destroy_node()
+        sim.destroy_node()
+        ex.shutdown()
+
+
+def test_a_diverged_sheet_is_reported_and_never_published(ros_context):
+    """A sheet state that turns non-finite (here: one node set to NaN) stops the sheet's publishing at once, and
+    /diagnostics says ERROR with the reason; the robot's own state goes on."""
+    sim = FakeBow(context=ros_context, parameter_overrides=[
+        Parameter("real_time_factor", value=0.0), Parameter("camera_rate", value=0.0),
+        Parameter("diagnostics_period", value=0.1)])
+    node = Node("listener", context=ros_context)
+    strain, diag, joints = [], [], []
+    node.create_subscription(ros_io.msg_class(bow.CLOTH_STRAIN), bow.CLOTH_STRAIN.name, strain.append,
+                             ros_io.qos(bow.CLOTH_STRAIN))
+    node.create_subscription(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name, diag.append,
+                             ros_io.qos(bow.DIAGNOSTICS))
+    node.create_subscription(ros_io.msg_class(bow.JOINT_STATES), bow.JOINT_STATES.name, joints.append,
+                             ros_io.qos(bow.JOINT_STATES))
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(node)
+    try:
+        assert spin_until(ex, lambda: len(strain) > 5, 30.0)
+        sim.scene.sheet._state[0][480] = np.nan  # what a diverging step would leave
+        assert spin_until(ex, lambda: sim.scene.sheet_failure is not None, 10.0)
+        t_fail = sim.sim_time
+
+        def errors():
+            return [s for m in diag for s in m.status if s.name.endswith("fake BOW") and "diverged" in s.message]
+
+        assert spin_until(ex, lambda: errors() and sim.sim_time > t_fail + 0.5, 30.0)
+        status = errors()[-1]
+        assert status.level == DiagnosticStatus.ERROR and "non-finite" in status.message
+        assert {kv.key: kv.value for kv in status.values}["sheet"] == "diverged"
+        late = [m for m in strain if ros_io.time_from_msg(m.header.stamp) > t_fail]
+        assert not late and all(np.isfinite(m.vector.x) for m in strain)
+        assert ros_io.time_from_msg(joints[-1].header.stamp) > t_fail + 0.4  # the robot's state goes on
+    finally:
+        ex.remove_node(node)
+        ex.remove_node(sim)
+        node.destroy_node()
         sim.destroy_node()
         ex.shutdown()

@@ -12,7 +12,8 @@ from typing import Callable
 BENCHMARKS = {
     "fake-bow": ("sim", "fake_bow", "fake BOW without the sheet: physics step, real-time factors with and without "
                  "the camera"),
-    "cloth": ("sim", "cloth", "fake BOW with the sheet and the person: robot, sheet and render costs, grasp error"),
+    "cloth": ("sim", "cloth", "the sheet's solver against pybullet's soft body; the fake BOW with the sheet and "
+              "the person"),
     "perception": ("perception", "perception", "hand extraction on fake-BOW frames against ground truth"),
     "controller": ("controller", "controller", "one control step (kinematics, task law, QP) against a reference"),
     "planner": ("planner", "planner", "eq. 4: a V evaluation, a cell optimisation, table lookups"),

@@ -26,7 +26,7 @@ def perception(seconds: float = 4.0) -> dict:
     (maxima over frames, at 640x480), the same at 320x240 with suffix ``_320``.
     """
 
-    world = BowWorld(new_client(), urdf_path(), 1 / 240, np.array(CARRY_ARMS), physics_every=2)
+    world = BowWorld(new_client(), urdf_path(), 1 / 240, np.array(CARRY_ARMS))
     scene = CoTransportScene(world, SceneSpec(path=PATHS["backwards_turn"], start_delay=0.5))
     cameras = {"": PinholeCamera.from_vertical_fov(640, 480, 60.0),
                "_320": PinholeCamera.from_vertical_fov(320, 240, 60.0)}
