@@ -80,7 +80,7 @@ def run(config: RunConfig) -> dict:
         graph.close()
     summary = summarise(plan, ending, stopped)
     if not config.quiet:
-        print(result_line(config.path, summary, plan.out), flush=True)
+        print(result_line(plan.config.path, summary, plan.out), flush=True)
     return summary
 
 
@@ -169,7 +169,7 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
     max_stretch = figures["strain"]["max_stretch"]
     # the grippers and hands pin their patches of the sheet, so it cannot slip out; "held" means no link ever
     # stretched past TORN_STRETCH (a sheet pulled apart, or a robot that ran off)
-    sheet_held = bool(max_stretch is not None and max_stretch < TORN_STRETCH)
+    sheet_held = bool(max_stretch is not None and max_stretch < TORN_STRETCH and stopped.sheet_failure is None)
     reason = ending.reason
     if ending.completed and not sheet_held:
         reason = f"path '{config.path}' ran to its end but the sheet was pulled apart (max stretch {max_stretch:.2f})"
@@ -198,6 +198,7 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
         "memory_mb": stopped.memory,
         "node_status": {k: {"level": v[0], "message": v[1], "values": v[2]} for k, v in stopped.statuses.items()},
         "recording": recording,
+        "table_sheet_mismatch": _table_sheet_mismatch(table, node_parameters("fake_bow", config)),
     }
     if plan.fault is not None:
         summary["fault"] = evaluate(record, plan.fault, config.start_delay + config.fault_start,
@@ -224,6 +225,18 @@ def result_line(path, summary: dict, out) -> str:
             f"(x{g(s['ratio_to_optimum_mean'], '.2f')} / x{g(s['ratio_to_optimum_max'], '.2f')} of the optimum); "
             f"sim {summary['sim_time_s']} s in {summary['wall_time_s']} s wall (RTF {summary['real_time_factor']}); "
             f"results in {out}")
+
+
+def _table_sheet_mismatch(table: PoseTable, fake_bow: dict) -> list[str]:
+    """The sheet settings in which the fake BOW's sheet differs from the one the table was optimised on: V* (and
+    so every V/V*) is the optimum of another sheet where this is not empty."""
+    built = table.metadata.get("cloth", {}).get("solver", {})
+    ran = {"structural_stiffness": fake_bow.get("cloth_structural_stiffness"),
+           "bending_stiffness": fake_bow.get("cloth_bending_stiffness"), "damping": fake_bow.get("cloth_damping"),
+           "iterations": fake_bow.get("cloth_iterations"), "mesh": fake_bow.get("cloth_mesh"),
+           "time_step": 1.0 / fake_bow["cloth_rate"] if fake_bow.get("cloth_rate") else None}
+    return sorted(k for k, v in ran.items() if v is not None and k in built
+                  and (v != built[k] if isinstance(v, str) else abs(float(v) - float(built[k])) > 1e-9))
 
 
 def _phases(path: PersonPath, start_delay: float, t_end: float) -> list[tuple[str, float, float]]:

@@ -63,9 +63,8 @@ FAULTS = {f.name: f for f in (
     FaultSpec("inf_hands", "inf hand positions on /human/*", "message", True, 0.3,
               counted_by=("pose_lookup: pose lookup", "rejected")),
     # a valid but absurd frame: the task controller rejects a target beyond max_target_distance at once; the
-    # rejection then crosses lookup -> task controller -> QP, and in one process the free-running physics
-    # thread (pybullet holds the GIL while it steps) leaves the executor gaps of up to a camera period (67 ms
-    # of sim time measured in CI): one such gap is allowed on top of the control period and margin
+    # rejection then crosses lookup -> task controller -> QP, and in one process the physics thread can leave
+    # the executor a gap of up to a camera period: one such gap is allowed on top of the control period
     FaultSpec("absurd_hands", "hands 10 m away on /human/*", "message", True, 0.1,
               counted_by=("task_controller: task controller", "rejected")),
     FaultSpec("zero_width_hands", "both hands at one point on /human/*", "message", True, 0.3,

@@ -64,7 +64,9 @@ def node_parameters(node: str, config: RunConfig) -> dict:
     values.setdefault("use_sim_time", node != "fake_bow")
     if node == "fake_bow":
         values.update(real_time_factor=config.real_time_factor, person_path=config.person_path or config.path,
-                      person_start_delay=config.start_delay, cloth_rate=config.cloth_rate)
+                      person_start_delay=config.start_delay)
+        if config.cloth_rate is not None:
+            values["cloth_rate"] = config.cloth_rate
     if node == "task_controller":
         values["feed_forward"] = config.feed_forward
     if node in ("task_controller", "wholebody_qp"):
@@ -285,6 +287,7 @@ class Stopped:
     t_stop: float  # [s] sim time of the shutdown
     statuses: dict  # diagnostics name -> (level, message, values), the last of each
     task_stopped: tuple | None  # (sim time, why) the task controller stopped the robot, if it did
+    sheet_failure: tuple | None  # (sim time, why) the fake BOW's sheet diverged, if it did
     cpu: dict  # CPU seconds per wall second, per process
     wall: float  # [s] wall time of the run, up to the robot's rest
     memory: dict  # process -> [(sim time, RSS MB)]
@@ -304,6 +307,7 @@ class RunningGraph:
         self.processes: ProcessGraph | None = None
         self.nodes: dict = {}
         self.injector: FaultInjector | None = None
+        self.spinner: Spinner | None = None
         self.killed: tuple[str, str] | None = None  # node faults: (node, "killed" or "restarted")
         self.memory: dict[str, list] = {}
         self._next_sample = time.monotonic()
@@ -390,19 +394,28 @@ class RunningGraph:
             self.nodes["fake_bow"].stop()
         self.spinner.stop()
         first_bad, sent = (self.injector.t_first, self.injector.sent) if self.injector else (None, None)
-        if self.injector is not None:
-            self.injector.destroy()
-        task_stopped = self.monitor.task_stopped
+        task_stopped, sheet_failure = self.monitor.task_stopped, self.monitor.sheet_failure
         self.monitor.close()
         self._monitor_open = False
-        for node in self.nodes.values():
+        self._destroy_nodes()
+        return Stopped(t_stop, statuses, task_stopped, sheet_failure, cpu, wall, self.memory, first_bad, sent)
+
+    def _destroy_nodes(self) -> None:
+        """The in-process nodes (the fake BOW closes its render process) and the injector, once."""
+        nodes, self.nodes = self.nodes, {}
+        for node in nodes.values():
             node.destroy_node()
-        return Stopped(t_stop, statuses, task_stopped, cpu, wall, self.memory, first_bad, sent)
+        if self.injector is not None:
+            self.injector.destroy()
+            self.injector = None
 
     def close(self) -> None:
         """Whatever is still up goes down (also after an error half-way through)."""
         if self.processes is not None:
             self.processes.stop()
+        if self.spinner is not None and self.spinner.thread.is_alive():
+            self.spinner.stop()
+        self._destroy_nodes()  # the fake BOW's destroy_node stops its physics thread
         if self._monitor_open:
             self.monitor.close()
             self._monitor_open = False

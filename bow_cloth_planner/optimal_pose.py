@@ -134,6 +134,9 @@ def constraints(w_h: float, alpha: float, robot: RobotPose, s: PlannerSettings) 
     return h
 
 
+DIVERGED_V = 1e3  # [m^2] V of a pose the sheet diverged in: far above any held sheet's (~0.1-5)
+
+
 class SheetEvaluator:
     """V(p) at equilibrium for carrier poses, in a :class:`~bow_sim_bridge.sheet_solver.SheetSolver` of its own
     (warm-started, cached).
@@ -189,14 +192,20 @@ class SheetEvaluator:
             return self.cache[key]
         s = self.settings
         target = carriers(w_h, alpha, robot)
+        settle = s.settle_steps - s.sample_every * (s.average_steps - 1)
         try:
             self._move(target, s.move_steps)
-            self._step(s.settle_steps - s.sample_every * (s.average_steps - 1))
+            self._step(settle)
         except SheetDiverged:  # a jump too far for one move: from the flat sheet again, four times slower
             self.restarts += 1
             self._reset()
-            self._move(target, 4 * s.move_steps)
-            self._step(s.settle_steps)
+            try:
+                self._move(target, 4 * s.move_steps)
+                self._step(settle)
+            except SheetDiverged:  # a pose the sheet cannot be held in: the worst V, and a usable sheet again
+                self._reset()
+                self.cache[key] = DIVERGED_V
+                return DIVERGED_V
         values = [self.solver.strain_all_links().V]
         for _ in range(s.average_steps - 1):
             self._step(s.sample_every)

@@ -1,23 +1,21 @@
-"""The sheet: a 31 x 31 node mesh, its strain V(p) (eq. 3), and its Bullet soft-body simulation.
+"""The sheet: a 31 x 31 node mesh, its settings, its strain V(p) (eq. 3), and pybullet's soft body of it.
 
-Pure module (numpy + pybullet, no rclpy), used by the fake BOW and by the offline planner.
+Pure module (numpy + pybullet, no rclpy), used by the fake BOW and by the offline planner; the sheet they
+simulate is stepped by :mod:`~bow_sim_bridge.sheet_solver` with ``ClothSpec.solver``.
 
-Mesh (fig. 1). Nodes on a regular grid over ``width`` x ``length`` [m]; each node is linked to its
-whole 2-neighbourhood as pybullet counts it: the 8 surrounding nodes (structural links
-along the grid, shear links along both diagonals). In Bullet each grid quad is written as four
-overlapping triangles, one pair per diagonal, so the soft body's links are exactly these links.
+Mesh (fig. 1). Nodes on a regular grid over ``width`` x ``length`` [m]. ``ClothMesh.links`` are the 8 surrounding
+nodes of each (structural links along the grid, shear links along both diagonals), as pybullet builds them
+from four overlapping triangles per quad; the solver's own link set (the authors' one diagonal per quad plus
+bending links two apart) is :func:`bow_sim_bridge.sheet_solver.build_links`.
 
 Strain (eq. 3). ``V(p) = sum_i sum_{j in N_i} (|p_i - p_j| - l_ij)^2``: every link appears once from
 each end, so V is twice the sum over links; the cost of node i is its inner sum, and the node costs
 add up to V. Units: m^2.
 
-Simulation. pybullet's legacy ``btSoftBody`` (position-based dynamics; no deformable world). What is
-under our control (measured: the legacy soft body ignores the stiffness and damping arguments) is the
-time step, the mesh and the anchoring. Grasps hold a patch of nodes (every node within
-``grasp_radius`` of a corner) rigidly to their carrier, as the authors' simulation did: the patch
-nodes have zero inverse mass and are placed every step at ``T_world_carrier * p_carrier_node``
-through ``resetMeshData`` (which keeps the other nodes' velocities), so they are exactly where their
-gripper or hand is.
+pybullet's soft body (:class:`BulletCloth`) serves two ends only: the reference the solver is tested against
+(pybullet hard-codes its own stiffness, bending and iterations, so it cannot run the authors' sheet), and, with
+``kinematic``, a mesh the camera draws. Its grasp patches have zero inverse mass and are placed at
+``T_world_carrier * p_carrier_node`` through ``resetMeshData``.
 """
 from __future__ import annotations
 
@@ -230,7 +228,10 @@ class BulletCloth:
     before every ``stepSimulation``).
     """
 
-    def __init__(self, client, mesh: ClothMesh, T_world_sheet: np.ndarray):
+    def __init__(self, client, mesh: ClothMesh, T_world_sheet: np.ndarray, kinematic: bool = False):
+        """``kinematic``: every node anchored (inverse mass 0), so that a step moves no node: a mesh for drawing
+        only, its nodes placed by :meth:`set_positions` (else pybullet's own stiff links would pull a sagging
+        sheet towards their rest lengths at every sync step)."""
         self.client = client
         self.mesh = mesh
         self._flags = pybullet.MESH_DATA_SIMULATION_MESH
@@ -254,7 +255,7 @@ class BulletCloth:
         self._carrier_points = {}  # corner -> (patch nodes (k,), their positions in the carrier frame (k, 3))
         self._carriers = {}  # corner -> T_world_carrier (4, 4)
         self._dirty = False
-        for idx in mesh.grasped():
+        for idx in (range(mesh.n_nodes) if kinematic else mesh.grasped()):
             client.createSoftBodyAnchor(self.body, int(idx), -1, -1)  # inverse mass 0: moved only by us
 
     def positions(self) -> np.ndarray:
@@ -263,7 +264,7 @@ class BulletCloth:
 
     def set_positions(self, p: np.ndarray) -> None:
         """Move every node to ``p`` (N, 3). pybullet 3.2.x's ``resetMeshData`` never releases the sequences it
-        is given (~190 KB per call for this mesh: 45 MB per sim second at 240 Hz), so the same Python lists
+        is given (~190 KB per call for this mesh), so the same Python lists
         are refilled in place and passed every time: nothing new is allocated that could leak."""
         for row, v in zip(self._vertices, p.tolist()):
             row[:] = v

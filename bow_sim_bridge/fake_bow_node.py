@@ -34,6 +34,7 @@ from bow_cloth_control import ros_io
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates, params_dataclass
 from bow_cloth_control.resources import urdf_path
+from bow_sim_bridge import sheet_solver
 from bow_sim_bridge.camera import PinholeCamera
 from bow_sim_bridge.cloth import ClothSpec, SheetSettings
 from bow_sim_bridge.markers import cloth_markers
@@ -51,6 +52,8 @@ NEUTRAL_ARMS = [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0] * 2  # baxter_interface m
 # limit (solved once by least squares on the URDF, minimising the elbow's and wrist's height)
 CARRY_LEFT = [0.1943, -0.2151, -1.9629, 2.418, 2.3502, 1.5346, -1.4635]
 CARRY_ARMS = CARRY_LEFT + [-v if i % 2 == 0 else v for i, v in enumerate(CARRY_LEFT)]  # y-mirror
+
+_SHEET = SheetSettings()  # the authors' sheet: the defaults of the cloth_* parameters
 
 SCHEMA = (
     Param("urdf_path", "", "URDF of the robot; empty: the shipped config/bow.urdf"),
@@ -80,18 +83,18 @@ SCHEMA = (
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
     Param("camera_process", True, "render the camera in a process of its own (false: on the physics thread)"),
     Param("cloth", True, "simulate the sheet and the person"),
-    Param("cloth_rate", 120.0, "steps of the sheet per sim second (the authors' 120): physics_rate or a whole "
-          "divisor of it", "Hz", 30.0, 2000.0),
-    Param("cloth_structural_stiffness", 0.1, "kLST of the sheet's structural and diagonal links, in (0, 1] "
-          "(the authors' 0.1)", "", 0.0, 1.0),
-    Param("cloth_bending_stiffness", 0.1, "kLST of the sheet's bending links (nodes two links apart), in (0, 1] "
-          "(the authors' 0.1)", "", 0.0, 1.0),
-    Param("cloth_damping", 0.1, "kDP: share of the sheet's velocity removed each step (the authors' 0.1)", "",
-          0.0, 1.0),
-    Param("cloth_iterations", 5, "position iterations per sheet step (the authors' 5)", "", 1, 1000),
-    Param("cloth_mesh", "authors", "the sheet's links: authors (one alternating diagonal per quad, as Bullet's "
+    Param("cloth_rate", 1.0 / _SHEET.time_step, "steps of the sheet per sim second (the authors' 120): "
+          "physics_rate or a whole divisor of it", "Hz", 30.0, 2000.0),
+    Param("cloth_structural_stiffness", _SHEET.structural_stiffness, "kLST of the sheet's structural and "
+          "diagonal links, in (0, 1] (the authors' 0.1)", "", 0.0, 1.0),
+    Param("cloth_bending_stiffness", _SHEET.bending_stiffness, "kLST of the sheet's bending links (nodes two "
+          "links apart), in (0, 1] (the authors' 0.1)", "", 0.0, 1.0),
+    Param("cloth_damping", _SHEET.damping, "kDP: share of the sheet's velocity removed each step (the authors' "
+          "0.1)", "", 0.0, 1.0),
+    Param("cloth_iterations", _SHEET.iterations, "position iterations per sheet step (the authors' 5)", "", 1, 1000),
+    Param("cloth_mesh", _SHEET.mesh, "the sheet's links: authors (one alternating diagonal per quad, as Bullet's "
           "CreatePatch) or both_diagonals", choices=("authors", "both_diagonals")),
-    Param("cloth_mass", 0.5, "mass of the sheet", "kg", 0.01, 10.0),
+    Param("cloth_mass", ClothSpec().mass, "mass of the sheet", "kg", 0.01, 10.0),
     Param("grasp_radius", 0.04, "nodes this close to a corner are held with it", "m", 0.0, 0.2),
     Param("held_edge", "short", "which edge of the 0.6 x 0.4 m sheet each party holds", choices=("short", "long")),
     Param("person_path", "", "the person's path: backwards_turn, forward_park, rotate_in_place, a .yaml file, "
@@ -186,8 +189,10 @@ class FakeBow(Node):
                 raise ParameterError(f"parameter 'person_path' = {p.person_path!r}: {err}") from None
             self.scene_spec = SceneSpec(sheet_spec(p), path, p.person_start_delay, tuple(p.glove_left_rgb) + (1.0,),
                                         tuple(p.glove_right_rgb) + (1.0,))
+            sheet_solver.warm_up()  # compile (or load) the sheet's kernel now, not on the first physics step
             try:
-                self.scene = CoTransportScene(self.world, self.scene_spec, drawn=not p.camera_process)
+                drawn = p.camera_rate > 0 and not p.camera_process  # the camera renders this world itself
+                self.scene = CoTransportScene(self.world, self.scene_spec, drawn=drawn)
             except ValueError as err:  # check_sheet: a mass or grasp radius that leaves nothing to simulate
                 raise ParameterError(f"parameter 'cloth_mass' / 'grasp_radius': {err}") from None
         else:
@@ -480,6 +485,13 @@ class FakeBow(Node):
 
     def _publish_cloth(self, points: bool, markers: bool) -> None:
         sc, stamp = self.scene, ros_io.time_msg(self.world.time)
+        person = PoseStamped(pose=ros_io.pose_msg([sc.person.x, sc.person.y, 0.0],
+                                                  ros_io.yaw_quat_xyzw(sc.person.theta)))
+        person.header.stamp, person.header.frame_id = stamp, bow.FRAME_ODOM
+        self.pub_person.publish(person)
+        hands = PoseArray(poses=[ros_io.pose_msg(h, ros_io.yaw_quat_xyzw(sc.person.theta)) for h in sc.hands])
+        hands.header.stamp, hands.header.frame_id = stamp, bow.FRAME_ODOM
+        self.pub_hands.publish(hands)
         if sc.sheet_failure is not None:
             return  # a diverged sheet is never published: /diagnostics says why
         p = sc.sheet.positions()
@@ -488,13 +500,6 @@ class FakeBow(Node):
         msg.header.stamp, msg.header.frame_id = stamp, bow.FRAME_ODOM
         msg.vector.x, msg.vector.y, msg.vector.z = s.V, s.max_stretch, s.min_stretch
         self.pub_strain.publish(msg)  # ground truth: never frozen
-        person = PoseStamped(pose=ros_io.pose_msg([sc.person.x, sc.person.y, 0.0],
-                                                  ros_io.yaw_quat_xyzw(sc.person.theta)))
-        person.header.stamp, person.header.frame_id = stamp, bow.FRAME_ODOM
-        self.pub_person.publish(person)
-        hands = PoseArray(poses=[ros_io.pose_msg(h, ros_io.yaw_quat_xyzw(sc.person.theta)) for h in sc.hands])
-        hands.header.stamp, hands.header.frame_id = stamp, bow.FRAME_ODOM
-        self.pub_hands.publish(hands)
         if points:
             self.pub_points.publish(ros_io.point_cloud_msg(p, stamp, bow.FRAME_ODOM, {"cost": s.node_cost}))
         if markers:

@@ -9,9 +9,9 @@ then walks the path. Every robot step the person and the four carriers move; the
 (:class:`~bow_sim_bridge.sheet_solver.SheetSolver`, the authors' settings by default) steps at its own time step,
 a whole number of robot steps, and its grasp patches follow the carriers.
 
-The physics world holds no pybullet soft body. With ``drawn`` (a render copy, or a camera rendered on the
-physics thread) a pybullet mesh of the sheet is kept for drawing only: :meth:`CoTransportScene.draw` places its
-nodes where the solver put them.
+Without ``drawn`` the world holds no pybullet soft body. With it (a render copy, or a camera rendered on the
+physics thread) a pybullet mesh of the sheet, every node anchored, is kept for drawing only:
+:meth:`CoTransportScene.draw` places its nodes where the solver put them, and its sync step moves nothing.
 """
 from __future__ import annotations
 
@@ -137,7 +137,7 @@ class CoTransportScene:
         self._robot_steps = 0
         self.drawing = None
         if drawn:
-            self.drawing = BulletCloth(world.client, self.mesh, self.layout.T_world_sheet)
+            self.drawing = BulletCloth(world.client, self.mesh, self.layout.T_world_sheet, kinematic=True)
             world.client.changeVisualShape(self.drawing.body, -1, rgbaColor=SHEET_RGBA)
         self.person_body = PersonBody(world.client, spec)
         self.obstacles = add_obstacles(world.client, spec.path, self._start_frame())
@@ -188,8 +188,8 @@ class CoTransportScene:
     def draw(self, positions: np.ndarray | None = None) -> None:
         """Place the drawn mesh's nodes (``positions`` (N, 3), or the sheet's now) for the next render."""
         self.drawing.set_positions(self.sheet.positions() if positions is None else positions)
-        # pybullet draws a soft body from the mesh it syncs in stepSimulation, not from resetMeshData's nodes; a
-        # step this short moves nothing, and nothing else in the world is dynamic
+        # pybullet draws a soft body from the mesh it syncs in stepSimulation, not from resetMeshData's nodes; with
+        # every node anchored and a step this short, the step moves nothing, and nothing else in the world is dynamic
         c = self.world.client
         c.setTimeStep(DRAW_SYNC_STEP)
         c.stepSimulation()

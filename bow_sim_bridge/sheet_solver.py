@@ -7,8 +7,8 @@ Pure module (numpy + numba; no rclpy, no pybullet). :class:`SheetSolver` has the
 Why. pybullet's legacy soft body hard-codes its own solver settings (structural kLST 1.0, bending kLST 0.5,
 20 iterations, no damping, shuffled links: ``PhysicsServerCommandProcessor.cpp``, ``processDeformable``) and
 ignores the stiffness arguments, so it cannot run the paper's sheet (kLST 0.1 for both link kinds, 5
-iterations, kDP 0.1, 1/120 s: ``authors_code_facts.md``). This module runs that step with any settings;
-:meth:`SheetSettings.pybullet_legacy` reproduces pybullet's, which is how the tests hold it to pybullet.
+iterations, kDP 0.1, 1/120 s: the authors' ``cloth-sim``, ``ClothSimImpl``). This module runs that step with
+any settings; :meth:`SheetSettings.pybullet_legacy` reproduces pybullet's, which is how the tests hold it to pybullet.
 
 The step (bulletphysics/bullet3 ``src/BulletSoftBody/btSoftBody.cpp``), per time step dt:
 

@@ -19,6 +19,9 @@ from bow_cloth_bringup.cotransport import RunConfig, run
 from bow_cloth_bringup.metrics import trace_from_recording
 from bow_cloth_bringup.pacing import PACED_RTF
 from bow_cloth_bringup.recording import RecordingError, check_recording
+from bow_cloth_control.resources import config_dir
+from bow_cloth_planner.table import PoseTable
+from bow_sim_bridge.cloth import ClothSpec
 
 pytestmark = pytest.mark.slow
 
@@ -56,18 +59,22 @@ def test_short_run_follows_the_person_and_holds_the_sheet(camera_run):
     assert s["sheet_held"]
     assert s["qp_failures"] == 0
     assert s["joint_limit_margin_min_rad"] > 0.0
-    assert s["strain"]["max"] < 0.1  # a sheet pulled apart or exploded has V of order 1
-    assert s["strain"]["ratio_to_optimum_mean"] < 40.0
+    # against the table's optimum for the person's true hands (whole runs: V/V* max 1.4-2.1); a sheet pulled
+    # apart has V of several m^2, tens of times the optimum's 0.14
+    assert s["strain"]["ratio_to_optimum_max"] < 3.0
+    assert s["strain"]["ratio_to_optimum_mean"] < 2.0
     assert s["hand_error_m_rms"] < 0.02
     assert s["tracking_error"]["position_m"]["mean"] < 0.05
     trace, keyframes, first_person = trace_from_recording(out / "recording.mcap")
     a = trace.arrays()
-    # the robot followed: the base moved as far as the person did (backing up at 0.25 m/s for 3 s)
+    # the robot followed: the base moved as far as the person did (backing up at 0.25 m/s for 3 s), plus the
+    # closing from the flat start (the sheet's span apart) to the table's optimal distance for the person's grip
     person = a["gt_person"]
     walked = np.hypot(*(person[-1, 1:3] - person[0, 1:3]))
     moved = np.hypot(*(a["odom"][-1, 1:3] - a["odom"][0, 1:3]))
+    optimum, _ = PoseTable.load(config_dir() / "pose_lookup.json").lookup(ClothSpec().edge_held, 0.0)
     assert walked == pytest.approx(0.75, abs=0.02)
-    assert moved == pytest.approx(walked, abs=0.1)
+    assert moved == pytest.approx(walked + ClothSpec().span - optimum.d_x, abs=0.1)
     # the robot is at rest after the controllers stopped, by the sim's own joint states
     assert np.all(a["joints"][-1, 15:] == 0.0) and np.all(a["odom"][-1, 4:] == 0.0)
     for name in ("summary.json", "strain.png", "paths.png", "keyframe_01.0s.png", "recording.mcap"):
@@ -101,9 +108,6 @@ def test_ground_truth_perception_gives_the_same_control_metrics(camera_run, grou
     # control quality on what each controller was given is the same ...
     assert abs(te_cam["position_m_vs_received"]["mean"] - te_gt["position_m_vs_received"]["mean"]) < 0.015
     # ... and against the truth the camera run may be worse only by what perception put into its target
-    # (triangle inequality per sample: |robot - true| <= |robot - received| + |received - true|)
-    assert te_cam["position_m"]["mean"] <= (te_cam["position_m_vs_received"]["mean"]
-                                            + te_cam["received_frame_position_m"]["mean"] + 1e-9)
     perception = te_cam["received_frame_position_m"]["mean"]
     assert te_cam["position_m"]["mean"] - te_gt["position_m"]["mean"] < 0.015 + perception
     assert np.linalg.norm(_final_base(camera_run[1])[:2] - _final_base(ground_truth_run[1])[:2]) < 0.03

@@ -19,12 +19,15 @@ def test_render_copy_draws_the_moved_sheet_where_the_world_does():
     copy = RenderCopy(SceneConfig(str(urdf_path()), tuple(CARRY_ARMS), Pose2D(), 0.0, camera, spec))
     u = np.zeros(14)
     u[1] = u[8] = -0.4  # both shoulders lift: the grippers and the sheet's held edge rise
-    for _ in range(240):  # 1 s
+    for k in range(240):  # 1 s
         world.step(u, 0.0, 0.3)  # and the base turns
-    scene.draw()
+        if k % 60 == 59:  # drawn again and again as the sheet changes shape (pybullet takes its rest lengths at
+            scene.draw()  # the first sync step: a later one must not pull the nodes towards them)
+    np.testing.assert_allclose(scene.drawing.positions(), scene.sheet.positions(), atol=1e-6)  # drawn as simulated
     _, depth_world = world.render(camera)
     _, depth_start = copy.render(snapshot(world, None))  # the robot moved, the sheet and person not given
     _, depth_copy = copy.render(snapshot(world, scene))
+    np.testing.assert_allclose(copy.scene.drawing.positions(), scene.sheet.positions(), atol=1e-6)
     def differ(a, b):
         return np.mean(~np.isclose(a, b, atol=0.01, equal_nan=True))
     assert differ(depth_start, depth_world) > 0.01  # the sheet moved in view: a stale one is visible

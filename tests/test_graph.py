@@ -1,0 +1,45 @@
+"""The run's monitor and watch: a sheet the fake BOW reports as diverged ends the run as failed, with the
+fake BOW's own reason (read from its /diagnostics status, as the monitor reads it in a run)."""
+from types import SimpleNamespace
+
+from conftest import spin_until
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from bow_cloth_bringup.cotransport import prepare, watch
+from bow_cloth_bringup.graph import Monitor
+from bow_cloth_bringup.run_config import RunConfig
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+
+
+def test_a_diverged_sheet_ends_the_run_with_the_fake_bows_reason(ros_context, tmp_path):
+    monitor = Monitor(ros_context, tmp_path / "recording.mcap", images=False)
+    sender = Node("fake_bow_stand_in", context=ros_context)
+    pub = sender.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name, ros_io.qos(bow.DIAGNOSTICS))
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(monitor.node)
+    ex.add_node(sender)
+    try:
+        ok = ros_io.status_msg("fake_bow: fake BOW", "bow_sim_bridge", DiagnosticStatus.OK, "running",
+                               {"sheet": "ok"}, ros_io.time_msg(0.0))
+        why = "not publishing the sheet: sheet diverged at step 12: a node position became non-finite"
+        bad = ros_io.status_msg("fake_bow: fake BOW", "bow_sim_bridge", DiagnosticStatus.ERROR, why,
+                                {"sheet": "diverged"}, ros_io.time_msg(0.0))
+        pub.publish(ok)
+        assert spin_until(ex, lambda: "fake_bow: fake BOW" in monitor.status, 10.0)
+        assert monitor.sheet_failure is None
+        pub.publish(bad)
+        assert spin_until(ex, lambda: monitor.sheet_failure is not None, 10.0)
+        plan = prepare(RunConfig(out=str(tmp_path / "run"), quiet=True))
+        graph = SimpleNamespace(monitor=monitor, sample_memory=lambda: None, failure=lambda: None,
+                                node_fault=lambda *a: None)
+        ending = watch(graph, plan)
+        assert not ending.completed and "sheet's simulation failed" in ending.reason and why in ending.reason
+    finally:
+        ex.remove_node(sender)
+        ex.remove_node(monitor.node)
+        sender.destroy_node()
+        monitor.close()
+        ex.shutdown()
