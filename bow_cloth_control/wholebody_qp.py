@@ -220,8 +220,8 @@ def _violation(p: QpProblem, u: np.ndarray, with_equality: bool = True) -> float
 
 
 class QpSolver:
-    """One persistent proxsuite dense QP, warm-started from the previous tick; a second one for the
-    relaxed problem (no equality rows) so neither is re-allocated."""
+    """One persistent proxsuite dense QP and a second one for the relaxed problem (no equality rows), so neither
+    is re-allocated; each solve starts cold."""
 
     def __init__(self, n_eq: int, n_in: int, eps_abs: float = 1e-9, max_iter: int = 1000,
                  relaxed_orientation_weight: float = QpWeights.relaxed_orientation):
@@ -239,7 +239,9 @@ class QpSolver:
         qp.settings.eps_abs = eps_abs
         qp.settings.eps_rel = 0.0
         qp.settings.max_iter = max_iter
-        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        # warm-started from an unrelated problem (after a relaxed tick, a jump of the target) proxsuite reported
+        # "solved" 6e-3 off the optimum and relaxed feasible problems; a cold start costs ~7 us of ~40
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
         qp.settings.verbose = False
         qp.settings.compute_timings = True
         return qp

@@ -1,7 +1,8 @@
 """The compiled hot path (bow_cloth_control/compiled.py) against independent computations: the arms'
 walk against the readable numpy chain (itself checked against general-robotics-toolbox in
 test_kinematics), and the QP's self-collision rows against finite differences of the distances they
-guard (the joint-limit, line-of-sight and task rows are checked in test_controller and test_line_of_sight)."""
+guard (the joint-limit rows and the QP's solutions in test_wholebody_qp, the task law in test_controller, the
+line-of-sight rows in test_line_of_sight)."""
 import numpy as np
 
 from bow_cloth_control import reference

@@ -4,13 +4,14 @@ import math
 import general_robotics_toolbox as rox
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
+from bow_cloth_control import reference
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.quaternions import R2q, q2R, quat_multiply
 from bow_cloth_control.reference import gripper_velocities, task_velocity
-from bow_cloth_control.task_controller import TaskGains
+from bow_cloth_control.task_controller import TaskController, TaskGains
 from bow_cloth_control.task_frame import TaskFrame, task_frame
-from bow_cloth_control.wholebody_qp import QpProblem
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
 from bow_sim_bridge.unicycle import Pose2D, integrate
 
@@ -54,70 +55,164 @@ def test_eq5_drives_the_error_down():
     assert psi[5 - 2] > 0 and psi[2] > 0 and psi[6] > 0  # towards +x, turning +z, widening
 
 
+# Eqs. 5-7 against values derived by hand from the paper (not from either implementation): both the compiled
+# law the nodes run (TaskController.command) and the readable one (reference.task_command).
+GAINS = TaskGains(1.5, 2.0, 0.7, 3.0)  # orientation, position, width, K_E [1/s]: distinct, so a swap shows
+
+
+def _both_laws(ctl, R_l, p_l, R_r, p_r, desired, ff=None):
+    return ctl.command(R_l, p_l, R_r, p_r, desired, ff), reference.task_command(ctl, R_l, p_l, R_r, p_r, desired, ff)
+
+
+def _quat(R):
+    """Scalar-first unit quaternion of a rotation matrix (3, 3), by scipy."""
+    return Rotation.from_matrix(R).as_quat(scalar_first=True)
+
+
+def _half_sine(R_error):
+    """e_0 e_v of the error quaternion of the rotation R_error (3, 3): cos(theta/2) sin(theta/2) k =
+    sin(theta) k / 2, from scipy's axis-angle (3,)."""
+    r = Rotation.from_matrix(R_error).as_rotvec()
+    theta = float(np.linalg.norm(r))
+    return 0.5 * math.sin(theta) * r / theta if theta > 0 else np.zeros(3)
+
+
+def _hands(rng):
+    """Random left and right hand positions (3,) about 0.3-0.6 m apart, their line far from vertical."""
+    centre = np.array([0.8, 0.0, 0.9]) + rng.normal(scale=0.2, size=3)
+    half = np.array([rng.normal(scale=0.1), rng.uniform(0.15, 0.3), rng.normal(scale=0.1)])
+    return centre + half, centre - half
+
+
+def _hand_frame(p_l, p_r):
+    """R (3, 3) of eq. 1 written out: y from the right hand to the left, x = y x z_odom (horizontal), z = x x y."""
+    y = (p_l - p_r) / np.linalg.norm(p_l - p_r)
+    x = np.cross(y, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, y, np.cross(x, y)])
+
+
+def test_eq5_is_the_gain_times_a_translation_and_width_error():
+    """A desired frame shifted by d and widened by dw, not turned: [omega; v; w_dot] = [0; K_p d; K_w dw]
+    (+ the feed-forward), the grippers move at v +- (w_dot / 2) y (eq. 6) and, held at their captured offsets,
+    do not turn (eq. 7)."""
+    rng = np.random.default_rng(21)
+    ctl = TaskController(GAINS)
+    for k in range(50):
+        p_l, p_r = _hands(rng)
+        R_l, R_r = Rotation.random(2, random_state=rng).as_matrix()
+        ctl.capture(R_l, R_r, p_l, p_r)
+        R, p, w = _hand_frame(p_l, p_r), (p_l + p_r) / 2, float(np.linalg.norm(p_l - p_r))
+        d, dw = rng.normal(scale=0.1, size=3), float(rng.normal(scale=0.05))
+        ff = rng.normal(size=7) if k % 2 else np.zeros(7)
+        expected = ff + np.concatenate([np.zeros(3), GAINS.position * d, [GAINS.width * dw]])
+        for cmd in _both_laws(ctl, R_l, p_l, R_r, p_r, TaskFrame(p + d, _quat(R), w + dw), ff if k % 2 else None):
+            np.testing.assert_allclose(cmd.task_velocity, expected, atol=1e-12)
+            stretch = 0.5 * expected[6] * R[:, 1]
+            turn = 0.5 * w * np.cross(ff[:3], R[:, 1])  # the feed-forward's turn moves the hands too
+            np.testing.assert_allclose(cmd.v_left, expected[3:6] + turn + stretch, atol=1e-12)
+            np.testing.assert_allclose(cmd.v_right, expected[3:6] - turn - stretch, atol=1e-12)
+            np.testing.assert_allclose(cmd.omega_left, ff[:3], atol=1e-12)
+            np.testing.assert_allclose(cmd.omega_right, ff[:3], atol=1e-12)
+            assert cmd.position_error == pytest.approx(np.linalg.norm(d), abs=1e-12)
+            assert cmd.width_error == pytest.approx(-dw, abs=1e-12) and cmd.orientation_error < 1e-7
+
+
+def test_eq5_turns_at_half_the_gain_times_the_sine_of_the_rotation_error():
+    """The current frame turned by theta about k from the desired one (e_q = q (x) conj(q^d) = [cos theta/2,
+    sin theta/2 k]): omega = -K_o sin(theta) k / 2, the hands move at +-(w / 2) omega x y, and grippers at their
+    captured offsets turn with the frame at -K_E sin(theta) k / 2."""
+    rng = np.random.default_rng(22)
+    ctl = TaskController(GAINS)
+    for _ in range(50):
+        p_l, p_r = _hands(rng)
+        R_l, R_r = Rotation.random(2, random_state=rng).as_matrix()
+        ctl.capture(R_l, R_r, p_l, p_r)
+        R, p, w = _hand_frame(p_l, p_r), (p_l + p_r) / 2, float(np.linalg.norm(p_l - p_r))
+        k = rng.normal(size=3)
+        k /= np.linalg.norm(k)
+        theta = float(rng.uniform(0.01, 3.1))
+        R_d = Rotation.from_rotvec(-theta * k).as_matrix() @ R  # so that R = rot(k, theta) R_d
+        omega = -GAINS.orientation * 0.5 * math.sin(theta) * k
+        for cmd in _both_laws(ctl, R_l, p_l, R_r, p_r, TaskFrame(p, _quat(R_d), w)):
+            np.testing.assert_allclose(cmd.task_velocity, np.concatenate([omega, np.zeros(4)]), atol=1e-12)
+            np.testing.assert_allclose(cmd.v_left, 0.5 * w * np.cross(omega, R[:, 1]), atol=1e-12)
+            np.testing.assert_allclose(cmd.v_right, -0.5 * w * np.cross(omega, R[:, 1]), atol=1e-12)
+            for omega_gripper in (cmd.omega_left, cmd.omega_right):
+                np.testing.assert_allclose(omega_gripper, -GAINS.keep_orientation * 0.5 * math.sin(theta) * k,
+                                           atol=1e-12)
+            assert cmd.orientation_error == pytest.approx(theta, abs=1e-9)
+
+
+def test_eq7_holds_each_gripper_at_its_captured_offset():
+    """Offsets captured from one pose (R_RtRl = R_t^T R_l), then any gripper orientations and desired frame:
+    omega_l = omega_ff - K_E e_0 e_v of R_l (R_d R_RtRl)^T, the rotation from where eq. 7 wants the gripper to
+    where it is; the same for the right with its own offset."""
+    rng = np.random.default_rng(23)
+    ctl = TaskController(GAINS)
+    for k in range(100):
+        p_l, p_r = _hands(rng)
+        R_l0, R_r0 = Rotation.random(2, random_state=rng).as_matrix()
+        ctl.capture(R_l0, R_r0, p_l, p_r)
+        R_t = _hand_frame(p_l, p_r)
+        offsets = (R_t.T @ R_l0, R_t.T @ R_r0)
+        p_l, p_r = _hands(rng)  # elsewhere now, turned any way
+        R_l, R_r = Rotation.random(2, random_state=rng).as_matrix()
+        R_d = Rotation.random(random_state=rng).as_matrix()
+        desired = TaskFrame(rng.normal(size=3), _quat(R_d), float(rng.uniform(0.2, 0.6)))
+        ff = rng.normal(size=7) if k % 2 else np.zeros(7)
+        for cmd in _both_laws(ctl, R_l, p_l, R_r, p_r, desired, ff if k % 2 else None):
+            for omega, R_g, R_off in ((cmd.omega_left, R_l, offsets[0]), (cmd.omega_right, R_r, offsets[1])):
+                expected = ff[:3] - GAINS.keep_orientation * _half_sine(R_g @ (R_d @ R_off).T)
+                np.testing.assert_allclose(omega, expected, atol=1e-12)
+
+
+def _errors(p_l, R_l, p_r, R_r, desired_R, desired_p, desired_w, offsets):
+    """The errors eqs. 5 and 7 drive down: position (3,) [m], width [m], the task frame's angle from the desired
+    one [rad], and each gripper's angle from where eq. 7 wants it [rad]; angles by scipy."""
+    R = _hand_frame(p_l, p_r)
+    angle = Rotation.from_matrix(R @ desired_R.T).magnitude()
+    grippers = [Rotation.from_matrix(R_g @ (desired_R @ R_off).T).magnitude()
+                for R_g, R_off in ((R_l, offsets[0]), (R_r, offsets[1]))]
+    return (p_l + p_r) / 2 - desired_p, float(np.linalg.norm(p_l - p_r)) - desired_w, angle, grippers
+
+
+def test_the_commanded_velocities_reduce_the_errors_at_their_gains():
+    """Hands and grippers moved along the command for +-dt: the position and width errors change at -K e,
+    the frame's angle at -K_o sin(theta) / 2 and each gripper's at -K_E sin(theta_g) / 2 (central differences).
+    Level hands and a turn about an axis normal to the hand line, so that eq. 1's frame can follow it."""
+    rng = np.random.default_rng(24)
+    ctl = TaskController(GAINS)
+    p_l, p_r = np.array([0.8, 0.2, 0.85]), np.array([0.8, -0.2, 0.85])
+    R_l0, R_r0 = Rotation.random(2, random_state=rng).as_matrix()
+    ctl.capture(R_l0, R_r0, p_l, p_r)
+    offsets = (R_l0, R_r0)  # the frame of level hands along odom's y is the identity
+    for axis, theta in (([0.0, 0.0, 1.0], 0.4), ([1.0, 0.0, 0.0], 0.3), ([0.6, 0.0, 0.8], 0.7)):
+        R_d = Rotation.from_rotvec(-theta * np.array(axis)).as_matrix()
+        p_d, w_d = np.array([0.9, -0.05, 0.8]), 0.5
+        R_l = Rotation.from_rotvec(rng.normal(scale=0.3, size=3)).as_matrix() @ R_l0  # off their offsets
+        R_r = Rotation.from_rotvec(rng.normal(scale=0.3, size=3)).as_matrix() @ R_r0
+        cmd = ctl.command(R_l, p_l, R_r, p_r, TaskFrame(p_d, _quat(R_d), w_d))
+        e_p, e_w, angle, grippers = _errors(p_l, R_l, p_r, R_r, R_d, p_d, w_d, offsets)
+        dt = 1e-5
+        later, earlier = (_errors(p_l + s * cmd.v_left, Rotation.from_rotvec(s * cmd.omega_left).as_matrix() @ R_l,
+                                  p_r + s * cmd.v_right, Rotation.from_rotvec(s * cmd.omega_right).as_matrix() @ R_r,
+                                  R_d, p_d, w_d, offsets) for s in (dt, -dt))
+        rates = [(a - b) / (2 * dt) for a, b in zip(later[:3], earlier[:3])]
+        np.testing.assert_allclose(rates[0], -GAINS.position * e_p, atol=1e-8)
+        assert rates[1] == pytest.approx(-GAINS.width * e_w, abs=1e-8)
+        assert angle == pytest.approx(theta, abs=1e-12)
+        assert rates[2] == pytest.approx(-GAINS.orientation * 0.5 * math.sin(angle), abs=1e-8)
+        for g in range(2):
+            rate = (later[3][g] - earlier[3][g]) / (2 * dt)
+            assert rate == pytest.approx(-GAINS.keep_orientation * 0.5 * math.sin(grippers[g]), abs=1e-8)
+
+
 def _controller():
     c = WholeBodyController()
     q = np.array(CARRY_ARMS)
     c.capture(q, (0.0, 0.0, 0.0))
     return c, q
-
-
-def _kkt_exact(p: QpProblem, z: np.ndarray, tol: float = 1e-7):
-    """The exact optimum for the active set proxsuite found: the KKT linear system with the active rows as
-    equalities; returns x and whether it is a certified optimum (feasible, multipliers of the right sign)."""
-    active_lo = z < -tol
-    active_hi = z > tol
-    rows = np.flatnonzero(active_lo | active_hi)
-    A = np.vstack([p.A, p.C[rows]])
-    b = np.concatenate([p.b, np.where(active_lo[rows], p.l[rows], p.u[rows])])
-    n, m = 16, len(b)
-    K = np.block([[p.H, A.T], [A, np.zeros((m, m))]])
-    rhs = np.concatenate([-p.g, b])
-    try:
-        sol = np.linalg.solve(K, rhs)
-    except np.linalg.LinAlgError:  # dependent active rows (two sight rows alike): x is still unique
-        sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
-        if np.max(np.abs(K @ sol - rhs)) > 1e-9:
-            return sol[:16], False
-    x, lam = sol[:n], sol[n:]
-    Cx = p.C @ x
-    feasible = np.all(Cx >= p.l - 1e-7) and np.all(Cx <= p.u + 1e-7)
-    mult = lam[len(p.b):]
-    # H x + g + A^T lam = 0: an active lower bound has lam <= 0, an active upper bound lam >= 0
-    signs = np.all(np.where(active_lo[rows], mult <= 1e-7, mult >= -1e-7))
-    return x, bool(feasible and signs)
-
-
-def test_qp_solution_equals_an_exact_kkt_solve_over_random_states():
-    c, _ = _controller()
-    worst, certified = 0.0, 0
-    carry = np.array(CARRY_ARMS)
-    for _ in range(300):  # around the carry pose, where the robot works (some states at joint limits)
-        q = np.clip(carry + RNG.normal(scale=0.5, size=14), c.kin.lower, c.kin.upper)
-        base = (RNG.uniform(-1, 1), RNG.uniform(-1, 1), RNG.uniform(-3, 3))
-        c.capture(q, base)
-        (_, p_l, _), (_, p_r, _) = c.kin.grippers(q, base)
-        f = task_frame(p_l, p_r)
-        desired = TaskFrame(f.p + RNG.normal(scale=0.1, size=3), rox.R2q(rox.rot(_unit(), RNG.normal(scale=0.2)) @ f.R),
-                            f.w + RNG.normal(scale=0.05))
-        from bow_cloth_control.wholebody_qp import build_qp
-        grippers, cmd = c.tick_task(q, base, desired)
-        hands = np.array(desired.hands()) + desired.R[:, 0] * RNG.uniform(0.3, 0.8)  # the person, ahead
-        sight = c.sight(q, base, hands) if RNG.random() < 0.5 else None  # with and without the sight rows
-        problem = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(base), cmd, c.limits, c.weights, sight)
-        result = c.solver.solve(problem)
-        # the constraints always hold
-        Cu = problem.C @ result.u
-        assert np.all(Cu >= problem.l - 1e-6) and np.all(Cu <= problem.u + 1e-6)
-        if result.status != "solved":
-            continue
-        np.testing.assert_allclose(problem.A @ result.u, problem.b, atol=1e-6)
-        x, ok = _kkt_exact(problem, result.z)
-        if ok:
-            certified += 1
-            worst = max(worst, float(np.max(np.abs(x - result.u))))
-    print(f"{certified} of 300 certified, worst {worst:.1e}")
-    assert certified >= 250, f"only {certified} of 300 solutions certified by KKT"
-    assert worst <= 1e-6
 
 
 def _rollout(c, q, base, target, seconds, dt=0.01):
