@@ -25,6 +25,10 @@ class RejectedInput(ValueError):
     """A message that must not be acted on; ``str(err)`` says why."""
 
 
+class WrongFrame(RejectedInput):
+    """A message whose ``header.frame_id`` is not the frame its reader works in."""
+
+
 # --- QoS and types ------------------------------------------------------------------------------
 _QOS = {
     Qos.STATE: QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -275,6 +279,17 @@ def position_from_msg(pose) -> np.ndarray:
 
 
 # --- node helpers ---------------------------------------------------------------------------------
+def require_frame(msg, expected: str, what: str) -> None:
+    """Raise :class:`WrongFrame` unless ``msg.header.frame_id`` is ``expected``.
+
+    An empty frame_id is refused too: without TF nothing here can transform a pose or image, so one in an
+    unknown frame would be read as if it were in ``expected`` (a silently wrong command).
+    """
+    frame_id = msg.header.frame_id
+    if frame_id != expected:
+        raise WrongFrame(f"{what} in frame '{frame_id}', expected '{expected}'")
+
+
 def desired_frame_from_msgs(frame_msg, hands_msg) -> TaskFrame:
     """psi_R^d from the PoseStamped + PoseArray pair (the lookup's output, the task controller's input); raises
     RejectedInput on NaN, a non-unit quaternion, or a frame that is not the mid-point of its hands."""

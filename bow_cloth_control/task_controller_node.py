@@ -5,14 +5,17 @@ and ``/odom``; at ``control_rate`` (sim time) publishes ``/task_controller/{left
 (odom, one shared stamp) and ``/diagnostics``. At start it captures the grippers' orientation offsets
 q_RtRl, q_RtRr (eq. 7) from the first robot state. Robot state older than ``input_timeout``, a desired
 frame older than ``target_timeout`` (it carries its camera image's stamp), or rejected input makes the
-published twists zero in the same period. A tracking error that stays above ``give_up_*`` for
+published twists zero in the same period. A desired frame or hands message not in ``odom`` is rejected
+(counted as ``wrong_frame``) like an invalid one. A tracking error that stays above ``give_up_*`` for
 ``give_up_time`` latches the node in ``stopped`` (zero twists, diagnostics ERROR, the reason logged) until
 the error falls below half its limit: the robot stops instead of contorting when it cannot follow.
+``max_linear_speed`` and ``max_angular_speed`` may change while running; the other parameters may not.
 
     ros2 run bow_cloth_control task_controller --ros-args --params-file config/task_controller.yaml
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -50,8 +53,9 @@ SCHEMA = (
           "robot (it cannot follow: the person went where the robot cannot reach)", "m", 0.01, 10.0),
     Param("give_up_orientation_error", 45.0, "the same for the task-frame orientation error", "deg", 1.0, 180.0),
     Param("give_up_time", 1.0, "how long the error must stay above its limit (sim time)", "s", 0.0, 60.0),
-    Param("max_linear_speed", 1.0, "gripper linear speed limit of the output", "m/s", 0.0, 10.0),
-    Param("max_angular_speed", 2.0, "gripper angular speed limit of the output", "rad/s", 0.0, 20.0),
+    Param("max_linear_speed", 1.0, "gripper linear speed limit of the output", "m/s", 0.0, 10.0, dynamic=True),
+    Param("max_angular_speed", 2.0, "gripper angular speed limit of the output", "rad/s", 0.0, 20.0,
+          dynamic=True),
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
 )
 
@@ -60,6 +64,7 @@ TaskControllerParams = params_dataclass("TaskControllerParams", SCHEMA)
 
 
 def clamp_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    """``v`` (3,) scaled down to norm ``limit`` if longer (its direction kept), else ``v`` itself."""
     n = float(np.linalg.norm(v))
     return v if n <= limit else v * (limit / n)
 
@@ -69,7 +74,7 @@ class TaskControllerNode(Node):
         super().__init__(node_name, context=context, **kwargs)
         self.params = TaskControllerParams(**declare_all(self, SCHEMA))
         p = self.params
-        guard_updates(self, SCHEMA)
+        guard_updates(self, SCHEMA, self._on_param_change)
         self.kin = BowKinematics()
         self.controller = TaskController(TaskGains(p.gain_orientation, p.gain_position, p.gain_width,
                                                    p.gain_keep_orientation))
@@ -77,16 +82,17 @@ class TaskControllerNode(Node):
         self._pair = ros_io.StampPair(self._on_desired)
         self.desired, self.t_desired = None, -math.inf
         self.predictor = TargetPredictor(p.feed_forward_window, p.target_timeout)
-        self.counts = {"ticks": 0, "zero_outputs": 0, "rejected": 0, "give_ups": 0}
+        self.counts = {"ticks": 0, "zero_outputs": 0, "rejected": 0, "wrong_frame": 0, "give_ups": 0}
         self.mode, self.reason, self.last = "waiting", "", None
+        self.last_rejection = ""  # kept apart from `reason`, which the next zero output overwrites
         self.t_error_since = None  # sim time the error first exceeded its give-up limit
         self.gave_up = ""  # the reason while latched in "stopped"
         self.t_rejected = -math.inf  # sim time of the last rejected desired frame
         self._tick_time = 0.0
         def sub(t, cb):
             return self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
-        sub(bow.DESIRED_TASK_FRAME, lambda m: self._pair.put(0, m))
-        sub(bow.DESIRED_HANDS, lambda m: self._pair.put(1, m))
+        sub(bow.DESIRED_TASK_FRAME, lambda m: self._on_target_part(0, m, "desired task frame"))
+        sub(bow.DESIRED_HANDS, lambda m: self._on_target_part(1, m, "desired hands"))
         def pub(t):
             return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
         self.pub_left, self.pub_right = pub(bow.LEFT_GRIPPER_TWIST), pub(bow.RIGHT_GRIPPER_TWIST)
@@ -102,17 +108,34 @@ class TaskControllerNode(Node):
 
     def _reject(self, reason: str) -> None:
         self.counts["rejected"] += 1
-        self.reason = reason
+        self.reason = self.last_rejection = reason
         self.get_logger().warning(reason, throttle_duration_sec=2.0)
+
+    def _on_param_change(self, name: str, value) -> None:
+        """A guarded runtime update (only the speed limits are dynamic): the next tick uses it."""
+        self.params = dataclasses.replace(self.params, **{name: value})
+        self.get_logger().info(f"parameter {name} = {value}")
+
+    def _reject_desired(self, reason: str) -> None:
+        self.desired = None  # never act on an older target once a bad one came
+        self.predictor.reset()
+        self.t_rejected = self._now()
+        self._reject(reason)
+
+    def _on_target_part(self, index: int, msg, what: str) -> None:
+        """One half of the desired (frame, hands) pair; checked for its frame before it is paired."""
+        try:
+            ros_io.require_frame(msg, bow.FRAME_ODOM, what)
+        except ros_io.WrongFrame as err:
+            self.counts["wrong_frame"] += 1
+            return self._reject_desired(f"{what} rejected: {err}")
+        self._pair.put(index, msg)
 
     def _on_desired(self, f, h) -> None:
         try:
             self.desired = ros_io.desired_frame_from_msgs(f, h)
         except ros_io.RejectedInput as err:
-            self.desired = None  # never act on an older target once a bad one came
-            self.predictor.reset()
-            self.t_rejected = self._now()
-            return self._reject(f"desired task frame rejected: {err}")
+            return self._reject_desired(f"desired task frame rejected: {err}")
         self.t_desired = ros_io.time_from_msg(f.header.stamp)
         self.predictor.add(self.t_desired, self.desired)
 
@@ -200,7 +223,8 @@ class TaskControllerNode(Node):
         level = {"tracking": DiagnosticStatus.OK, "stopped": DiagnosticStatus.ERROR}.get(self.mode,
                                                                                     DiagnosticStatus.WARN)
         message = self.mode + (f": {self.reason}" if self.reason else "")
-        values = dict(self.counts, mode=self.mode, tick_us=f"{self._tick_time * 1e6:.0f}")
+        values = dict(self.counts, mode=self.mode, tick_us=f"{self._tick_time * 1e6:.0f}",
+                      last_rejection=self.last_rejection)
         if self.last is not None:
             values.update(position_error_m=f"{self.last.position_error:.4f}",
                           orientation_error_deg=f"{math.degrees(self.last.orientation_error):.3f}",

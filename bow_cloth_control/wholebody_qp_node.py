@@ -84,8 +84,10 @@ class WholeBodyQpNode(Node):
         self.state = RobotStateInput(self, p.input_timeout, self._reject)
         self._pair = ros_io.StampPair(self._on_twists)
         self.command, self.t_command = None, -math.inf
-        self.counts = {"ticks": 0, "zero_commands": 0, "rejected": 0, "qp_failures": 0, "qp_relaxed": 0}
+        self.counts = {"ticks": 0, "zero_commands": 0, "rejected": 0, "wrong_frame": 0, "qp_failures": 0,
+                       "qp_relaxed": 0}
         self.mode, self.reason, self.qp_status = "waiting", "", "none"
+        self.last_rejection = ""  # kept apart from `reason`, which the next zero output overwrites
         self.solve_us = self.tick_us = 0.0
         self.margin = math.nan
         def sub(t, cb):
@@ -110,17 +112,20 @@ class WholeBodyQpNode(Node):
             self.get_logger().info(note)
         self.get_logger().info(f"whole-body QP at {p.control_rate:g} Hz (proxsuite, eps_abs 1e-9)")
 
-    def _reject(self, reason: str) -> None:
+    def _reject(self, reason: str, wrong_frame: bool = False) -> None:
         self.counts["rejected"] += 1
-        self.reason = reason
+        self.counts["wrong_frame"] += wrong_frame
+        self.reason = self.last_rejection = reason
         self.get_logger().warning(reason, throttle_duration_sec=2.0)
 
     def _on_twists(self, l, r) -> None:
         try:
+            for msg, side in ((l, "left"), (r, "right")):
+                ros_io.require_frame(msg, bow.FRAME_ODOM, f"{side} gripper twist")
             (v_l, w_l), (v_r, w_r) = twist_arrays(l), twist_arrays(r)
         except ros_io.RejectedInput as err:
             self.command = None
-            return self._reject(str(err))
+            return self._reject(str(err), wrong_frame=isinstance(err, ros_io.WrongFrame))
         self.command = TaskCommand(v_l, v_r, w_l, w_r, np.zeros(7), math.nan, math.nan, math.nan)
         self.t_command = ros_io.time_from_msg(l.header.stamp)
 
@@ -128,11 +133,10 @@ class WholeBodyQpNode(Node):
         if len(msg.poses) != 2:
             return self._reject(f"human hands: expected 2 poses, got {len(msg.poses)}")
         try:
+            ros_io.require_frame(msg, bow.FRAME_ODOM, "human hands")
             hands = np.array([ros_io.position_from_msg(pose) for pose in msg.poses])
         except ros_io.RejectedInput as err:
-            return self._reject(f"human hands rejected: {err}")
-        if msg.header.frame_id and msg.header.frame_id != bow.FRAME_ODOM:
-            return self._reject(f"human hands in frame '{msg.header.frame_id}', expected '{bow.FRAME_ODOM}'")
+            return self._reject(f"human hands rejected: {err}", wrong_frame=isinstance(err, ros_io.WrongFrame))
         base = self.state.base
         if base is not None and np.max(np.hypot(hands[:, 0] - base[0], hands[:, 1] - base[1])) > \
                 self.params.sight_max_distance:
@@ -213,7 +217,8 @@ class WholeBodyQpNode(Node):
         level = DiagnosticStatus.OK if ok else DiagnosticStatus.WARN
         message = self.mode + (f": {self.reason}" if self.reason else "")
         values = dict(self.counts, mode=self.mode, qp_status=self.qp_status, qp_solve_us=f"{self.solve_us:.0f}",
-                      tick_us=f"{self.tick_us:.0f}", joint_limit_margin_min_rad=f"{self.margin:.4f}")
+                      tick_us=f"{self.tick_us:.0f}", joint_limit_margin_min_rad=f"{self.margin:.4f}",
+                      last_rejection=self.last_rejection)
         self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: whole-body QP", "bow", level, message,
                                                 values, self.get_clock().now().to_msg()))
 

@@ -8,6 +8,10 @@ odom x URDF head mount at ``head_pan``). Publishes, stamped with the image time,
 - ``/human/task_frame``  geometry_msgs/PoseStamped: p and q of eq. 1 (w = |left - right|)
 - ``/diagnostics``  detection rate, latency, dropouts, rejected input
 
+Images and camera_info must be in ``head_camera_optical_frame`` (the frame whose pose the URDF head mount
+gives); others are rejected and counted as ``wrong_frame``. An image dropped without a partner within
+``sync_slop`` is counted as ``unpaired``.
+
     ros2 run bow_cloth_perception hand_extraction --ros-args --params-file config/hand_extraction.yaml
 """
 from __future__ import annotations
@@ -151,15 +155,15 @@ class HandExtraction(Node):
         self._info = None
         self._pair = None  # (t, right - left) when both hands were last measured
         self.counts = {"paired": 0, "frames": 0, "detected_left": 0, "detected_right": 0, "published": 0, "rejected": 0,
-                       "no_robot_state": 0}
+                       "no_robot_state": 0, "wrong_frame": 0, "unpaired": 0}
         self.last_reason = ""
         self._latency = deque(maxlen=100)  # wall time from image arrival to publication [s]
         self._process = deque(maxlen=100)
 
         def sub(topic, cb):
             return self.create_subscription(ros_io.msg_class(topic), topic.name, cb, ros_io.qos(topic))
-        sub(bow.COLOR_IMAGE, lambda m: self._on_image(self._colour, m, COLOUR_ENCODINGS))
-        sub(bow.DEPTH_IMAGE, lambda m: self._on_image(self._depth, m, DEPTH_ENCODINGS))
+        sub(bow.COLOR_IMAGE, lambda m: self._on_image(self._colour, m, COLOUR_ENCODINGS, "colour image"))
+        sub(bow.DEPTH_IMAGE, lambda m: self._on_image(self._depth, m, DEPTH_ENCODINGS, "depth image"))
         sub(bow.COLOR_INFO, self._on_info)
         sub(bow.ODOM, self._on_odom)
         sub(bow.JOINT_STATES, self._on_joints)
@@ -178,7 +182,19 @@ class HandExtraction(Node):
         self.last_reason = reason
         self.get_logger().warning(reason, throttle_duration_sec=2.0)
 
+    def _in_camera_frame(self, msg, what: str) -> bool:
+        """Whether ``msg`` is in the camera's optical frame; else rejected and counted as ``wrong_frame``."""
+        try:
+            ros_io.require_frame(msg, bow.FRAME_CAMERA_OPTICAL, what)
+        except ros_io.WrongFrame as err:
+            self.counts["wrong_frame"] += 1
+            self._reject(f"{what} rejected: {err}")
+            return False
+        return True
+
     def _on_info(self, msg) -> None:
+        if not self._in_camera_frame(msg, "camera_info"):
+            return  # the last good camera_info stays
         try:
             ros_io.intrinsics_from_msg(msg)
         except ros_io.RejectedInput as err:
@@ -199,24 +215,36 @@ class HandExtraction(Node):
             return self._reject(f"joint_states rejected: {err}")
         self.head_pan.add(ros_io.time_from_msg(msg.header.stamp), (float(q[0]),))
 
-    def _on_image(self, queue, msg, accept) -> None:
+    def _on_image(self, queue, msg, accept, what: str) -> None:
         # checked on arrival (a view, no copy): an image that never finds its pair must still be rejected
+        if not self._in_camera_frame(msg, what):
+            return
         try:
             ros_io.image_from_msg(msg, accept=accept)
         except ros_io.RejectedInput as err:
             return self._reject(f"image rejected: {err}")
+        if len(queue) == queue.maxlen:
+            self._count_unpaired(1)  # the oldest falls out of the queue without a partner
         queue.append((ros_io.time_from_msg(msg.header.stamp), time.monotonic(), msg))
         self._match()
 
     def _match(self) -> None:
-        """Process the newest colour/depth pair within ``sync_slop``; drop what is older."""
+        """Process the newest colour/depth pair within ``sync_slop``; drop what is older (counted unpaired)."""
         slop = self.params.sync_slop
         for tc, wall, colour in reversed(self._colour):
             for td, _, depth in reversed(self._depth):
                 if abs(tc - td) <= slop + 1e-9:
-                    self._colour = deque([x for x in self._colour if x[0] > tc], maxlen=8)
-                    self._depth = deque([x for x in self._depth if x[0] > td], maxlen=8)
+                    colours = deque([x for x in self._colour if x[0] > tc], maxlen=8)
+                    depths = deque([x for x in self._depth if x[0] > td], maxlen=8)
+                    self._count_unpaired(len(self._colour) - len(colours) + len(self._depth) - len(depths) - 2)
+                    self._colour, self._depth = colours, depths
                     return self._process_pair(tc, wall, colour, depth)
+
+    def _count_unpaired(self, n: int) -> None:
+        if n > 0:
+            self.counts["unpaired"] += n
+            self.get_logger().warning(f"{self.counts['unpaired']} images dropped without a colour/depth partner "
+                                      f"within sync_slop ({self.params.sync_slop} s)", throttle_duration_sec=5.0)
 
     # --- processing -------------------------------------------------------------------------------
     def _process_pair(self, t: float, wall: float, colour_msg, depth_msg) -> None:
@@ -231,8 +259,11 @@ class HandExtraction(Node):
             return self._reject(f"colour {rgb.shape[1]}x{rgb.shape[0]} and depth {depth.shape[1]}x{depth.shape[0]} "
                                 "sizes differ (depth must be registered to colour)")
         info = self._info
-        if info is None or (info.width, info.height) != (rgb.shape[1], rgb.shape[0]):
-            return self._reject("no camera_info of the image's size")
+        if info is None:
+            return self._reject("no camera_info yet")
+        if (info.width, info.height) != (rgb.shape[1], rgb.shape[0]):
+            return self._reject(f"no camera_info of the image's size: camera_info {info.width}x{info.height}, "
+                                f"image {rgb.shape[1]}x{rgb.shape[0]}")
         if colour_msg.encoding == "bgr8":
             rgb = rgb[:, :, ::-1]
         base = self.odom.at(t, self.params.state_timeout)

@@ -4,7 +4,9 @@ Subscribes to ``/human/task_frame`` + ``/human/hands`` (paired by stamp); for ea
 ``/robot/desired_task_frame`` + ``/robot/desired_hands`` with the *input's* stamp: the table's relative pose
 for the person's hand separation and tilt, composed with their measured frame. Nothing is published
 without new input (a stale target is never re-stamped as fresh); an input older than the last one, or with
-NaN, is rejected; one outside the table is clamped to its edge and flagged in ``/diagnostics``.
+NaN, is rejected; one outside the table is clamped to its edge and flagged in ``/diagnostics``. A frame or hands
+message not in ``odom`` is rejected (counted as ``wrong_frame``) like a NaN one: nothing is published for
+``reject_hold``, so downstream the desired frame goes stale and the robot holds.
 
     ros2 run bow_cloth_planner pose_lookup --ros-args --params-file config/pose_lookup.yaml
 """
@@ -58,13 +60,13 @@ class PoseLookup(Node):
             raise ParameterError(f"parameter 'table_path' = {path!r}: cannot load the table ({err})") from None
         self._pair = ros_io.StampPair(self._on_human)
         self.t_last = -math.inf
-        self.counts = {"published": 0, "clamped": 0, "rejected": 0, "held": 0}
+        self.counts = {"published": 0, "clamped": 0, "rejected": 0, "wrong_frame": 0, "held": 0}
         self.t_rejected = -math.inf
         self.reason, self.last_clamped = "", False
         def sub(t, cb):
             return self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
-        sub(bow.HUMAN_TASK_FRAME, lambda m: self._pair.put(0, m))
-        sub(bow.HUMAN_HANDS, lambda m: self._pair.put(1, m))
+        sub(bow.HUMAN_TASK_FRAME, lambda m: self._on_human_part(0, m, "human task frame"))
+        sub(bow.HUMAN_HANDS, lambda m: self._on_human_part(1, m, "human hands"))
         def pub(t):
             return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
         self.pub_frame, self.pub_hands, self.pub_diag = pub(bow.DESIRED_TASK_FRAME), pub(bow.DESIRED_HANDS), \
@@ -78,6 +80,16 @@ class PoseLookup(Node):
         self.counts["rejected"] += 1
         self.reason = reason
         self.get_logger().warning(reason, throttle_duration_sec=2.0)
+
+    def _on_human_part(self, index: int, msg, what: str) -> None:
+        """One half of the human (frame, hands) pair; checked for its frame before it is paired."""
+        try:
+            ros_io.require_frame(msg, bow.FRAME_ODOM, what)
+        except ros_io.WrongFrame as err:
+            self.counts["wrong_frame"] += 1
+            self.t_rejected = self.get_clock().now().nanoseconds * 1e-9  # not trusted for reject_hold
+            return self._reject(f"{what} rejected: {err}")
+        self._pair.put(index, msg)
 
     def _on_human(self, f, h) -> None:
         t = ros_io.time_from_msg(f.header.stamp)

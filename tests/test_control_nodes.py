@@ -9,16 +9,20 @@ import numpy as np
 import pytest
 from conftest import spin_until
 from geometry_msgs.msg import PoseArray, PoseStamped
+from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.kinematics import BowKinematics
+from bow_cloth_control.task_controller import TaskController, TaskGains
 from bow_cloth_control.task_controller_node import TaskControllerNode
 from bow_cloth_control.task_frame import TaskFrame, task_frame
 from bow_cloth_control.wholebody_qp_node import WholeBodyQpNode
-from bow_sim_bridge.fake_bow_node import FakeBow
+from bow_sim_bridge.fake_bow_node import CARRY_ARMS, FakeBow
 
 SIM = [Parameter("use_sim_time", value=True)]
 
@@ -116,3 +120,231 @@ def test_stale_or_bad_target_gives_zero_within_one_period(graph):
         target.send(goal, nan=True)
         spin_until(ex, lambda: False, 0.02)
     assert task.counts["rejected"] > before and task.mode == "holding"
+
+
+# --- the task controller alone, on a clock the test steps -------------------------------------------------
+PERIOD = 0.01  # [s] the task controller's default control period
+
+
+class Bench(Node):
+    """A robot that stands still at the carry pose and a clock the test steps: publishes /clock, /joint_states,
+    /odom and desired frames; records the gripper twists (stamp [s], v (3,), w (3,)) and /diagnostics."""
+
+    def __init__(self, context):
+        super().__init__("bench", context=context)
+        def p(t):
+            return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+        self.pub_clock, self.pub_joints, self.pub_odom = p(bow.CLOCK), p(bow.JOINT_STATES), p(bow.ODOM)
+        self.pub_frame, self.pub_hands = p(bow.DESIRED_TASK_FRAME), p(bow.DESIRED_HANDS)
+        self.left, self.right, self.diag = [], [], []
+        for t, store in ((bow.LEFT_GRIPPER_TWIST, self.left), (bow.RIGHT_GRIPPER_TWIST, self.right)):
+            self.create_subscription(ros_io.msg_class(t), t.name, lambda m, s=store: s.append(_twist(m)),
+                                     ros_io.qos(t))
+        self.create_subscription(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name, self.diag.append,
+                                 ros_io.qos(bow.DIAGNOSTICS))
+        self.t = 1.0
+        self.q = np.array(CARRY_ARMS)
+        self.base = (0.0, 0.0, 0.0)
+
+    def publishers(self):
+        return (self.pub_clock, self.pub_joints, self.pub_odom, self.pub_frame, self.pub_hands)
+
+    def step(self, ex, task) -> None:
+        """Advance the clock one control period with a fresh robot state; wait for the tick's twists."""
+        self.t = round(self.t + PERIOD, 9)
+        stamp = ros_io.time_msg(self.t)
+        self.pub_clock.publish(Clock(clock=stamp))
+        names = bow.JOINT_STATE_NAMES
+        self.pub_joints.publish(ros_io.joint_state_msg(names, np.append(self.q, 0.0), np.zeros(len(names)), stamp))
+        odom = Odometry()
+        odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, bow.FRAME_ODOM, bow.FRAME_BASE
+        odom.pose.pose.orientation.w = 1.0
+        self.pub_odom.publish(odom)
+        n = len(self.left)
+        spin_until(ex, lambda: len(self.left) > n and len(self.right) == len(self.left), 2.0, step=0.002)
+
+    def messages(self, frame: TaskFrame, offset=(0.0, 0.0, 0.0), frame_id=bow.FRAME_ODOM,
+                 hands_frame_id=bow.FRAME_ODOM):
+        """(PoseStamped, PoseArray) of ``frame`` stamped now; the pose ``offset`` [m] from the hands' mid-point."""
+        stamp = ros_io.time_msg(self.t)
+        q = frame.quat_wxyz
+        pose = PoseStamped(pose=ros_io.pose_msg(frame.p + np.asarray(offset), (q[1], q[2], q[3], q[0])))
+        pose.header.stamp, pose.header.frame_id = stamp, frame_id
+        left, right = frame.hands()
+        hands = PoseArray(poses=[ros_io.pose_msg(left), ros_io.pose_msg(right)])
+        hands.header.stamp, hands.header.frame_id = stamp, hands_frame_id
+        return pose, hands
+
+    def send(self, frame: TaskFrame, **kwargs) -> None:
+        pose, hands = self.messages(frame, **kwargs)
+        self.pub_frame.publish(pose)
+        self.pub_hands.publish(hands)
+
+    def drive(self, ex, task, frame: TaskFrame | None, seconds: float, **kwargs) -> list:
+        """Step ``seconds`` of sim time, sending ``frame`` (unless None) every period; the left twists of them."""
+        first = len(self.left)
+        for _ in range(int(round(seconds / PERIOD))):
+            if frame is not None:
+                self.send(frame, **kwargs)
+            self.step(ex, task)
+        return self.left[first:]
+
+    def grippers(self):
+        """Per gripper (R (3, 3), p (3,)) in odom of the standing robot."""
+        (R_l, p_l, _), (R_r, p_r, _) = BowKinematics().grippers(self.q, self.base)
+        return R_l, p_l, R_r, p_r
+
+    def current_frame(self) -> TaskFrame:
+        _, p_l, _, p_r = self.grippers()
+        return task_frame(p_l, p_r)
+
+
+def _twist(msg):
+    t, v, w = msg.header.stamp, msg.twist.linear, msg.twist.angular
+    return ros_io.time_from_msg(t), np.array([v.x, v.y, v.z]), np.array([w.x, w.y, w.z])
+
+
+def _moving(twists) -> bool:
+    return any(np.any(v) or np.any(w) for _, v, w in twists)
+
+
+@pytest.fixture
+def bench(ros_context, request):
+    """(executor, task controller with the test's parameters, Bench), connected and ticking."""
+    params = getattr(request, "param", {})
+    ex = SingleThreadedExecutor(context=ros_context)
+    task = TaskControllerNode(context=ros_context, parameter_overrides=SIM + [
+        Parameter(k, value=v) for k, v in params.items()])
+    b = Bench(ros_context)
+    for n in (task, b):
+        ex.add_node(n)
+    assert spin_until(ex, lambda: all(p.get_subscription_count() > 0 for p in b.publishers())
+                      and task.pub_left.get_subscription_count() > 0, 10.0)
+    for _ in range(5):  # the first state: the controller captures the grippers' orientation offsets
+        b.step(ex, task)
+    assert task.controller.ready
+    yield ex, task, b
+    for n in (b, task):
+        ex.remove_node(n)
+        n.destroy_node()
+    ex.shutdown()
+
+
+def _goal(start: TaskFrame, dp=(0.12, -0.1, 0.08), angle=0.3, axis=(0.36, -0.48, 0.8)) -> TaskFrame:
+    """``start`` moved by ``dp`` [m] and turned by ``angle`` [rad] about the unit ``axis`` (in odom); the
+    defaults are off every axis so that a command's direction is a test of its own."""
+    return TaskFrame(start.p + np.asarray(dp), rox.R2q(rox.rot(np.asarray(axis), angle) @ start.R), start.w + 0.02)
+
+
+def _expected_command(b: Bench, goal: TaskFrame, gains=TaskGains()):
+    """The unclamped eqs. 5-7 command of the pure controller for the bench's robot and ``goal`` (as the node
+    reads it back from the messages)."""
+    controller = TaskController(gains)
+    R_l, p_l, R_r, p_r = b.grippers()
+    controller.capture(R_l, R_r, p_l, p_r)
+    desired = ros_io.desired_frame_from_msgs(*b.messages(goal))
+    return controller.command(R_l, p_l, R_r, p_r, desired, None)
+
+
+@pytest.mark.parametrize("bench", [{"feed_forward": False, "max_linear_speed": 0.05, "max_angular_speed": 0.1}],
+                         indirect=True)
+def test_speed_clamps_keep_the_direction(bench):
+    """A command beyond a limit is scaled to exactly that limit, in its own direction."""
+    ex, task, b = bench
+    goal = _goal(b.current_frame())
+    raw = _expected_command(b, goal)
+    twists = b.drive(ex, task, goal, 0.1)
+    assert task.mode == "tracking"
+    for (_, v, w), (v_raw, w_raw) in ((twists[-1], (raw.v_left, raw.omega_left)),
+                                      (b.right[-1], (raw.v_right, raw.omega_right))):
+        assert np.linalg.norm(v_raw) > 0.1 and np.linalg.norm(w_raw) > 0.2  # both well beyond their limit
+        assert np.all(np.abs(v_raw) > 1e-3) and np.all(np.abs(w_raw) > 1e-3)  # no component zero
+        assert np.linalg.norm(v) == pytest.approx(0.05, rel=1e-12)
+        assert np.linalg.norm(w) == pytest.approx(0.1, rel=1e-12)
+        np.testing.assert_allclose(v / 0.05, v_raw / np.linalg.norm(v_raw), atol=1e-9)
+        np.testing.assert_allclose(w / 0.1, w_raw / np.linalg.norm(w_raw), atol=1e-9)
+
+
+@pytest.mark.parametrize("bench", [{"feed_forward": False}], indirect=True)
+def test_speed_limits_change_at_run_time_and_bad_updates_are_refused(bench):
+    ex, task, b = bench
+    goal = _goal(b.current_frame())
+    raw = _expected_command(b, goal)
+    _, v, w = b.drive(ex, task, goal, 0.05)[-1]
+    assert np.linalg.norm(raw.v_left) < 1.0 and np.linalg.norm(raw.omega_left) < 2.0  # within the defaults
+    np.testing.assert_allclose(v, raw.v_left, atol=1e-12)
+    np.testing.assert_allclose(w, raw.omega_left, atol=1e-12)
+    # valid: accepted, and the next ticks obey the new limits
+    results = task.set_parameters([Parameter("max_linear_speed", value=0.05),
+                                   Parameter("max_angular_speed", value=0.1)])
+    assert all(r.successful for r in results)
+    assert task.get_parameter("max_linear_speed").value == 0.05
+    _, v, w = b.drive(ex, task, goal, 0.05)[-1]
+    assert np.linalg.norm(v) == pytest.approx(0.05, rel=1e-12) and np.linalg.norm(w) == pytest.approx(0.1, rel=1e-12)
+    np.testing.assert_allclose(v / 0.05, raw.v_left / np.linalg.norm(raw.v_left), atol=1e-9)
+    # invalid: refused with a reason, and nothing changes
+    for name, value, reason in [("max_linear_speed", -1.0, "'max_linear_speed' = -1.0 out of range: allowed [0, 10]"),
+                                ("max_linear_speed", math.nan, "'max_linear_speed' = nan out of range"),
+                                ("max_angular_speed", "fast", "'max_angular_speed' = 'fast': expected float"),
+                                ("control_rate", 50.0, "'control_rate' cannot change while running"),
+                                ("gain_position", 2.0, "'gain_position' cannot change while running")]:
+        result = task.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and reason in result.reason, (name, result.reason)
+    assert task.get_parameter("max_linear_speed").value == 0.05
+    assert task.get_parameter("control_rate").value == 100.0 and task.params.control_rate == 100.0
+    _, v, w = b.drive(ex, task, goal, 0.05)[-1]
+    assert np.linalg.norm(v) == pytest.approx(0.05, rel=1e-12) and np.linalg.norm(w) == pytest.approx(0.1, rel=1e-12)
+
+
+@pytest.mark.parametrize("bench", [{"reject_hold": 0.5}], indirect=True)
+def test_reject_hold_keeps_the_output_zero_after_a_bad_frame(bench):
+    """After a rejected desired frame the output stays zero for reject_hold even though good frames keep
+    coming, then follows them again."""
+    ex, task, b = bench
+    goal = _goal(b.current_frame(), dp=(0.1, 0.0, 0.0), angle=0.0)
+    assert _moving(b.drive(ex, task, goal, 0.1))
+    before = task.counts["rejected"]
+    t_bad = b.t
+    b.send(goal, offset=(0.0, 0.0, math.nan))
+    assert spin_until(ex, lambda: task.counts["rejected"] == before + 1, 5.0)
+    twists = b.drive(ex, task, goal, 0.8)
+    assert task.counts["rejected"] == before + 1
+    held = [tw for tw in twists if tw[0] < t_bad + 0.5 - 1e-6]
+    after = [tw for tw in twists if tw[0] >= t_bad + 0.5 + 2 * PERIOD]
+    assert len(held) >= 45 and not _moving(held)
+    assert len(after) >= 20 and all(np.any(v) for _, v, _ in after)
+    assert task.mode == "tracking"
+
+
+def test_a_frame_off_the_hands_mid_point_is_rejected(bench):
+    """The desired frame's position must be its hands' mid-point within 1 mm."""
+    ex, task, b = bench
+    goal = _goal(b.current_frame(), dp=(0.1, 0.0, 0.0), angle=0.0)
+    assert _moving(b.drive(ex, task, goal, 0.1, offset=(0.0, 0.0005, 0.0)))  # 0.5 mm: accepted
+    assert task.counts["rejected"] == 0 and task.mode == "tracking"
+    twists = b.drive(ex, task, goal, 0.1, offset=(0.0, 0.0, 0.005))  # 5 mm: rejected, every time
+    assert task.counts["rejected"] >= 9 and "not the mid-point of the desired hands" in task.last_rejection
+    assert not _moving(twists[2:]) and task.mode == "holding"
+
+
+@pytest.mark.parametrize("bench", [{"reject_hold": 0.1, "diagnostics_period": 0.05}], indirect=True)
+def test_desired_frames_in_another_frame_are_rejected(bench):
+    ex, task, b = bench
+    goal = _goal(b.current_frame(), dp=(0.1, 0.0, 0.0), angle=0.0)
+    assert _moving(b.drive(ex, task, goal, 0.1))
+    for count, kwargs, what in [(1, {"frame_id": "map"}, "desired task frame in frame 'map'"),
+                                (2, {"hands_frame_id": bow.FRAME_BASE}, "desired hands in frame 'base_link'"),
+                                (3, {"frame_id": ""}, "desired task frame in frame ''")]:
+        b.send(goal, **kwargs)
+        assert spin_until(ex, lambda: task.counts["wrong_frame"] == count, 5.0)
+        assert task.counts["rejected"] == count and what + ", expected 'odom'" in task.last_rejection
+        # not used: zero from the next tick on (no older target is acted on either), held for reject_hold
+        assert not _moving(b.drive(ex, task, goal, 0.1 - PERIOD))
+        assert _moving(b.drive(ex, task, goal, 0.1))  # the right frame is still accepted
+        assert task.counts["wrong_frame"] == count
+    assert task.mode == "tracking"
+
+    def reported():
+        values = {kv.key: kv.value for m in b.diag[-1:] for kv in m.status[0].values}
+        return values.get("wrong_frame") == "3" and "frame ''" in values.get("last_rejection", "")
+    assert spin_until(ex, reported, 5.0)

@@ -78,6 +78,15 @@ def test_hands_and_task_frame_match_the_fake_bows_ground_truth(ros_context, exec
     assert position < 0.010 and angle < 2.0 and width < 0.010
 
 
+def camera_pose(base=(0.0, 0.0, 0.0), pan: float = 0.0) -> np.ndarray:
+    """T_odom_camera (4, 4) of a base pose (x [m], y [m], theta [rad]) and head pan [rad]."""
+    x, y, theta = base
+    T_odom_base = np.eye(4)
+    T_odom_base[:2, :2] = [[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]]
+    T_odom_base[:2, 3] = x, y
+    return T_odom_base @ HeadCamera().T_base_camera(pan)
+
+
 class Camera(Node):
     """Publishes synthetic frames with the robot state that goes with them."""
 
@@ -90,26 +99,47 @@ class Camera(Node):
         self.t = 0.0
 
     def send(self, spheres_odom, colour_encoding="rgb8", depth_encoding="32FC1", crop_depth=False):
+        """Robot state, camera_info and an image pair, all stamped 1/15 s after the last; the base at the origin."""
         self.t += 1 / 15
-        stamp = ros_io.time_msg(self.t)
+        self.state(self.t)
+        self.send_info(self.t)
+        self.images(self.t, spheres_odom, colour_encoding=colour_encoding, depth_encoding=depth_encoding,
+                    crop_depth=crop_depth)
+
+    def state(self, t: float, base=(0.0, 0.0, 0.0), pan: float = 0.0) -> None:
+        """/odom and /joint_states stamped ``t`` [s]: base (x, y, theta), head pan [rad]."""
+        stamp = ros_io.time_msg(t)
         odom = Odometry()
-        odom.header.stamp = stamp
-        odom.pose.pose.orientation.w = 1.0
+        odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, bow.FRAME_ODOM, bow.FRAME_BASE
+        odom.pose.pose.position.x, odom.pose.pose.position.y = float(base[0]), float(base[1])
+        odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = np.sin(base[2] / 2), np.cos(base[2] / 2)
         self.odom.publish(odom)
-        self.joints.publish(ros_io.joint_state_msg(bow.JOINT_STATE_NAMES, np.zeros(15), np.zeros(15), stamp))
-        T = HeadCamera().T_base_camera(0.0)  # the base stays at the odom origin
+        q = np.zeros(len(bow.JOINT_STATE_NAMES))
+        q[bow.JOINT_STATE_NAMES.index(bow.HEAD_JOINT)] = pan
+        self.joints.publish(ros_io.joint_state_msg(bow.JOINT_STATE_NAMES, q, np.zeros_like(q), stamp))
+
+    def send_info(self, t: float, size=(640, 480), frame_id=bow.FRAME_CAMERA_OPTICAL) -> None:
+        self.info.publish(ros_io.camera_info_msg(K, *size, ros_io.time_msg(t), frame_id))
+
+    def images(self, t: float, spheres_odom, base=(0.0, 0.0, 0.0), pan: float = 0.0, colour_encoding="rgb8",
+               depth_encoding="32FC1", crop_depth=False, colour_frame=bow.FRAME_CAMERA_OPTICAL,
+               depth_frame=bow.FRAME_CAMERA_OPTICAL, depth_dt: float = 0.0, colour=True, depth=True) -> None:
+        """A colour image stamped ``t`` and a depth image stamped ``t + depth_dt`` [s] of spheres given in odom,
+        seen from the camera at base pose ``base`` and head pan ``pan``."""
+        T = camera_pose(base, pan)
         spheres = [(T[:3, :3].T @ (c - T[:3, 3]), r, col) for c, r, col in spheres_odom]
-        rgb, depth = frame(spheres)
+        rgb, d = frame(spheres)
         if colour_encoding == "bgr8":
             rgb = rgb[:, :, ::-1]
         if depth_encoding == "16UC1":
-            depth = np.where(np.isfinite(depth), np.round(depth * 1000), 0).astype(np.uint16)
+            d = np.where(np.isfinite(d), np.round(d * 1000), 0).astype(np.uint16)
         if crop_depth:
-            depth = depth[:-2]
-        self.info.publish(ros_io.camera_info_msg(K, 640, 480, stamp, bow.FRAME_CAMERA_OPTICAL))
-        enc = {"rgb8": "rgb8", "bgr8": "bgr8", "mono8": "mono8"}[colour_encoding]
-        self.colour.publish(ros_io.image_msg(rgb if enc != "mono8" else rgb[:, :, 0], enc, stamp, "cam"))
-        self.depth.publish(ros_io.image_msg(depth, depth_encoding, stamp, "cam"))
+            d = d[:-2]
+        if colour:
+            pixels = rgb if colour_encoding != "mono8" else rgb[:, :, 0]
+            self.colour.publish(ros_io.image_msg(pixels, colour_encoding, ros_io.time_msg(t), colour_frame))
+        if depth:
+            self.depth.publish(ros_io.image_msg(d, depth_encoding, ros_io.time_msg(t + depth_dt), depth_frame))
 
 
 LEFT, RIGHT = np.array([1.4, -0.2, 0.85]), np.array([1.4, 0.2, 0.85])  # the person's hands, facing the robot
@@ -130,7 +160,9 @@ def test_bad_input_is_rejected_and_counted(ros_context, executor):
         assert reason in node.last_reason
     # an image in an unknown encoding with no depth image of its time: rejected on arrival, not left unpaired
     before = node.counts["rejected"]
-    cam.colour.publish(Image(height=240, width=320, encoding="yuv422", step=640, data=bytes(240 * 640)))
+    image = Image(height=240, width=320, encoding="yuv422", step=640, data=bytes(240 * 640))
+    image.header.frame_id = bow.FRAME_CAMERA_OPTICAL
+    cam.colour.publish(image)
     assert spin_until(ex, lambda: node.counts["rejected"] > before, 5.0)
     assert "encoding 'yuv422' not accepted" in node.last_reason
     assert not listener.hands
@@ -172,3 +204,120 @@ def test_a_glove_leaving_the_view_is_reported_lost(ros_context, executor, pair_t
     assert not node.tracks["right"].tracking and node.tracks["left"].tracking
     status = listener.diag[-1].status[0]
     assert "hand lost: right" in status.message and status.level == status.WARN
+
+
+GLOVES = [(LEFT, 0.045, GREEN), (RIGHT, 0.045, PURPLE)]
+
+
+def _bench(ros_context, executor, **params):
+    """A hand-extraction node (parameters ``params``), a synthetic camera and a listener, all connected."""
+    ex, add = executor
+    node = add(HandExtraction(context=ros_context,
+                              parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]))
+    cam = add(Camera(ros_context))
+    listener = add(Listener(ros_context))
+    pubs = (cam.colour, cam.depth, cam.info, cam.odom, cam.joints)
+    assert spin_until(ex, lambda: all(p.get_subscription_count() > 0 for p in pubs)
+                      and node.pub_hands.get_subscription_count() > 0, 10.0)
+    return ex, node, cam, listener
+
+
+def _prime(ex, node, cam, times, motion=lambda t: ((0.0, 0.0, 0.0), 0.0), info_size=(640, 480)):
+    """Robot state at ``times`` [s] (``motion(t)`` -> (base, pan)) and a camera_info, all received."""
+    for k, t in enumerate(times):  # one at a time: the state topics queue only 10
+        cam.state(t, *motion(t))
+        assert spin_until(ex, lambda: len(node.odom.items) == len(node.head_pan.items) == k + 1, 5.0)
+    cam.send_info(times[0], size=info_size)
+    assert spin_until(ex, lambda: node._info is not None and node._info.width == info_size[0], 5.0)
+
+
+def _positions(msg):
+    return [ros_io.position_from_msg(p) for p in msg.poses]
+
+
+def _moving(t: float):
+    """The base drives and turns and the head pans, linearly in time from t = 1 s (interpolation is exact)."""
+    dt = t - 1.0
+    return (0.4 * dt, 0.1 * dt, 0.3 * dt), -0.2 * dt
+
+
+def test_camera_pose_is_the_one_at_the_image_stamp(ros_context, executor):
+    """An image stamped in the past is placed in odom with the base and head pose of its own time, not the
+    latest one: the hands come out where they are in the world."""
+    ex, node, cam, listener = _bench(ros_context, executor)
+    _prime(ex, node, cam, [1.0 + 0.1 * k for k in range(11)], _moving)  # state up to 2.0 s
+    t_image = 1.35  # between two state samples, 0.65 s before the newest
+    cam.images(t_image, GLOVES, *_moving(t_image))
+    assert spin_until(ex, lambda: listener.hands, 5.0)
+    msg = listener.hands[-1]
+    assert ros_io.time_from_msg(msg.header.stamp) == pytest.approx(t_image)
+    left, right = _positions(msg)
+    assert np.linalg.norm(left - LEFT) < 5e-3 and np.linalg.norm(right - RIGHT) < 5e-3
+    # the test tells the two apart: the newest pose would put the hands far from where they are
+    T_then, T_now = camera_pose(*_moving(t_image)), camera_pose(*_moving(2.0))
+    seen = T_then[:3, :3].T @ (LEFT - T_then[:3, 3])
+    assert np.linalg.norm(T_now[:3, :3] @ seen + T_now[:3, 3] - LEFT) > 0.2
+
+
+def test_camera_info_of_another_size_is_rejected(ros_context, executor):
+    ex, node, cam, listener = _bench(ros_context, executor)
+    _prime(ex, node, cam, [1.0, 1.1, 1.2], info_size=(320, 240))
+    before = node.counts["rejected"]
+    cam.images(1.0, GLOVES)  # 640 x 480
+    assert spin_until(ex, lambda: node.counts["rejected"] == before + 1, 5.0)
+    assert "camera_info 320x240, image 640x480" in node.last_reason
+    spin_until(ex, lambda: False, 0.2)
+    assert not listener.hands and node.counts["published"] == 0
+    cam.send_info(1.1)  # the image's size: used
+    assert spin_until(ex, lambda: node._info.width == 640, 5.0)
+    cam.images(1.1, GLOVES)
+    assert spin_until(ex, lambda: listener.hands, 5.0)
+    assert node.counts["rejected"] == before + 1
+    left, right = _positions(listener.hands[-1])
+    assert np.linalg.norm(left - LEFT) < 5e-3 and np.linalg.norm(right - RIGHT) < 5e-3
+
+
+def test_colour_and_depth_pair_only_within_sync_slop(ros_context, executor):
+    ex, node, cam, listener = _bench(ros_context, executor, sync_slop=0.02)
+    _prime(ex, node, cam, [1.0 + 0.05 * k for k in range(7)])
+    cam.images(1.0, GLOVES, depth_dt=0.015)  # within the slop: a pair, stamped with the colour image
+    assert spin_until(ex, lambda: len(listener.hands) == 1, 5.0)
+    assert ros_io.time_from_msg(listener.hands[0].header.stamp) == pytest.approx(1.0)
+    assert node.counts["frames"] == 1 and node.counts["unpaired"] == 0
+    cam.images(1.1, GLOVES, depth_dt=-0.025)  # outside it: both wait, unpaired
+    assert spin_until(ex, lambda: len(node._colour) == 1 and len(node._depth) == 1, 5.0)
+    spin_until(ex, lambda: False, 0.2)
+    assert node.counts["frames"] == 1 and len(listener.hands) == 1
+    cam.images(1.2, GLOVES)  # the next pair is processed; the two older images are dropped, counted
+    assert spin_until(ex, lambda: len(listener.hands) == 2, 5.0)
+    assert ros_io.time_from_msg(listener.hands[1].header.stamp) == pytest.approx(1.2)
+    assert node.counts["frames"] == 2 and node.counts["unpaired"] == 2
+    assert not node._colour and not node._depth
+
+
+def test_images_and_camera_info_in_another_frame_are_rejected(ros_context, executor):
+    ex, node, cam, listener = _bench(ros_context, executor, diagnostics_period=0.1)
+    _prime(ex, node, cam, [1.0 + 0.1 * k for k in range(5)])
+    expected = f"expected '{bow.FRAME_CAMERA_OPTICAL}'"
+    cam.images(1.0, GLOVES, colour_frame="cam")
+    assert spin_until(ex, lambda: node.counts["wrong_frame"] == 1, 5.0)
+    assert f"colour image in frame 'cam', {expected}" in node.last_reason
+    cam.images(1.1, GLOVES, depth_frame="")  # no frame at all is no better
+    assert spin_until(ex, lambda: node.counts["wrong_frame"] == 2, 5.0)
+    assert f"depth image in frame '', {expected}" in node.last_reason
+    # a camera_info in another frame is not used: this one's size would make the next images fail
+    cam.send_info(1.2, size=(320, 240), frame_id="head_camera_link")
+    assert spin_until(ex, lambda: node.counts["wrong_frame"] == 3, 5.0)
+    assert "camera_info in frame 'head_camera_link'" in node.last_reason
+    spin_until(ex, lambda: False, 0.2)
+    assert node.counts["frames"] == 0 and not listener.hands and node.counts["rejected"] == 3
+    cam.images(1.3, GLOVES)  # the camera's frame: accepted, with the last good camera_info
+    assert spin_until(ex, lambda: listener.hands, 5.0)
+    left, right = _positions(listener.hands[-1])
+    assert np.linalg.norm(left - LEFT) < 5e-3 and np.linalg.norm(right - RIGHT) < 5e-3
+    assert node.counts["rejected"] == 3 and node.counts["unpaired"] == 2  # the partners of the rejected two
+
+    def reported():
+        values = {kv.key: kv.value for m in listener.diag[-1:] for kv in m.status[0].values}
+        return values.get("wrong_frame") == "3"
+    assert spin_until(ex, reported, 5.0)

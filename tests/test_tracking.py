@@ -1,5 +1,6 @@
 """The per-hand constant-velocity filter."""
 import numpy as np
+import pytest
 
 from bow_cloth_perception.tracking import HandTrack, TrackerParams
 
@@ -44,14 +45,20 @@ def test_dropouts_are_bridged_then_the_hand_is_lost():
     for k in range(30):
         track.update(k / 15, v * k / 15)
     t_last = 29 / 15
+    fresh = track.estimate()
+    assert not fresh.bridged  # just measured
+    assert fresh.since_measurement == 0.0
     track.predict(t_last + 0.3)  # bridged: coasting on the velocity
     est = track.estimate()
-    assert est.bridged and est.since_measurement == np.float64(0.3) or abs(est.since_measurement - 0.3) < 1e-12
+    assert est.bridged
+    assert est.since_measurement == pytest.approx(0.3, abs=1e-12)
     np.testing.assert_allclose(est.position, v * (t_last + 0.3), atol=0.01)
     track.predict(t_last + 0.6)  # past max_dropout
     assert not track.tracking and track.estimate() is None and track.losses == 1
     track.update(t_last + 1.0, np.array([5.0, 5.0, 1.0]))  # found again anywhere: a new track
-    assert track.tracking and np.allclose(track.estimate().position, [5.0, 5.0, 1.0])
+    assert track.tracking
+    np.testing.assert_allclose(track.estimate().position, [5.0, 5.0, 1.0])
+    assert not track.estimate().bridged and track.losses == 1
 
 
 def test_outliers_are_gated():
