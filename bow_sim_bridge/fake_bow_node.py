@@ -72,6 +72,9 @@ SCHEMA = (
           "default)", "s", 0.001, 10.0),
     Param("base_command_timeout", 0.5, "base velocity drops to 0 when no command is newer "
           "(diff_drive_controller's default)", "s", 0.001, 10.0),
+    Param("command_watchdog_wall", 0.5, "arms and base drop to 0 when no command has arrived for this much WALL "
+          "time, whatever the real-time factor (the robot's own watchdogs count wall time); 0 switches it off",
+          "s", 0.0, 60.0),
     Param("cmd_vel_stamped", True, "take /cmd_vel as TwistStamped (diff_drive_controller); false: Twist"),
     Param("base_max_linear_velocity", 1.0, "|v| limit of the wheelchair", "m/s", 0.0, 5.0),
     Param("base_max_angular_velocity", 1.0, "|omega| limit of the wheelchair", "rad/s", 0.0, 10.0),
@@ -141,21 +144,27 @@ def sheet_spec(p) -> ClothSpec:
 
 
 class _Command:
-    """The latest accepted command and the sim time it arrived; shared by the callbacks and the sim thread."""
+    """The latest accepted command and when it arrived, in sim and in wall time; shared by the callbacks and the
+    sim thread."""
 
     def __init__(self, zero: np.ndarray):
         self.zero = zero
         self.value = zero
         self.received = -np.inf
+        self.received_wall = -np.inf
 
     def set(self, value: np.ndarray, now: float) -> None:
-        self.value, self.received = value, now
+        self.value, self.received, self.received_wall = value, now, time.monotonic()
 
     def get(self, now: float, timeout: float) -> tuple[np.ndarray, bool]:
-        """(command, fresh): the zero command once ``timeout`` [s] has passed since the last one."""
+        """(command, fresh): the zero command once ``timeout`` [s] of sim time has passed since the last one."""
         if now - self.received > timeout:
             return self.zero, False
         return self.value, True
+
+    def wall_age(self) -> float:
+        """Wall time since the last command [s] (inf before the first)."""
+        return time.monotonic() - self.received_wall
 
 
 class FakeBow(Node):
@@ -208,7 +217,8 @@ class FakeBow(Node):
         self._arm = _Command(np.zeros(bow.N_ARM_JOINTS))
         self._base = _Command(np.zeros(2))
         self.counts = {"arm_accepted": 0, "arm_rejected": 0, "base_accepted": 0, "base_rejected": 0,
-                       "arm_timeouts": 0, "base_timeouts": 0, "overruns": 0, "head_accepted": 0, "head_rejected": 0}
+                       "arm_timeouts": 0, "base_timeouts": 0, "arm_watchdog_stops": 0, "base_watchdog_stops": 0,
+                       "overruns": 0, "head_accepted": 0, "head_rejected": 0}
         self._head_target = None  # held at head_pan until a head command
         self._was_fresh = {"arm": False, "base": False}
         self._step_time = 0.0  # wall time of the last physics step [s], EMA
@@ -407,15 +417,28 @@ class FakeBow(Node):
     def _step_once(self) -> None:
         now = self.world.time
         with self._lock:
-            u_arm, arm_fresh = self._arm.get(now, self.params.arm_command_timeout)
-            u_base, base_fresh = self._base.get(now, self.params.base_command_timeout)
-            for what, fresh in (("arm", arm_fresh), ("base", base_fresh)):
-                if self._was_fresh[what] and not fresh:
-                    self.counts[f"{what}_timeouts"] += 1
-                    self.get_logger().info(f"{what} command timed out: stopping the {what}")
-                self._was_fresh[what] = fresh
+            u_arm = self._command_now("arm", self._arm, now, self.params.arm_command_timeout)
+            u_base = self._command_now("base", self._base, now, self.params.base_command_timeout)
             head = self._head_target
         self.world.step(u_arm, u_base[0], u_base[1], head)
+
+    def _command_now(self, what: str, cmd: _Command, now: float, timeout: float) -> np.ndarray:
+        """The command to apply at sim time ``now``: zero once it timed out in sim time, or once it went
+        ``command_watchdog_wall`` of wall time without a new one (caller holds the lock)."""
+        u, fresh = cmd.get(now, timeout)
+        watchdog = self.params.command_watchdog_wall
+        # a slow sim must not stretch a dead controller's last command (at RTF 0.1 the 0.2-s arm timeout is
+        # 2 s of motion): the robot's own watchdogs count wall time
+        if fresh and watchdog > 0 and cmd.wall_age() > watchdog:
+            cmd.set(cmd.zero, -np.inf)  # stays stopped until the next command
+            u, fresh = cmd.zero, False
+            self.counts[f"{what}_watchdog_stops"] += 1
+            self.get_logger().info(f"no {what} command for {watchdog:g} s of wall time: stopping the {what}")
+        elif self._was_fresh[what] and not fresh:
+            self.counts[f"{what}_timeouts"] += 1
+            self.get_logger().info(f"{what} command timed out: stopping the {what}")
+        self._was_fresh[what] = fresh
+        return u
 
     # --- publishing (physics thread) --------------------------------------------------------------
     def _fault(self, what: str = "") -> bool:

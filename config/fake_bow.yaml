@@ -15,6 +15,7 @@ fake_bow:
     depth_max: 4.5                 # [m] farther: +inf
     arm_command_timeout: 0.2       # [s] sim time without an arm command before the arms stop
     base_command_timeout: 0.5      # [s] sim time without /cmd_vel before the base stops
+    command_watchdog_wall: 0.5     # [s] WALL time without a command before arms and base stop; 0 = off
     cmd_vel_stamped: true          # TwistStamped (diff_drive_controller); false: Twist (wheelchair driver)
     base_max_linear_velocity: 1.0  # [m/s]
     base_max_angular_velocity: 1.0 # [rad/s]

@@ -3,6 +3,7 @@ limits, stops on a command timeout and never moves on rejected input."""
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -13,13 +14,14 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from scipy.integrate import solve_ivp
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_sim_bridge.fake_bow_node import FakeBow
-from bow_sim_bridge.unicycle import Pose2D, integrate
+from bow_sim_bridge.unicycle import Pose2D
 
 DT = 1.0 / 240.0
 
@@ -97,12 +99,25 @@ def _pose(odom: Odometry) -> Pose2D:
     return Pose2D(odom.pose.pose.position.x, odom.pose.pose.position.y, 2.0 * math.atan2(q.z, q.w))
 
 
-def _publish_for(ex, sim, seconds, send, period=0.02):
-    """Call ``send()`` every ``period`` s of wall time until ``seconds`` of sim time have passed."""
-    end = sim.sim_time + seconds
+def _publish_for(ex, sim, seconds, send, period=0.02, wall_limit=30.0):
+    """Call ``send()`` every ``period`` s of wall time until ``seconds`` of sim time have passed (a sim that
+    stops fails the test after ``wall_limit`` s instead of hanging it)."""
+    end, deadline = sim.sim_time + seconds, time.monotonic() + wall_limit
     while sim.sim_time < end:
+        assert time.monotonic() < deadline, f"sim time stuck at {sim.sim_time:.3f} s"
         send()
         spin_until(ex, lambda: False, period)
+
+
+def _xy(pose: Pose2D) -> tuple[float, float]:
+    return pose.x, pose.y
+
+
+def _unicycle_ode(start: Pose2D, v: float, omega: float, duration: float) -> Pose2D:
+    """Eq. 2 solved numerically (RK45 at tight tolerances): independent of the closed-form arc the sim steps."""
+    sol = solve_ivp(lambda t, s: [v * math.cos(s[2]), v * math.sin(s[2]), omega], (0.0, duration),
+                    [start.x, start.y, start.theta], rtol=1e-12, atol=1e-12)
+    return Pose2D(*sol.y[:, -1])
 
 
 @pytest.mark.parametrize("v,omega", [(0.3, 0.25), (-0.25, -0.196), (0.4, 0.0)])
@@ -116,17 +131,21 @@ def test_constant_command_follows_the_unicycle_model(graph, v, omega):
     moving = [o for o in p.odom if o.twist.twist.linear.x != 0.0 or o.twist.twist.angular.z != 0.0]
     assert all(o.twist.twist.linear.x == pytest.approx(v) and o.twist.twist.angular.z == pytest.approx(omega)
                for o in moving)
-    # the steps with a fresh command: from the stamps of the first and last moving odometry
-    t0 = ros_io.time_from_msg(moving[0].header.stamp) - DT
-    t1 = ros_io.time_from_msg(moving[-1].header.stamp)
+    # every physics step between the first and the last moving odometry ran the command: from the first one's
+    # pose the ODE must give the last one's, to its integration tolerance (a slip, a wrong heading convention
+    # or a lost step is millimetres)
+    t0, t1 = (ros_io.time_from_msg(m.header.stamp) for m in (moving[0], moving[-1]))
     duration = round((t1 - t0) / DT) * DT
-    predicted = integrate(Pose2D(0.5, -0.3, 0.4), v, omega, duration)
-    final = _pose(p.odom[-1])
-    travelled = abs(v) * duration
-    assert travelled > 1.0
-    error = math.hypot(final.x - predicted.x, final.y - predicted.y)
-    assert error < 0.01 * travelled, f"pose error {error:.4f} m over {travelled:.2f} m"
-    assert abs(math.remainder(final.theta - predicted.theta, 2 * math.pi)) <= max(0.01 * abs(omega * duration), 1e-9)
+    predicted = _unicycle_ode(_pose(moving[0]), v, omega, duration)
+    final = _pose(moving[-1])
+    assert abs(v) * duration > 1.0
+    assert math.hypot(final.x - predicted.x, final.y - predicted.y) < 1e-6
+    assert abs(math.remainder(final.theta - predicted.theta, 2 * math.pi)) < 1e-6
+    # it started from the start pose (the first moving odometry is a whole number of steps on from it) ...
+    start = Pose2D(0.5, -0.3, 0.4)
+    assert min(math.dist(_xy(_pose(moving[0])), _xy(_unicycle_ode(start, v, omega, k * DT))) for k in (1, 2, 3)) < 1e-6
+    # ... and stopped on the timeout: at most the one physics step after the last moving odometry
+    assert math.dist(_xy(_pose(p.odom[-1])), _xy(final)) <= abs(v) * DT + 1e-9
 
 
 def test_base_velocity_is_clamped(graph):
@@ -176,6 +195,37 @@ def test_command_timeout_stops_arms_and_base(graph):
     assert sim.world.q[i] - q_start == pytest.approx(1.0 * 0.2, abs=2 * DT)
     assert sim.world.base.x - x_start == pytest.approx(0.4 * 0.5, abs=0.4 * 2 * DT)
     assert sim.counts["arm_timeouts"] == 1 and sim.counts["base_timeouts"] == 1
+
+
+def test_wall_clock_watchdog_stops_a_slow_sim(graph):
+    """At a real-time factor of 0.1 the sim-time timeouts (0.2 s arm, 0.5 s base) are 2 s and 5 s of wall time;
+    one command each, then silence: the wall-clock watchdog stops both after its 0.3 s of wall time."""
+    ex, fake_bow, probe = graph
+    sim = fake_bow(real_time_factor=0.1, command_watchdog_wall=0.3)
+    p = probe()
+    i = bow.ARM_JOINTS.index("left_w0")
+    u = np.zeros(14)
+    u[i] = 1.0
+    q0, x0, t0 = sim.world.q[i], sim.world.base.x, sim.sim_time
+    p.arm_velocities(u)
+    p.twist(0.4, 0.0)
+    wall0 = time.monotonic()
+    assert spin_until(ex, lambda: sim.counts["arm_watchdog_stops"] and sim.counts["base_watchdog_stops"], 5.0)
+    stopped_after, t_stop = time.monotonic() - wall0, sim.sim_time
+    spin_until(ex, lambda: False, 0.5)  # and it stays stopped
+    moved_for = sim.sim_time - t0
+    assert moved_for < 0.2, "the sim-time timeouts could have stopped it: the test shows nothing"
+    assert stopped_after >= 0.3
+    assert sim.counts["arm_timeouts"] == 0 and sim.counts["base_timeouts"] == 0
+    assert sim.counts["arm_watchdog_stops"] == 1 and sim.counts["base_watchdog_stops"] == 1  # one stop, one count
+    assert sim.counts["arm_accepted"] == 1 and sim.counts["base_accepted"] == 1
+    # it moved until the watchdog fired (at least half the 0.03 s of sim time that 0.3 s of wall time paces),
+    # then not at all
+    dq, dx = sim.world.q[i] - q0, sim.world.base.x - x0
+    assert 0.5 * 0.03 < dq <= 1.0 * (t_stop - t0) + 1e-9
+    assert 0.4 * 0.5 * 0.03 < dx <= 0.4 * (t_stop - t0) + 1e-9
+    assert p.joints[-1].velocity[list(p.joints[-1].name).index("left_w0")] == 0.0
+    assert p.odom[-1].twist.twist.linear.x == 0.0
 
 
 def test_rejected_input_never_moves_the_robot(graph):
