@@ -100,6 +100,8 @@ class StaticSheet:
                 if np.all(np.isfinite(step)) and gf @ step < 0:
                     break
                 damping *= 10.0
+                if damping > 1e12 * self.stiffness:  # no damping makes it descend: the state is not finite
+                    raise FloatingPointError("the sheet's Newton step has no descent direction")
             t = 1.0
             while True:  # backtracking (Armijo)
                 trial = x.copy()

@@ -3,6 +3,7 @@ stay within limits, and command zero as soon as their input is stale or bad."""
 from __future__ import annotations
 
 import math
+import time
 
 import general_robotics_toolbox as rox
 import numpy as np
@@ -77,9 +78,11 @@ def _current_frame(sim):
     return task_frame(sim.world.link_pose(bow.LINK_LEFT_GRIPPER)[0], sim.world.link_pose(bow.LINK_RIGHT_GRIPPER)[0])
 
 
-def _drive(ex, sim, target, frame, seconds):
-    end = sim.sim_time + seconds
+def _drive(ex, sim, target, frame, seconds, wall_limit=60.0):
+    """Send ``frame`` every 10 ms of wall time for ``seconds`` of sim time (failing, not hanging, on a stopped sim)."""
+    end, deadline = sim.sim_time + seconds, time.monotonic() + wall_limit
     while sim.sim_time < end:
+        assert time.monotonic() < deadline, f"sim time stuck at {sim.sim_time:.3f} s"
         target.send(frame)
         spin_until(ex, lambda: False, 0.01)
 

@@ -10,16 +10,21 @@ import os
 import signal
 import subprocess
 import sys
+from xml.etree import ElementTree
 
 import domain_coordinator
 import numpy as np
 import pytest
+from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_bringup.cotransport import RunConfig, run
 from bow_cloth_bringup.metrics import trace_from_recording
 from bow_cloth_bringup.pacing import PACED_RTF
 from bow_cloth_bringup.recording import RecordingError, check_recording
-from bow_cloth_control.resources import config_dir
+from bow_cloth_control import interface as bow
+from bow_cloth_control.resources import config_dir, urdf_path
 from bow_cloth_planner.table import PoseTable
 from bow_sim_bridge.cloth import ClothSpec
 
@@ -28,6 +33,8 @@ pytestmark = pytest.mark.slow
 # paced as the main job is, below what the graph sustains here: free-running, sim time is made by the physics
 # thread while the one-process executor waits for the GIL, and run-to-run differences measured the scheduler
 # (one camera run, seen once, ended 3.4 cm from its ground-truth twin, against the usual 1-3 mm)
+# V/V* while the person walks: measured 1.06 mean, 1.09-1.12 max with either perception
+STRAIN_MEAN, STRAIN_MAX = 1.2, 1.3
 SHORT = dict(path="backwards_turn", start_delay=2.0, duration=3.0, tail=0.5, quiet=True, keyframes=(1.0,),
              real_time_factor=PACED_RTF)
 
@@ -53,18 +60,58 @@ def _final_base(out):
     return trace.arrays()["odom"][-1, 1:4]
 
 
+def _walk(summary: dict) -> dict:
+    """The figures of the phase the person walks in: the settle phase before it measures the graph's start-up
+    (over loopback DDS the first desired frame arrives up to 0.4 s of sim time later than in one process)."""
+    (phase,) = [p for p in summary["phases"] if p["name"] == "back up"]
+    return phase
+
+
+def _arm_commands(out, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+    """(arrival times [s], commands (n, 14) [rad/s]) of the arm commands the recording holds in [t0, t1)."""
+    times, rows = [], []
+    with open(out / "recording.mcap", "rb") as f:
+        for _, _, m in make_reader(f).iter_messages(topics=[bow.ARM_VELOCITY_COMMAND.name], log_time_order=True):
+            t = m.log_time * 1e-9
+            if t0 <= t < t1:
+                times.append(t)
+                rows.append(deserialize_message(m.data, Float64MultiArray).data)
+    return np.array(times), np.array(rows, dtype=float).reshape(-1, bow.N_ARM_JOINTS)
+
+
+def _urdf_velocity_limits() -> np.ndarray:
+    """The arm joints' velocity limits [rad/s] (14,), ARM_JOINTS order, read from the URDF's own text."""
+    joints = {j.get("name"): j for j in ElementTree.parse(urdf_path()).getroot().iter("joint")}
+    return np.array([float(joints[n].find("limit").get("velocity")) for n in bow.ARM_JOINTS])
+
+
+def _assert_the_qp_kept_commanding(out, t0: float, t1: float) -> None:
+    """Read from the recording, not from the QP's report: while the person walked, arm commands kept arriving,
+    each finite, within the URDF's velocity limits and not the all-zero stop that a failed solve sends.
+
+    The QP ticks at 100 Hz of sim time; with every node on one executor at RTF 0.3 its timer fires at ~69 Hz
+    (the executor drops /clock messages), with gaps up to 0.063 s, so the bound is 60 Hz and half the 0.2-s arm
+    command timeout."""
+    t, u = _arm_commands(out, t0, t1)
+    assert len(t) >= 0.6 * 100 * (t1 - t0), len(t)
+    assert np.max(np.diff(t)) < 0.1, np.max(np.diff(t))
+    assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= _urdf_velocity_limits() + 1e-9)
+    assert np.all(np.any(u != 0.0, axis=1)), f"{np.sum(~np.any(u != 0.0, axis=1))} all-zero commands"
+
+
 def test_short_run_follows_the_person_and_holds_the_sheet(camera_run):
     s, out = camera_run
     assert s["completed"] and s["stopped_safely"], s["reason"]
     assert s["sheet_held"]
-    assert s["qp_failures"] == 0
     assert s["joint_limit_margin_min_rad"] > 0.0
-    # against the table's optimum for the person's true hands (whole runs: V/V* max 1.4-2.1); a sheet pulled
-    # apart has V of several m^2, tens of times the optimum's 0.14
-    assert s["strain"]["ratio_to_optimum_max"] < 3.0
-    assert s["strain"]["ratio_to_optimum_mean"] < 2.0
-    assert s["hand_error_m_rms"] < 0.02
-    assert s["tracking_error"]["position_m"]["mean"] < 0.05
+    _assert_the_qp_kept_commanding(out, SHORT["start_delay"], SHORT["start_delay"] + SHORT["duration"])
+    # against the table's optimum for the person's true hands: while walking V stays within STRAIN_MEAN /
+    # STRAIN_MAX of it (a sheet pulled apart has V of several m^2, tens of times the optimum's 0.14)
+    walk = _walk(s)
+    assert walk["strain"]["ratio_to_optimum_mean"] < STRAIN_MEAN
+    assert walk["strain"]["ratio_to_optimum_max"] < STRAIN_MAX
+    assert s["hand_error_m_rms"] < 0.02  # measured 2.5-10 mm
+    assert walk["tracking_error"]["position_m"]["mean"] < 0.03
     trace, keyframes, first_person = trace_from_recording(out / "recording.mcap")
     a = trace.arrays()
     # the robot followed: the base moved as far as the person did (backing up at 0.25 m/s for 3 s), plus the
@@ -107,18 +154,23 @@ def test_ground_truth_perception_gives_the_same_control_metrics(camera_run, grou
     assert te_gt["received_frame_position_m"]["mean"] < 0.015
     # control quality on what each controller was given is the same ...
     assert abs(te_cam["position_m_vs_received"]["mean"] - te_gt["position_m_vs_received"]["mean"]) < 0.015
-    # ... and against the truth the camera run may be worse only by what perception put into its target
-    perception = te_cam["received_frame_position_m"]["mean"]
-    assert te_cam["position_m"]["mean"] - te_gt["position_m"]["mean"] < 0.015 + perception
+    # ... and so is what they achieved against the truth while the person walked
+    assert _walk(cam)["tracking_error"]["position_m"]["mean"] == pytest.approx(
+        _walk(gt)["tracking_error"]["position_m"]["mean"], abs=0.008)
+    assert _walk(cam)["strain"]["ratio_to_optimum_mean"] == pytest.approx(
+        _walk(gt)["strain"]["ratio_to_optimum_mean"], abs=0.05)
     assert np.linalg.norm(_final_base(camera_run[1])[:2] - _final_base(ground_truth_run[1])[:2]) < 0.03
 
 
 def test_results_do_not_depend_on_the_real_time_factor(ground_truth_run, tmp_path_factory):
     slow, out = _run(tmp_path_factory, "slow", perception="ground_truth", real_time_factor=0.1)
     fast = ground_truth_run[0]
-    assert slow["real_time_factor"] < 0.12 and fast["real_time_factor"] > 1.5 * slow["real_time_factor"]
+    # paced as asked (no pace is demanded of the machine: it may run slower than either)
+    assert slow["real_time_factor_requested"] == 0.1 and fast["real_time_factor_requested"] == PACED_RTF
+    assert slow["real_time_factor"] < 0.12
     assert np.linalg.norm(_final_base(out)[:2] - _final_base(ground_truth_run[1])[:2]) < 0.02
-    assert slow["strain"]["mean"] == pytest.approx(fast["strain"]["mean"], rel=0.3)
+    assert _walk(slow)["strain"]["ratio_to_optimum_mean"] == pytest.approx(
+        _walk(fast)["strain"]["ratio_to_optimum_mean"], abs=0.05)
     assert slow["tracking_error"]["position_m"]["mean"] == pytest.approx(
         fast["tracking_error"]["position_m"]["mean"], abs=0.01)
 
@@ -130,8 +182,12 @@ def test_separate_processes_give_the_same_run(ground_truth_run, tmp_path_factory
     assert set(procs["cpu_share"]) >= {"fake_bow", "ground_truth_hands", "pose_lookup", "task_controller",
                                        "wholebody_qp"}
     assert np.linalg.norm(_final_base(out)[:2] - _final_base(ground_truth_run[1])[:2]) < 0.03
-    assert procs["tracking_error"]["position_m"]["mean"] == pytest.approx(
-        ground_truth_run[0]["tracking_error"]["position_m"]["mean"], abs=0.015)
+    walk, walk_one = _walk(procs), _walk(ground_truth_run[0])
+    assert walk["tracking_error"]["position_m"]["mean"] == pytest.approx(
+        walk_one["tracking_error"]["position_m"]["mean"], abs=0.008)
+    assert walk["strain"]["ratio_to_optimum_mean"] == pytest.approx(walk_one["strain"]["ratio_to_optimum_mean"],
+                                                                    abs=0.05)
+    _assert_the_qp_kept_commanding(out, SHORT["start_delay"], SHORT["start_delay"] + SHORT["duration"])
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

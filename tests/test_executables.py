@@ -88,11 +88,11 @@ def test_node_starts_like_ros2_run_and_joins_the_graph(package, executable, ros_
 @pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("package,executable", [("bow_sim_bridge", "fake_bow")])
 def test_fake_bow_starts_like_ros2_run_moves_and_stops_on_a_signal(package, executable, stop_signal, ros_context):
-    if stop_signal == signal.SIGINT and signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
-        pytest.skip("SIGINT is ignored in this process (started in the background), so in its children too")
     path = ros2run_executable(package, executable)
+    # a shell starts background jobs with SIGINT ignored and children inherit that: give it back, as a terminal would
     proc = subprocess.Popen([str(path), "--ros-args", "-p", "camera_rate:=0.0"], env=dict(os.environ),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     node = Node("watcher", context=ros_context)
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)

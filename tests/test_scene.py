@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
@@ -88,6 +89,40 @@ def _purple(rgb):
     return (r > 90) & (b > 110) & (g < 60)
 
 
+def _authors_links(n: int) -> np.ndarray:
+    """The links (L, 2) of the authors' n x n sheet, node (ix, iy) at index iy * n + ix: Bullet's CreatePatch with
+    diagonals (x and y neighbours, one diagonal per quad alternating with the parity of ix + iy), then
+    generateBendingConstraints(2): every pair of nodes two links apart (``reference/authors_code_facts.md``)."""
+    idx = np.arange(n * n).reshape(n, n)  # [iy, ix]
+    odd = (np.add.outer(np.arange(n - 1), np.arange(n - 1)) & 1).astype(bool)
+    structural = np.concatenate([
+        np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], 1),
+        np.stack([idx[:-1, :].ravel(), idx[1:, :].ravel()], 1),
+        np.stack([idx[:-1, :-1][odd], idx[1:, 1:][odd]], 1),
+        np.stack([idx[:-1, 1:][~odd], idx[1:, :-1][~odd]], 1)])
+    A = sp.coo_matrix((np.ones(len(structural)), structural.T), shape=(n * n, n * n)).tocsr()
+    A = ((A + A.T) > 0).astype(int)
+    two = ((A @ A) > 0).astype(int) - A.multiply(A) - sp.identity(n * n, dtype=int)
+    bend = np.stack(sp.triu(two > 0, k=1).nonzero(), 1)
+    assert len(structural) == 2760  # the authors' 31 x 31 sheet, as the reference counts it
+    return np.concatenate([structural, bend])
+
+
+def _eq3(points: np.ndarray) -> tuple[float, np.ndarray, tuple[float, float]]:
+    """Eq. 3 for the sheet's nodes (N, 3) [m] in mesh order, against the flat grid's lengths: each link counted
+    in both nodes' sums. Returns (V [m^2], each node's share (N,) [m^2], (largest, smallest) stretch ratio)."""
+    spec = ClothSpec()
+    n = int(round(math.sqrt(len(points))))
+    X, Y = np.meshgrid(np.linspace(0.0, spec.span, n), np.linspace(-spec.edge_held / 2, spec.edge_held / 2, n))
+    flat = np.stack([X.ravel(), Y.ravel()], 1)
+    links = _authors_links(n)
+    rest = np.linalg.norm(flat[links[:, 0]] - flat[links[:, 1]], axis=1)
+    length = np.linalg.norm(points[links[:, 0]] - points[links[:, 1]], axis=1)
+    e2 = (length - rest) ** 2
+    cost = np.bincount(links[:, 0], e2, len(points)) + np.bincount(links[:, 1], e2, len(points))
+    return float(cost.sum()), cost, (float(np.max(length / rest)), float(np.min(length / rest)))
+
+
 class Recorder(Node):
     def __init__(self, context):
         super().__init__("recorder", context=context)
@@ -113,10 +148,16 @@ def test_fake_bow_publishes_the_sheet_and_ground_truth(ros_context, camera_proce
                           and rec.msgs[bow.CLOTH_MARKERS.name], 60.0)
         sim.stop()
         spin_until(ex, lambda: False, 0.2)
-        strain = rec.msgs[bow.CLOTH_STRAIN.name][-1]
-        cloud = ros_io.point_cloud_from_msg(rec.msgs[bow.CLOTH_POINTS.name][-1])
+        cloud_msg = rec.msgs[bow.CLOTH_POINTS.name][-1]
+        cloud = ros_io.point_cloud_from_msg(cloud_msg)
         assert len(cloud["x"]) == 961 and np.all(np.isfinite(cloud["z"]))
-        assert strain.vector.x > 0 and strain.vector.y >= 1.0 >= strain.vector.z
+        # the published strain is eq. 3 of the published cloud, recomputed here from the authors' mesh as described
+        (strain,) = [m for m in rec.msgs[bow.CLOTH_STRAIN.name] if m.header.stamp == cloud_msg.header.stamp]
+        V, cost, stretch = _eq3(np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1).astype(float))
+        assert strain.vector.x > 1e-3 and strain.vector.x == pytest.approx(V, rel=1e-4)
+        np.testing.assert_allclose(cloud["cost"], cost, rtol=1e-3, atol=1e-9)
+        assert (strain.vector.y, strain.vector.z) == pytest.approx(stretch, rel=1e-5)
+        assert cloud_msg.header.frame_id == strain.header.frame_id == bow.FRAME_ODOM
         assert len(rec.msgs[bow.CLOTH_MARKERS.name][-1].markers[0].points) > 0
         # the ground truth is the scene's, stamped in sim time
         hands = rec.msgs[bow.GT_HANDS.name][-1]
