@@ -3,7 +3,8 @@
 A node lists its parameters as :class:`Param` entries, calls :func:`declare_all` once at start-up
 (which raises :class:`ParameterError` naming the parameter and the allowed range) and gets a plain dict
 to build its frozen params dataclass from. :func:`guard_updates` rejects runtime updates that are out of
-range, of the wrong type, or to parameters that cannot change while running, without changing state.
+range, of the wrong type, or to parameters that cannot change while running (declared read-only), without changing
+state.
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import math
 from dataclasses import dataclass, make_dataclass
 from typing import Any, Sequence
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 
 
 class ParameterError(ValueError):
@@ -82,19 +83,38 @@ class Param:
         return value
 
 
+def descriptor(p: Param) -> ParameterDescriptor:
+    """The parameter's full descriptor: description with unit, range (``ros2 param describe`` shows it), and
+    read-only unless it may change while the node runs."""
+    desc = ParameterDescriptor(
+        description=p.description + (f" [{p.unit}]" if p.unit else ""),
+        additional_constraints=p.allowed(),
+        read_only=not p.dynamic,
+        dynamic_typing=type(p.default) in (float, list),  # `1` in a YAML file is taken as 1.0
+    )
+    lo = -math.inf if p.min is None else p.min
+    hi = math.inf if p.max is None else p.max
+    if type(p.default) is float and (p.min is not None or p.max is not None):
+        desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    elif type(p.default) is int and p.min is not None and p.max is not None:
+        desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+    return desc
+
+
 def declare_all(node, schema: Sequence[Param]) -> dict[str, Any]:
     """Declare every parameter of ``schema`` on ``node`` and return the validated values by name."""
     values = {}
     for p in schema:
-        desc = ParameterDescriptor(
-            description=p.description + (f" [{p.unit}]" if p.unit else ""),
-            additional_constraints=p.allowed(),
-            read_only=False,
-            dynamic_typing=type(p.default) in (float, list),  # `1` in a YAML file is taken as 1.0
-        )
+        # declared open first, so that a bad value gets this module's message (naming the value and the range)
+        # rather than rclpy's; then given its range and read-only flag
+        desc = descriptor(p)
+        open_desc = ParameterDescriptor(description=desc.description,
+                                        additional_constraints=desc.additional_constraints,
+                                        dynamic_typing=desc.dynamic_typing)
         default = list(p.default) if isinstance(p.default, list) else p.default
-        value = node.declare_parameter(p.name, default, desc).value
-        values[p.name] = p.check(value)
+        values[p.name] = p.check(node.declare_parameter(p.name, default, open_desc).value)
+        desc.type = node.describe_parameter(p.name).type  # as declared (NOT_SET where the typing is dynamic)
+        node.set_descriptor(p.name, desc)
     return values
 
 

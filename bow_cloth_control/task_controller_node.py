@@ -37,9 +37,9 @@ SCHEMA = (
     Param("input_timeout", 0.1, "joint_states/odom older than this (sim time) make the output zero", "s", 0.001, 10.0),
     Param("target_timeout", 0.3, "a desired task frame older than this (by its stamp: the camera image it came "
           "from, 15 Hz plus processing) makes the output zero", "s", 0.001, 10.0),
-    Param("gain_orientation", 1.0, "K_t for the task frame's orientation (eq. 5)", "1/s", 1e-3, 100.0),
-    Param("gain_position", 1.0, "K_t for the task frame's position (eq. 5)", "1/s", 1e-3, 100.0),
-    Param("gain_width", 1.0, "K_t for the hand separation (eq. 5)", "1/s", 1e-3, 100.0),
+    Param("gain_orientation", 3.0, "K_t for the task frame's orientation (eq. 5)", "1/s", 1e-3, 100.0),
+    Param("gain_position", 3.0, "K_t for the task frame's position (eq. 5)", "1/s", 1e-3, 100.0),
+    Param("gain_width", 3.0, "K_t for the hand separation (eq. 5)", "1/s", 1e-3, 100.0),
     Param("gain_keep_orientation", 2.0, "K_E of the grippers' orientation law (eq. 7)", "1/s", 1e-3, 100.0),
     Param("feed_forward", True, "add the desired frame's own velocity (estimated from its recent stamped samples) "
           "to eq. 5 and extrapolate it from its camera stamp to now (beyond the paper)"),

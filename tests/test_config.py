@@ -55,3 +55,27 @@ def test_yaml_covers_every_parameter(module, node):
     schema = importlib.import_module(module).SCHEMA
     params = yaml.safe_load((config_dir() / f"{node}.yaml").read_text())[node]["ros__parameters"]
     assert set(params) - {"use_sim_time"} == {p.name for p in schema}
+
+
+@pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)
+def test_node_defaults_are_the_shipped_yaml(path: Path, ros_domain):
+    """``ros2 run`` without ``--params-file`` behaves as the shipped file (and the docs) say."""
+    content = yaml.safe_load(path.read_text())
+    for node_name, body in content.items():
+        ctx = make_context(ros_domain)
+        try:
+            node = NODES[node_name](context=ctx, **({"autostart": False} if node_name == "fake_bow" else {}))
+            try:
+                differ = {}
+                for name, value in body["ros__parameters"].items():
+                    if name == "use_sim_time":  # rclpy's own, false as on the robot; the files are the sim's
+                        continue
+                    got = node.get_parameter(name).value
+                    got = list(got) if isinstance(value, list) else got
+                    if got != value:
+                        differ[name] = (got, value)
+                assert not differ, f"{node_name}: declared default != {path.name}: {differ}"
+            finally:
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=ctx)

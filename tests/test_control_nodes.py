@@ -239,10 +239,11 @@ def _goal(start: TaskFrame, dp=(0.12, -0.1, 0.08), angle=0.3, axis=(0.36, -0.48,
     return TaskFrame(start.p + np.asarray(dp), rox.R2q(rox.rot(np.asarray(axis), angle) @ start.R), start.w + 0.02)
 
 
-def _expected_command(b: Bench, goal: TaskFrame, gains=TaskGains()):
-    """The unclamped eqs. 5-7 command of the pure controller for the bench's robot and ``goal`` (as the node
-    reads it back from the messages)."""
-    controller = TaskController(gains)
+def _expected_command(b: Bench, goal: TaskFrame, task: TaskControllerNode):
+    """The unclamped eqs. 5-7 command of the pure controller, with the node's gains, for the bench's robot and
+    ``goal`` (as the node reads it back from the messages)."""
+    p = task.params
+    controller = TaskController(TaskGains(p.gain_orientation, p.gain_position, p.gain_width, p.gain_keep_orientation))
     R_l, p_l, R_r, p_r = b.grippers()
     controller.capture(R_l, R_r, p_l, p_r)
     desired = ros_io.desired_frame_from_msgs(*b.messages(goal))
@@ -255,7 +256,7 @@ def test_speed_clamps_keep_the_direction(bench):
     """A command beyond a limit is scaled to exactly that limit, in its own direction."""
     ex, task, b = bench
     goal = _goal(b.current_frame())
-    raw = _expected_command(b, goal)
+    raw = _expected_command(b, goal, task)
     twists = b.drive(ex, task, goal, 0.1)
     assert task.mode == "tracking"
     for (_, v, w), (v_raw, w_raw) in ((twists[-1], (raw.v_left, raw.omega_left)),
@@ -272,7 +273,7 @@ def test_speed_clamps_keep_the_direction(bench):
 def test_speed_limits_change_at_run_time_and_bad_updates_are_refused(bench):
     ex, task, b = bench
     goal = _goal(b.current_frame())
-    raw = _expected_command(b, goal)
+    raw = _expected_command(b, goal, task)
     _, v, w = b.drive(ex, task, goal, 0.05)[-1]
     assert np.linalg.norm(raw.v_left) < 1.0 and np.linalg.norm(raw.omega_left) < 2.0  # within the defaults
     np.testing.assert_allclose(v, raw.v_left, atol=1e-12)
@@ -286,11 +287,12 @@ def test_speed_limits_change_at_run_time_and_bad_updates_are_refused(bench):
     assert np.linalg.norm(v) == pytest.approx(0.05, rel=1e-12) and np.linalg.norm(w) == pytest.approx(0.1, rel=1e-12)
     np.testing.assert_allclose(v / 0.05, raw.v_left / np.linalg.norm(raw.v_left), atol=1e-9)
     # invalid: refused with a reason, and nothing changes
-    for name, value, reason in [("max_linear_speed", -1.0, "'max_linear_speed' = -1.0 out of range: allowed [0, 10]"),
-                                ("max_linear_speed", math.nan, "'max_linear_speed' = nan out of range"),
+    # (the range and read-only flag are the parameters' descriptors: rclpy refuses with its own words)
+    for name, value, reason in [("max_linear_speed", -1.0, "max_linear_speed out of range Min: 0.0, Max: 10.0"),
+                                ("max_linear_speed", math.nan, "max_linear_speed out of range"),
                                 ("max_angular_speed", "fast", "'max_angular_speed' = 'fast': expected float"),
-                                ("control_rate", 50.0, "'control_rate' cannot change while running"),
-                                ("gain_position", 2.0, "'gain_position' cannot change while running")]:
+                                ("control_rate", 50.0, "read-only parameter: control_rate"),
+                                ("gain_position", 2.0, "read-only parameter: gain_position")]:
         result = task.set_parameters([Parameter(name, value=value)])[0]
         assert not result.successful and reason in result.reason, (name, result.reason)
     assert task.get_parameter("max_linear_speed").value == 0.05

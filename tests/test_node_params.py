@@ -41,7 +41,13 @@ def test_declare_and_guard(ros_context):
         assert not node.set_parameters([Parameter("rate", value=-3.0)])[0].successful
         assert node.get_parameter("rate").value == 50
         result = node.set_parameters([Parameter("count", value=4)])[0]
-        assert not result.successful and "cannot change while running" in result.reason
+        assert not result.successful and "read-only parameter: count" in result.reason
+        # the descriptors carry the ranges and the read-only flags (what `ros2 param describe` shows)
+        rate, count, vec = (node.describe_parameter(n) for n in ("rate", "count", "vec"))
+        assert (rate.floating_point_range[0].from_value, rate.floating_point_range[0].to_value) == (1.0, 1000.0)
+        assert (count.integer_range[0].from_value, count.integer_range[0].to_value) == (0, 10)
+        assert not rate.read_only and count.read_only and vec.read_only
+        assert "[Hz]" in rate.description and "[1, 1000] Hz" in rate.additional_constraints
         assert node.set_parameters([Parameter("rate", value=20.0)])[0].successful
         assert seen == [("rate", 20.0)]
     finally:
