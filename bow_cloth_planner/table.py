@@ -1,13 +1,16 @@
 """The lookup table of eq. 4's optima over a grid of human configurations, and its interpolation.
 
 Grid: hand separation w_H (``W_GRID``, 15 values 2.5 cm apart) x hand-line tilt alpha (``ALPHA_GRID_DEG``,
-31 values 2 deg apart) = 465 cells; cells with alpha < 0 are the mirror images of those with alpha > 0
-(beta -> -beta), so only the 240 with alpha >= 0 are optimised. The table file (JSON) holds the metadata
+31 values 2 deg apart) = 465 cells; only the 240 with alpha >= 0 are optimised, each alpha < 0 cell takes the
+mirror image of its +alpha optimum (beta -> -beta) and the V evaluated there: the simulated sheet is not quite
+mirror symmetric (its links are solved in order), so V there is 0.2-2.7 % above the +alpha cell's, while a
+search from the mirrored pose lowers it by at most 0.07 %. The table file (JSON) holds the metadata
 (cloth with its solver settings, planner settings, what V is, grid, optimiser, build time) and per cell the
 optimum (d_x, d_z, w_R, beta), V [m^2] and the constraint margins.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import multiprocessing as mp
@@ -23,7 +26,14 @@ import numpy as np
 
 from bow_cloth_control.quaternions import R2q
 from bow_cloth_control.task_frame import TaskFrame
-from bow_cloth_planner.optimal_pose import PlannerSettings, RobotPose, SheetEvaluator, optimise_cell
+from bow_cloth_planner.optimal_pose import (
+    CellResult,
+    PlannerSettings,
+    RobotPose,
+    SheetEvaluator,
+    constraints,
+    optimise_cell,
+)
 from bow_sim_bridge.cloth import ClothSpec
 
 W_GRID = tuple(round(0.20 + 0.025 * k, 3) for k in range(15))  # [m] 0.200, 0.225 ... 0.550
@@ -38,13 +48,29 @@ def _row(w_h: float, alphas_deg, settings_dict: dict, spec_dict: dict, start: di
     ``start``, the row's last finished cell of an interrupted build); each cell is put on ``results`` as it
     is done. Returns the number of cells."""
 
-    evaluator = SheetEvaluator(ClothSpec.from_dict(spec_dict), _planner_settings(settings_dict))
+    spec, settings = ClothSpec.from_dict(spec_dict), _planner_settings(settings_dict)
+    evaluator = SheetEvaluator(spec, settings)
+    mirror_evaluator = SheetEvaluator(spec, settings)  # its own sheet: the +alpha optimisation's history stays its own
     pose = RobotPose(**start) if start else None
     for a in alphas_deg:
         r = optimise_cell(w_h, math.radians(a), evaluator, pose)
         pose = r.robot
-        results.put(dict(r.to_dict(), alpha_deg=a))
+        cell = dict(r.to_dict(), alpha_deg=a)
+        if a > 0:
+            cell["mirror"] = dict(mirror_cell(r, mirror_evaluator).to_dict(), alpha_deg=-a)
+        results.put(cell)
     return len(alphas_deg)
+
+
+def mirror_cell(r: CellResult, evaluator: SheetEvaluator) -> CellResult:
+    """The cell at -alpha from the optimum ``r`` at +alpha: its mirror image (beta -> -beta), with V and the
+    constraint margins evaluated at -alpha."""
+    t0, n0 = time.perf_counter(), evaluator.evaluations
+    robot = dataclasses.replace(r.robot, beta=-r.robot.beta)
+    v = evaluator.evaluate(r.w_h, -r.alpha, robot)
+    return CellResult(r.w_h, -r.alpha, robot, v, constraints(r.w_h, -r.alpha, robot, evaluator.settings),
+                      evaluator.evaluations - n0, time.perf_counter() - t0, r.converged,
+                      "the mirror image of the +alpha optimum, V evaluated here")
 
 
 class Progress:
@@ -94,7 +120,8 @@ def build(out_path: str, spec: ClothSpec = ClothSpec(), settings: PlannerSetting
                 c = json.loads(line)
             except json.JSONDecodeError:  # a line cut short by the interruption
                 continue
-            if c.get("spec") == spec_dict and c.get("settings") == settings_dict:
+            if (c.get("spec") == spec_dict and c.get("settings") == settings_dict
+                    and (c.get("alpha_deg", 0) <= 0 or "mirror" in c)):  # a cell of an older build: again
                 done[(c["w_h"], c["alpha_deg"])] = c
     positive = [a for a in alpha_grid_deg if a >= 0]
     total = len(w_grid) * len(positive)
@@ -135,11 +162,9 @@ def build(out_path: str, spec: ClothSpec = ClothSpec(), settings: PlannerSetting
     cells = []
     for w in w_grid:
         for a in alpha_grid_deg:
-            c = dict(done[(w, abs(a))])
-            if a < 0:  # the mirror image
-                c["robot"] = dict(c["robot"], beta=-c["robot"]["beta"])
-                c["alpha"], c["alpha_deg"] = -c["alpha"], a
-            c.pop("spec", None), c.pop("settings", None)
+            c = dict(done[(w, a)]) if a >= 0 else dict(done[(w, -a)]["mirror"])
+            for key in ("spec", "settings", "mirror"):
+                c.pop(key, None)
             cells.append(c)
     table = {"format": FORMAT,
              "metadata": {"cloth": spec_dict, "planner": settings_dict, "V": V_MEANING,
@@ -237,12 +262,3 @@ def desired_robot_frame(human: TaskFrame, table: PoseTable) -> tuple[TaskFrame, 
     pose, clamped = table.lookup(human.w, alpha)
     p_l, R_l = pose.frame()
     return TaskFrame(human.p + R_ol @ p_l, R2q(R_ol @ R_l), pose.w), clamped
-
-
-def mirror_check(table: PoseTable) -> float:
-    """Largest asymmetry between the cells of +alpha and -alpha (0 when mirrored exactly)."""
-    v = table.values
-    mirrored = v[:, ::-1].copy()
-    mirrored[..., 3] *= -1
-    return float(np.max(np.abs(v - mirrored)))
-
