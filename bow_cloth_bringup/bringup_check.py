@@ -87,12 +87,13 @@ def run_checks(timeout: float = 5.0, domain_id: int | None = None, print_lines: 
                                        - ros_io.time_from_msg(msg.header.stamp)))
             return cb
 
-        node.create_subscription(ros_io.msg_class(bow.CLOCK), bow.CLOCK.name, on_clock, ros_io.qos(bow.CLOCK))
+        node.create_subscription(ros_io.msg_class(bow.CLOCK), bow.CLOCK.relative, on_clock, ros_io.qos(bow.CLOCK))
         topics = {t.name: t for t in bow.TOPICS}
         for name in RATES:
-            node.create_subscription(ros_io.msg_class(topics[name]), name, make_cb(name), ros_io.qos(topics[name]))
+            node.create_subscription(ros_io.msg_class(topics[name]), topics[name].relative, make_cb(name),
+                                     ros_io.qos(topics[name]))
         description = []
-        node.create_subscription(ros_io.msg_class(bow.ROBOT_DESCRIPTION), bow.ROBOT_DESCRIPTION.name,
+        node.create_subscription(ros_io.msg_class(bow.ROBOT_DESCRIPTION), bow.ROBOT_DESCRIPTION.relative,
                                  description.append, ros_io.qos(bow.ROBOT_DESCRIPTION))
         t0_wall = time.monotonic()
         while time.monotonic() - t0_wall < timeout:

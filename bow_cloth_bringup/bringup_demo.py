@@ -92,8 +92,8 @@ def run(path: str, out_dir: str, real_time_factor: float = 1.0, domain_id: int |
                       parameter_overrides=[Parameter("real_time_factor", value=real_time_factor),
                                            Parameter("cloth", value=False)])
         cmd = Node("bringup_commander", context=ctx, parameter_overrides=[Parameter("use_sim_time", value=True)])
-        pub_base = cmd.create_publisher(TwistStamped, bow.CMD_VEL.name, ros_io.qos(bow.CMD_VEL))
-        pub_arm = cmd.create_publisher(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name,
+        pub_base = cmd.create_publisher(TwistStamped, bow.CMD_VEL.relative, ros_io.qos(bow.CMD_VEL))
+        pub_arm = cmd.create_publisher(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.relative,
                                        ros_io.qos(bow.ARM_VELOCITY_COMMAND))
         waved = [bow.ARM_JOINTS.index(n) for n in ARM_JOINTS_WAVED]
 
@@ -120,8 +120,8 @@ def run(path: str, out_dir: str, real_time_factor: float = 1.0, domain_id: int |
             u[waved] = amp * math.sin(2 * math.pi * (t - t0) / 3.0) * np.array([1, 1, 1, -1, 1, 1])
             pub_arm.publish(Float64MultiArray(data=u.tolist()))
 
-        cmd.create_subscription(ros_io.msg_class(bow.ODOM), bow.ODOM.name, on_odom, ros_io.qos(bow.ODOM))
-        cmd.create_subscription(ros_io.msg_class(bow.COLOR_IMAGE), bow.COLOR_IMAGE.name, frames.append,
+        cmd.create_subscription(ros_io.msg_class(bow.ODOM), bow.ODOM.relative, on_odom, ros_io.qos(bow.ODOM))
+        cmd.create_subscription(ros_io.msg_class(bow.COLOR_IMAGE), bow.COLOR_IMAGE.relative, frames.append,
                                 ros_io.qos(bow.COLOR_IMAGE))
         cmd.create_timer(0.02, tick)  # 50 Hz of sim time
         ex = SingleThreadedExecutor(context=ctx)

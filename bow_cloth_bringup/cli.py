@@ -17,9 +17,11 @@ import importlib
 import json
 import os
 import sys
+from pathlib import Path
 
 from bow_cloth_bringup.bench import BENCHMARKS
 from bow_cloth_bringup.pacing import PACED_RTF
+from bow_cloth_control.resources import config_dir, pose_table_path
 from bow_cloth_planner import build_lookup
 
 
@@ -34,6 +36,16 @@ def _prepare_environment() -> None:
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 
+def run_output_dir(path: str, out: str | None, every_path: bool, named) -> str:
+    """The folder a run of ``path`` (a name in ``named`` or a YAML file) writes to: ``out`` itself for one run,
+    ``out/<name>`` for each of ``--all``; without ``--out``, ``results/<name>`` for a named path and
+    ``results/run/<file stem>`` for a YAML file, wherever it lies."""
+    name = path if path in named else Path(path).stem
+    if out:
+        return os.path.join(out, name) if every_path else out
+    return os.path.join("results", name) if path in named else os.path.join("results", "run", name)
+
+
 def _run(args: argparse.Namespace) -> int:
     cotransport, person = _module("cotransport"), importlib.import_module("bow_sim_bridge.person")
     PATH_NAMES, RunConfig, run = cotransport.PATH_NAMES, cotransport.RunConfig, cotransport.run
@@ -45,10 +57,9 @@ def _run(args: argparse.Namespace) -> int:
         except PathError as err:
             print(f"bow-cloth run: {err}", file=sys.stderr)
             return 2
-    base = args.out or ("results" if args.all or args.path in PATH_NAMES else os.path.join("results", "run"))
     status = 0
     for p in paths:
-        out = os.path.join(base, p) if (args.all or not args.out) else base
+        out = run_output_dir(p, args.out, args.all, PATH_NAMES)
         try:
             config = RunConfig(path=p, out=out, real_time_factor=args.real_time_factor, perception=args.perception,
                                feed_forward=not args.no_feed_forward, processes=args.processes,
@@ -75,7 +86,8 @@ def _faults(args: argparse.Namespace) -> int:
     if unknown:
         print(f"bow-cloth faults: unknown fault(s) {unknown}", file=sys.stderr)
         return 2
-    rows = run_suite(args.out, args.doc, args.only, quiet=True)
+    rows = run_suite(args.out, str(_docs_page("reliability.md")) if args.update_docs else args.doc, args.only,
+                     quiet=True)
     return 0 if all(r["safe_in_time"] and not r["limits_crossed"] and not r["crashed"] for r in rows) else 1
 
 
@@ -89,8 +101,13 @@ def _results(args: argparse.Namespace) -> int:
     results_doc = _module("results_doc")
     if args.run:
         results_doc.run_all(args.results)
-    print(results_doc.write_results(args.results, args.out))
+    print(results_doc.write_results(args.results, _docs_page("results.md") if args.update_docs else args.out))
     return 0
+
+
+def _docs_page(name: str) -> Path:
+    """A generated page of the checkout's ``docs/`` (the commands write there only when asked to)."""
+    return config_dir().parent / "docs" / name
 
 
 def _check(args: argparse.Namespace) -> int:
@@ -112,7 +129,7 @@ def _plot_lookup(args: argparse.Namespace) -> int:
     pictures, table = (importlib.import_module(f"bow_cloth_planner.{m}") for m in ("pictures", "table"))
     out = args.out
     os.makedirs(out, exist_ok=True)
-    loaded = table.PoseTable.load(args.table)
+    loaded = table.PoseTable.load(args.table or pose_table_path())
     print(pictures.plot_grid(loaded, os.path.join(out, "V_over_grid.png")))
     for w, a in (args.cell or [(0.4, 0.0)]):
         print(pictures.plot_cell(loaded, w, a, os.path.join(out, f"optimum_w{w:.2f}_tilt{a:+g}.png")))
@@ -149,8 +166,11 @@ def parser() -> argparse.ArgumentParser:
                             description="Run every fault (or --only NAME ...) and write the table.")
     faults.add_argument("--list", action="store_true", help="list the faults and exit")
     faults.add_argument("--only", nargs="+", default=None, help="these faults only")
-    faults.add_argument("--out", default="results/faults")
-    faults.add_argument("--doc", default="docs/reliability.md")
+    faults.add_argument("--out", default="results/faults", help="the runs' folders (default results/faults)")
+    where = faults.add_mutually_exclusive_group()
+    where.add_argument("--doc", default="results/reliability.md", help="the table (default results/reliability.md)")
+    where.add_argument("--update-docs", action="store_true", help="write the table to the checkout's "
+                       "docs/reliability.md instead")
     faults.set_defaults(func=_faults)
 
     bringup = sub.add_parser("bringup", help="the fake BOW alone through a scripted drive, turn and arm motion",
@@ -160,10 +180,13 @@ def parser() -> argparse.ArgumentParser:
     bringup.add_argument("--domain-id", type=int, default=None)
     bringup.set_defaults(func=_bringup)
 
-    results = sub.add_parser("results", help="write docs/results.md from the results of `run --all`",
+    results = sub.add_parser("results", help="the results page from the runs of `run --all` (or --run)",
                              description="Compare the three runs in RESULTS with the paper, figure by figure.")
     results.add_argument("--results", default="results", help="folder holding <path>/summary.json (default results)")
-    results.add_argument("--out", default="docs/results.md")
+    where = results.add_mutually_exclusive_group()
+    where.add_argument("--out", default="results/results.md", help="the page (default results/results.md; its "
+                       "pictures go to a results/ folder beside it)")
+    where.add_argument("--update-docs", action="store_true", help="write the checkout's docs/results.md instead")
     results.add_argument("--run", action="store_true", help="make the runs first (the three paths with and "
                          "without feed-forward, and three comparisons of the backwards turn; ~25 min)")
     results.set_defaults(func=_results)
@@ -188,7 +211,7 @@ def parser() -> argparse.ArgumentParser:
 
     plot = sub.add_parser("plot-lookup", help="pictures of the pose table: V over the grid, optimal sheets",
                           description="Write V_over_grid.png and, per --cell, the optimal sheet coloured by node cost.")
-    plot.add_argument("--table", default=build_lookup.default_table(), help="table file (default: the shipped one)")
+    plot.add_argument("--table", default=None, help="table file (default: the shipped one)")
     plot.add_argument("--cell", nargs=2, type=float, action="append", metavar=("W_H", "TILT_DEG"),
                       help="a configuration to draw (repeatable; default 0.4 0)")
     plot.add_argument("--out", default="results/lookup", help="folder (default results/lookup)")

@@ -33,7 +33,7 @@ from bow_cloth_bringup.graph import Interrupt, RunningGraph, Stopped, node_names
 from bow_cloth_bringup.recording import RecordingError, check_recording
 from bow_cloth_bringup.run_config import KEYFRAMES, PATH_NAMES, RunConfig
 from bow_cloth_control.kinematics import BowKinematics
-from bow_cloth_control.resources import config_dir
+from bow_cloth_control.resources import pose_table_path
 from bow_cloth_planner.table import PoseTable
 from bow_sim_bridge.person import PersonPath, load_path, path_to_yaml
 
@@ -150,7 +150,7 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
     """The run's figures from its recording, ``summary.json`` and the plots; returns the summary."""
     config, out, record = plan.config, plan.out, plan.record
     table = PoseTable.load(node_parameters("pose_lookup", config).get("table_path")
-                           or config_dir() / "pose_lookup.json")
+                           or pose_table_path())
     kin = BowKinematics()
     try:
         info = check_recording(record)

@@ -31,7 +31,7 @@ from bow_cloth_bringup.recording import McapRecorder
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import compiled, ros_io
 from bow_cloth_control import interface as bow
-from bow_cloth_control.resources import config_dir
+from bow_cloth_control.resources import node_config
 from bow_cloth_control.task_controller_node import TaskControllerNode
 from bow_cloth_control.wholebody_qp_node import WholeBodyQpNode
 from bow_cloth_perception.hand_extraction_node import HandExtraction
@@ -58,8 +58,10 @@ def node_names(config: RunConfig) -> list[str]:
 def node_parameters(node: str, config: RunConfig) -> dict:
     """The node's parameters: its config/<node>.yaml, then what this run sets, then ``config.overrides``."""
 
-    file = config_dir() / f"{node}.yaml"
-    values = yaml.safe_load(file.read_text())[node]["ros__parameters"] if file.exists() else {}
+    try:
+        values = yaml.safe_load(node_config(node).read_text())[node]["ros__parameters"]
+    except FileNotFoundError:  # a node without a shipped file (ground_truth_hands): its declared defaults
+        values = {}
     values = dict(values or {})
     values.setdefault("use_sim_time", node != "fake_bow")
     if node == "fake_bow":
@@ -84,6 +86,9 @@ def _parameters(values: dict):
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
+TF_RATE = 30.0  # [Hz] of sim time: the recording's /tf (a 3-D view's robot), a quarter of the joint states' rate
+
+
 class Monitor:
     """The run's observer node: records every topic to MCAP (raw: no conversion) and follows, live, only what
     ends the run (the task controller's status) and the progress line (strain). Sim time is its clock."""
@@ -98,10 +103,11 @@ class Monitor:
         self.last_V = math.nan
         image_topics = {bow.COLOR_IMAGE.name, bow.DEPTH_IMAGE.name}
         self.recorder = McapRecorder(self.node, record_path,
-                                     [t for t in bow.TOPICS if images or t.name not in image_topics])
+                                     [t for t in bow.TOPICS if images or t.name not in image_topics],
+                                     tf_rate=TF_RATE)
 
         def sub(topic, cb):
-            return self.node.create_subscription(ros_io.msg_class(topic), topic.name, cb, ros_io.qos(topic))
+            return self.node.create_subscription(ros_io.msg_class(topic), topic.relative, cb, ros_io.qos(topic))
 
         def on_strain(m):
             self.last_V = m.vector.x
@@ -195,14 +201,18 @@ class ProcessGraph:
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs = {}
         self._env = env
-        for name in names:
-            pkg, exe = EXECUTABLES[name]
-            cmd = [os.path.join(get_package_prefix(pkg), "lib", pkg, exe), "--ros-args"]
-            for k, v in node_parameters(name, config).items():
-                cmd += ["-p", f"{k}:={_param_text(v)}"]
-            log = open(log_dir / f"{name}.log", "w")
-            self.logs[name] = log
-            self.procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+        try:
+            for name in names:
+                pkg, exe = EXECUTABLES[name]
+                cmd = [os.path.join(get_package_prefix(pkg), "lib", pkg, exe), "--ros-args"]
+                for k, v in node_parameters(name, config).items():
+                    cmd += ["-p", f"{k}:={_param_text(v)}"]
+                log = open(log_dir / f"{name}.log", "w")
+                self.logs[name] = log
+                self.procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+        except BaseException:  # the caller never gets this object to stop: stop what was started here
+            self.stop(timeout=5.0)
+            raise
 
     def kill(self, name: str) -> None:
         """SIGKILL: the node gets no chance to say goodbye (a crash)."""

@@ -8,6 +8,7 @@ Foxglove, ``mcap`` tools and ``mcap_ros2``. :func:`check_recording` reads a file
 """
 from __future__ import annotations
 
+import math
 import re
 import threading
 from dataclasses import dataclass
@@ -17,7 +18,13 @@ from ament_index_python.packages import get_package_share_directory
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
+from bow_cloth_bringup.tf_tree import TF_MESSAGE_TEXT, TF_MESSAGE_TYPE, RobotTf, base_transform, tf_message
+from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
@@ -52,9 +59,10 @@ def _field_types(text: str, pkg: str):
         yield f"{p}/msg/{n}"
 
 
-def message_definition(type_name: str) -> str:
-    """The full ``ros2msg`` text of ``pkg/msg/Name``: its .msg, then each dependency once, rosbag2-style."""
-    main = _msg_text(type_name)
+def message_definition(type_name: str, text: str | None = None) -> str:
+    """The full ``ros2msg`` text of ``pkg/msg/Name``: its .msg (or ``text``, for a type whose package is not
+    installed), then each dependency once, rosbag2-style."""
+    main = _msg_text(type_name) if text is None else text
     seen, order, stack = {type_name}, [], [(type_name, main)]
     while stack:
         name, text = stack.pop(0)
@@ -72,9 +80,14 @@ def message_definition(type_name: str) -> str:
 
 
 class McapRecorder:
-    """Record ``topics`` (interface ``Topic`` objects) seen by ``node`` into ``path``; thread-safe."""
+    """Record ``topics`` (interface ``Topic`` objects) seen by ``node`` into ``path``; thread-safe.
 
-    def __init__(self, node, path: str | Path, topics, clock=None):
+    With ``tf_rate`` > 0 (and ``/robot_description``, ``/joint_states`` and ``/odom`` among the topics) it also
+    writes the robot's TF, as robot_state_publisher would publish it: ``/tf_static`` (the URDF's fixed joints)
+    once the description arrives, ``/tf`` (``odom`` -> ``base_link`` and the moving joints) at ``tf_rate`` [Hz]
+    of sim time from the joint states, so that a 3-D view draws the robot from the file alone."""
+
+    def __init__(self, node, path: str | Path, topics, clock=None, tf_rate: float = 0.0):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")
@@ -91,8 +104,22 @@ class McapRecorder:
             channel = self._writer.register_channel(topic.name, "cdr", schema)
             self.counts[topic.name] = 0
             cb = (lambda ch, name: lambda data: self._write(ch, name, data))(channel, topic.name)
-            self._subs.append(node.create_subscription(ros_io.msg_class(topic), topic.name, cb,
-                                                       ros_io.qos(topic), raw=True))
+            self._subs.append(node.create_subscription(ros_io.msg_class(topic), topic.relative, cb,
+                                                       ros_io.recorder_qos(topic), raw=True))
+        self._logger = node.get_logger()
+        self._robot: RobotTf | None = None
+        self._odom: bytes | None = None
+        self._tf_period = int(1e9 / tf_rate) if tf_rate > 0 else 0
+        self._next_tf = 0
+        if self._tf_period:
+            needed = {bow.ROBOT_DESCRIPTION.name, bow.JOINT_STATES.name, bow.ODOM.name}
+            if not needed <= set(self.counts):
+                raise ValueError(f"TF is made from {sorted(needed)}: record them too")
+            definition = message_definition(TF_MESSAGE_TYPE, TF_MESSAGE_TEXT).encode()
+            schema = self._writer.register_schema(TF_MESSAGE_TYPE, "ros2msg", definition)
+            self._tf_channels = {name: self._writer.register_channel(name, "cdr", schema)
+                                 for name in ("/tf", "/tf_static")}
+            self.counts.update({"/tf": 0, "/tf_static": 0})
 
     def _write(self, channel: int, name: str, data: bytes) -> None:
         t = self._clock.now().nanoseconds
@@ -100,6 +127,37 @@ class McapRecorder:
             if self.closed:
                 return
             self._writer.add_message(channel, log_time=t, data=data, publish_time=t,
+                                     sequence=self.counts[name])
+            self.counts[name] += 1
+        if self._tf_period:
+            self._tf_from(name, data, t)
+
+    def _tf_from(self, name: str, data: bytes, t: int) -> None:
+        """Derive TF from a message just recorded (a bad robot description is logged, not fatal)."""
+        if name == bow.ROBOT_DESCRIPTION.name:
+            try:
+                self._robot = RobotTf(deserialize_message(data, String).data)
+            except Exception as err:  # urdf_parser_py raises whatever its XML parsing meets
+                self._logger.error(f"recording: no TF, the robot description does not parse: {err}")
+                return
+            self._add("/tf_static", tf_message(self._robot.static(), t), t)
+        elif name == bow.ODOM.name:
+            self._odom = data
+        elif name == bow.JOINT_STATES.name and self._robot is not None and self._odom is not None \
+                and t >= self._next_tf:
+            self._next_tf = t + self._tf_period
+            js = deserialize_message(data, JointState)
+            q = deserialize_message(self._odom, Odometry).pose.pose
+            theta = 2.0 * math.atan2(q.orientation.z, q.orientation.w)
+            transforms = [base_transform(q.position.x, q.position.y, theta)]
+            transforms += self._robot.joints(js.name, js.position)
+            self._add("/tf", tf_message(transforms, t), t)
+
+    def _add(self, name: str, data: bytes, t: int) -> None:
+        with self._lock:
+            if self.closed:
+                return
+            self._writer.add_message(self._tf_channels[name], log_time=t, data=data, publish_time=t,
                                      sequence=self.counts[name])
             self.counts[name] += 1
 

@@ -43,12 +43,22 @@ class Qos(Enum):
 
 @dataclass(frozen=True)
 class Topic:
-    """One topic of the contract: name, ROS message type (``pkg/msg/Name``) and QoS class."""
+    """One topic of the contract: name (as resolved in the root namespace), ROS message type (``pkg/msg/Name``)
+    and QoS class."""
 
     name: str
     msg_type: str
     qos: Qos
     description: str
+
+    @property
+    def relative(self) -> str:
+        """The name a node publishes or subscribes with: relative, so that a namespace (``__ns:=/bow1``) moves the
+        robot's whole graph; ``/clock`` and ``/diagnostics`` stay global (one sim clock, one diagnostics bus)."""
+        return self.name if self.name in GLOBAL_TOPICS else self.name.lstrip("/")
+
+
+GLOBAL_TOPICS = ("/clock", "/diagnostics")
 
 
 CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", Qos.CLOCK,

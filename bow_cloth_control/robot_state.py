@@ -21,9 +21,9 @@ class RobotStateInput:
         self.q = self.base = None
         self.head_pan = 0.0
         self.t_q = self.t_base = -math.inf
-        node.create_subscription(ros_io.msg_class(bow.JOINT_STATES), bow.JOINT_STATES.name, self._on_joints,
+        node.create_subscription(ros_io.msg_class(bow.JOINT_STATES), bow.JOINT_STATES.relative, self._on_joints,
                                  ros_io.qos(bow.JOINT_STATES))
-        node.create_subscription(ros_io.msg_class(bow.ODOM), bow.ODOM.name, self._on_odom, ros_io.qos(bow.ODOM))
+        node.create_subscription(ros_io.msg_class(bow.ODOM), bow.ODOM.relative, self._on_odom, ros_io.qos(bow.ODOM))
 
     def _on_joints(self, msg) -> None:
         try:

@@ -62,6 +62,21 @@ def driver_qos(topic: Topic) -> QoSProfile:
     return DRIVER_COMMAND_QOS if topic.qos is Qos.COMMAND else qos(topic)
 
 
+# A recorder must not lose what it was sent while its executor was busy: the topic's reliability and durability
+# (so it matches every publisher) with a deep queue (a 240-Hz /clock fills 100 in 0.4 s of sim time). One-deep, a
+# loaded run's recording kept 1000 of 1500 clock messages and a quarter fewer arm commands than were sent.
+RECORDER_DEPTH = 100
+
+
+def recorder_qos(topic: Topic) -> QoSProfile:
+    """The profile a recorder subscribes to a contract topic with: the topic's own, ``RECORDER_DEPTH`` deep."""
+    p = qos(topic)
+    if p.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+        return p
+    return QoSProfile(depth=RECORDER_DEPTH, reliability=p.reliability, durability=p.durability,
+                      history=HistoryPolicy.KEEP_LAST)
+
+
 def msg_class(topic: Topic) -> type:
     """The Python message class of a contract topic (``'sensor_msgs/msg/Image'`` -> ``Image``)."""
     pkg, kind, name = topic.msg_type.split("/")

@@ -90,11 +90,11 @@ class TaskControllerNode(Node):
         self.t_rejected = -math.inf  # sim time of the last rejected desired frame
         self._tick_time = 0.0
         def sub(t, cb):
-            return self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
+            return self.create_subscription(ros_io.msg_class(t), t.relative, cb, ros_io.qos(t))
         sub(bow.DESIRED_TASK_FRAME, lambda m: self._on_target_part(0, m, "desired task frame"))
         sub(bow.DESIRED_HANDS, lambda m: self._on_target_part(1, m, "desired hands"))
         def pub(t):
-            return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+            return self.create_publisher(ros_io.msg_class(t), t.relative, ros_io.qos(t))
         self.pub_left, self.pub_right = pub(bow.LEFT_GRIPPER_TWIST), pub(bow.RIGHT_GRIPPER_TWIST)
         self.pub_diag = pub(bow.DIAGNOSTICS)
         self.create_timer(1.0 / p.control_rate, self._tick)

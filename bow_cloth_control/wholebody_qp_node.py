@@ -91,19 +91,19 @@ class WholeBodyQpNode(Node):
         self.solve_us = self.tick_us = 0.0
         self.margin = math.nan
         def sub(t, cb):
-            return self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
+            return self.create_subscription(ros_io.msg_class(t), t.relative, cb, ros_io.qos(t))
         sub(bow.LEFT_GRIPPER_TWIST, lambda m: self._pair.put(0, m))
         sub(bow.RIGHT_GRIPPER_TWIST, lambda m: self._pair.put(1, m))
         self.hands, self.t_hands = None, -math.inf
         if p.sight_clearance > 0.0 or p.head_tracking:
             sub(bow.HUMAN_HANDS, self._on_hands)
-        self.pub_head = self.create_publisher(Float64MultiArray, bow.HEAD_PAN_COMMAND.name,
+        self.pub_head = self.create_publisher(Float64MultiArray, bow.HEAD_PAN_COMMAND.relative,
                                               ros_io.qos(bow.HEAD_PAN_COMMAND)) if p.head_tracking else None
-        self.pub_arm = self.create_publisher(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name,
+        self.pub_arm = self.create_publisher(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.relative,
                                              ros_io.qos(bow.ARM_VELOCITY_COMMAND))
-        self.pub_base = self.create_publisher(TwistStamped if p.cmd_vel_stamped else Twist, bow.CMD_VEL.name,
+        self.pub_base = self.create_publisher(TwistStamped if p.cmd_vel_stamped else Twist, bow.CMD_VEL.relative,
                                               ros_io.qos(bow.CMD_VEL))
-        self.pub_diag = self.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name,
+        self.pub_diag = self.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.relative,
                                               ros_io.qos(bow.DIAGNOSTICS))
         self.create_timer(1.0 / p.control_rate, self._tick)
         self.create_timer(p.diagnostics_period, self._publish_diagnostics)

@@ -161,14 +161,14 @@ class HandExtraction(Node):
         self._process = deque(maxlen=100)
 
         def sub(topic, cb):
-            return self.create_subscription(ros_io.msg_class(topic), topic.name, cb, ros_io.qos(topic))
+            return self.create_subscription(ros_io.msg_class(topic), topic.relative, cb, ros_io.qos(topic))
         sub(bow.COLOR_IMAGE, lambda m: self._on_image(self._colour, m, COLOUR_ENCODINGS, "colour image"))
         sub(bow.DEPTH_IMAGE, lambda m: self._on_image(self._depth, m, DEPTH_ENCODINGS, "depth image"))
         sub(bow.COLOR_INFO, self._on_info)
         sub(bow.ODOM, self._on_odom)
         sub(bow.JOINT_STATES, self._on_joints)
         def pub(topic):
-            return self.create_publisher(ros_io.msg_class(topic), topic.name, ros_io.qos(topic))
+            return self.create_publisher(ros_io.msg_class(topic), topic.relative, ros_io.qos(topic))
         self.pub_hands = pub(bow.HUMAN_HANDS)
         self.pub_frame = pub(bow.HUMAN_TASK_FRAME)
         self.pub_diag = pub(bow.DIAGNOSTICS)

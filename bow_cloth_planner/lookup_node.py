@@ -23,7 +23,7 @@ from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates, params_dataclass
-from bow_cloth_control.resources import config_dir
+from bow_cloth_control.resources import pose_table_path
 from bow_cloth_planner.table import PoseTable, desired_robot_frame
 
 SCHEMA = (
@@ -53,7 +53,7 @@ class PoseLookup(Node):
         super().__init__(node_name, context=context, **kwargs)
         self.params = LookupParams(**declare_all(self, SCHEMA))
         guard_updates(self, SCHEMA)
-        path = self.params.table_path or str(config_dir() / "pose_lookup.json")
+        path = self.params.table_path or str(pose_table_path())
         try:
             self.table = PoseTable.load(path)
         except (OSError, ValueError, KeyError) as err:
@@ -64,11 +64,11 @@ class PoseLookup(Node):
         self.t_rejected = -math.inf
         self.reason, self.last_clamped = "", False
         def sub(t, cb):
-            return self.create_subscription(ros_io.msg_class(t), t.name, cb, ros_io.qos(t))
+            return self.create_subscription(ros_io.msg_class(t), t.relative, cb, ros_io.qos(t))
         sub(bow.HUMAN_TASK_FRAME, lambda m: self._on_human_part(0, m, "human task frame"))
         sub(bow.HUMAN_HANDS, lambda m: self._on_human_part(1, m, "human hands"))
         def pub(t):
-            return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+            return self.create_publisher(ros_io.msg_class(t), t.relative, ros_io.qos(t))
         self.pub_frame, self.pub_hands, self.pub_diag = pub(bow.DESIRED_TASK_FRAME), pub(bow.DESIRED_HANDS), \
             pub(bow.DIAGNOSTICS)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)

@@ -226,7 +226,7 @@ class FakeBow(Node):
         self._render_start = 0.0
 
         def pub(topic):
-            return self.create_publisher(ros_io.msg_class(topic), topic.name, ros_io.qos(topic))
+            return self.create_publisher(ros_io.msg_class(topic), topic.relative, ros_io.qos(topic))
         self.pub_clock = pub(bow.CLOCK)
         self.pub_joints = pub(bow.JOINT_STATES)
         self.pub_odom = pub(bow.ODOM)
@@ -245,14 +245,14 @@ class FakeBow(Node):
         with open(self.urdf_file, encoding="utf-8") as f:
             self.pub_description.publish(String(data=f.read()))
 
-        self.create_subscription(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name, self._on_arm_command,
+        self.create_subscription(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.relative, self._on_arm_command,
                                  ros_io.driver_qos(bow.ARM_VELOCITY_COMMAND))
-        self.create_subscription(Float64MultiArray, bow.HEAD_PAN_COMMAND.name, self._on_head_command,
+        self.create_subscription(Float64MultiArray, bow.HEAD_PAN_COMMAND.relative, self._on_head_command,
                                  ros_io.driver_qos(bow.HEAD_PAN_COMMAND))
-        self.create_subscription(JointState, bow.JOINT_VELOCITY_COMMAND.name, self._on_named_command,
+        self.create_subscription(JointState, bow.JOINT_VELOCITY_COMMAND.relative, self._on_named_command,
                                  ros_io.driver_qos(bow.JOINT_VELOCITY_COMMAND))
         twist_type = TwistStamped if p.cmd_vel_stamped else Twist
-        self.create_subscription(twist_type, bow.CMD_VEL.name, self._on_cmd_vel, ros_io.driver_qos(bow.CMD_VEL))
+        self.create_subscription(twist_type, bow.CMD_VEL.relative, self._on_cmd_vel, ros_io.driver_qos(bow.CMD_VEL))
 
         self._frozen = {t.strip() for t in p.fault_freeze.split(",") if t.strip()}
         unknown = self._frozen - {t.name for t in bow.TOPICS}

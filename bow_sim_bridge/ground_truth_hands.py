@@ -34,9 +34,9 @@ class GroundTruthHands(Node):
         self.t_next = -math.inf
         self.counts = {"published": 0, "rejected": 0}
         def pub(t):
-            return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+            return self.create_publisher(ros_io.msg_class(t), t.relative, ros_io.qos(t))
         self.pub_hands, self.pub_frame = pub(bow.HUMAN_HANDS), pub(bow.HUMAN_TASK_FRAME)
-        self.create_subscription(PoseArray, bow.GT_HANDS.name, self._on_hands, ros_io.qos(bow.GT_HANDS))
+        self.create_subscription(PoseArray, bow.GT_HANDS.relative, self._on_hands, ros_io.qos(bow.GT_HANDS))
 
     def _on_hands(self, msg: PoseArray) -> None:
         t = ros_io.time_from_msg(msg.header.stamp)

@@ -79,3 +79,24 @@ def test_node_defaults_are_the_shipped_yaml(path: Path, ros_domain):
                 node.destroy_node()
         finally:
             rclpy.try_shutdown(context=ctx)
+
+
+def test_every_shipped_file_is_installed_under_its_package(monkeypatch):
+    """Without a checkout each file is found in <prefix>/share/<package>/config (as installed by the wheel's
+    shared-data, which lists the same owners)."""
+    import tomllib
+
+    from bow_cloth_control import resources
+
+    shared = tomllib.loads((resources.config_dir().parent / "pyproject.toml").read_text())
+    shared = shared["tool"]["hatch"]["build"]["targets"]["wheel"]["shared-data"]
+    shipped = {p.name for p in resources.config_dir().iterdir() if p.suffix in (".yaml", ".json", ".urdf")}
+    assert shipped == set(resources.OWNERS)
+    for name, package in resources.OWNERS.items():
+        assert shared[f"config/{name}"] == f"share/{package}/config/{name}"
+    monkeypatch.setattr(resources, "_SOURCE_CONFIG", Path("/nonexistent/config"))
+    for name, package in resources.OWNERS.items():
+        found = resources.config_file(name)
+        assert found.parent == resources.installed_config_dir(package) and found.is_file(), name
+    with pytest.raises(FileNotFoundError, match="no source checkout"):
+        resources.config_dir()

@@ -89,9 +89,9 @@ def _assert_the_qp_kept_commanding(out, t0: float, t1: float) -> None:
     """Read from the recording, not from the QP's report: while the person walked, arm commands kept arriving,
     each finite, within the URDF's velocity limits and not the all-zero stop that a failed solve sends.
 
-    The QP ticks at 100 Hz of sim time; with every node on one executor at RTF 0.3 its timer fires at ~69 Hz
-    (the executor drops /clock messages), with gaps up to 0.063 s, so the bound is 60 Hz and half the 0.2-s arm
-    command timeout."""
+    The QP ticks at 100 Hz of sim time (measured 100 Hz on an idle machine); with every node on one executor on
+    a loaded machine its timer fired at ~69 Hz with gaps up to 0.063 s, so the bound is 60 Hz and half the
+    0.2-s arm command timeout."""
     t, u = _arm_commands(out, t0, t1)
     assert len(t) >= 0.6 * 100 * (t1 - t0), len(t)
     assert np.max(np.diff(t)) < 0.1, np.max(np.diff(t))

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from bow_cloth_control.resources import config_dir
+from bow_cloth_control.resources import pose_table_path
 from bow_cloth_planner.optimal_pose import RobotPose, SheetEvaluator, optimise_cell
 from bow_cloth_planner.table import PoseTable
 
@@ -41,7 +41,7 @@ def planner(seconds: float = 4.0) -> dict:
     t0 = time.perf_counter()
     cell = optimise_cell(0.35, math.radians(10), ev)
     cell_s = time.perf_counter() - t0
-    table = PoseTable.load(config_dir() / "pose_lookup.json")
+    table = PoseTable.load(pose_table_path())
     rng = np.random.default_rng(0)
     queries = [(rng.uniform(0.2, 0.55), rng.uniform(-0.5, 0.5)) for _ in range(2000)]
     t0 = time.perf_counter()
