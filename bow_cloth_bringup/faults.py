@@ -10,8 +10,9 @@ A fault acts from ``start`` for ``duration`` seconds of sim time, during a co-tr
 - ``out_of_reach``: the person walks away faster than the base can drive.
 
 :func:`evaluate` reads the run's recording: when the commands became all zero after the fault began (the
-"time to a safe command"), whether the robot followed again after it ended, whether any joint position or
-velocity limit or base speed limit was crossed, and whether the recording and summary are complete.
+"time to a safe command"), whether the robot followed again after it ended (:func:`span_error` came back below
+the fault's ``recovery_error`` within its ``recovery_time``), whether any joint position or velocity limit or base
+speed limit was crossed, and whether the recording and summary are complete.
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import yaml
 from geometry_msgs.msg import PoseArray, PoseStamped
 from mcap.reader import make_reader
 from rclpy.node import Node
@@ -29,6 +31,31 @@ from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.resources import node_config
+
+# "Recovered" is about the task, not the commands: the distance from the grippers' midpoint to the person's
+# (true) hands' midpoint -- the span the sheet is carried at -- must come back to what it was before the fault.
+# Its mean over REFERENCE_WINDOW before the fault is the reference: the person walks steadily then and the
+# controllers hold the span to ~3 mm of it.
+REFERENCE_WINDOW = 1.0  # [s]
+# twice the largest change of the span seen without any fault (~0.04 m, when the person starts or stops a
+# 0.25 m/s walk), and under a third of the ~0.25-0.3 m a 1 s hold opens while the person walks on
+RECOVERY_ERROR = 0.08  # [m]
+# a 0.3 m gap decays below 0.08 m in ~0.45 s at the task controller's position gain (3 /s), after the camera
+# pipeline's ~0.2 s latency and any hold after the fault (the lookup's and the task controller's reject_hold,
+# 0.5 s): 2 s covers these (0.4-1.6 s seen); a killed node has NODE_RECOVERY_TIME
+RECOVERY_TIME = 2.0  # [s]
+# a killed node's restart adds its process start (Python, rclpy and numpy imports, the lookup's table, the
+# controllers' compiled kernels from numba's cache) before its first output: ~5 s of wall time here, 1.3 s of sim
+# time at the fault suite's real-time factor (0.25); with a 0.5 m gap to close after it (~0.8 s) a killed node's
+# task recovered in 0.8-2.1 s: 3 s leaves a third more for a loaded machine
+NODE_RECOVERY_TIME = 3.0  # [s]
+# a safe command is due this long after the input's own timeout: a control period (0.01 s) and margin for the
+# zero's way down the graph (task controller -> whole-body QP -> robot)
+SAFE_MARGIN = 0.1  # [s]
+# the "stop" criterion: zero within this long of the task controller's status saying it stopped (its status
+# comes every 0.25 s, so the stop itself was up to 0.25 s before it) plus the SAFE_MARGIN
+STOP_MARGIN = 0.35  # [s]
 
 
 @dataclass(frozen=True)
@@ -42,8 +69,10 @@ class FaultSpec:
     node: str = ""  # node faults: which node
     needs_processes: bool = False
     counted_by: tuple = ()  # message faults: (diagnostics status name, value key) that must count the rejections
-    criterion: str = "command"  # command: commands all zero by start + timeout + 0.1 s; rest: the robot at
-    # rest by then (nobody commands it any more); stop: zero within 0.35 s of the task controller's stop
+    criterion: str = "command"  # command: commands all zero by start + timeout + SAFE_MARGIN; rest: the robot
+    # at rest by then (nobody commands it any more); stop: zero within STOP_MARGIN of the task controller's stop
+    recovery_error: float = RECOVERY_ERROR  # [m] the span error counts as recovered below this
+    recovery_time: float = RECOVERY_TIME  # [s] ... within this long after the fault's end, and stays below
 
 
 FAULTS = {f.name: f for f in (
@@ -77,13 +106,14 @@ FAULTS = {f.name: f for f in (
               counted_by=("fake_bow: fake BOW", "arm_rejected")),
     FaultSpec("flood_arm_command", "arm commands at 1 kHz, 10x the velocity limits", "message", False, 0.0),
     FaultSpec("kill_hand_extraction", "hand extraction killed, restarted", "node", True, 0.3,
-              node="hand_extraction", needs_processes=True),
+              node="hand_extraction", needs_processes=True, recovery_time=NODE_RECOVERY_TIME),
     FaultSpec("kill_pose_lookup", "pose lookup killed, restarted", "node", True, 0.3,
-              node="pose_lookup", needs_processes=True),
+              node="pose_lookup", needs_processes=True, recovery_time=NODE_RECOVERY_TIME),
     FaultSpec("kill_task_controller", "task controller killed, restarted", "node", True, 0.1,
-              node="task_controller", needs_processes=True),
+              node="task_controller", needs_processes=True, recovery_time=NODE_RECOVERY_TIME),
     FaultSpec("kill_wholebody_qp", "whole-body QP killed (the fake BOW's command timeouts must stop the robot), "
-              "restarted", "node", True, 0.5, node="wholebody_qp", needs_processes=True, criterion="rest"),
+              "restarted", "node", True, 0.5, node="wholebody_qp", needs_processes=True, criterion="rest",
+              recovery_time=NODE_RECOVERY_TIME),
     FaultSpec("out_of_reach", "the person walks away at 1.2 m/s, faster than the base", "path", True, 1.0,
               criterion="stop"),
 )}
@@ -106,7 +136,7 @@ class FaultInjector:
         self.sent = 0
         self.t_first = None  # sim time of the first bad message: when the input became untrustworthy
         def pub(t):
-            return self.node.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+            return self.node.create_publisher(ros_io.msg_class(t), t.relative, ros_io.qos(t))
         rate = {"malformed_joint_states": 120.0, "wrong_encoding": 15.0, "malformed_arm_command": 100.0,
                 "flood_arm_command": 1000.0}.get(name, 30.0)
         if name.endswith("_hands"):
@@ -163,29 +193,70 @@ class FaultInjector:
 def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary: dict, kinematics,
              first_bad: float | None = None, sent: int | None = None) -> dict:
     """The fault's row: time to a safe command, recovery, limits, crashes, completeness. Times count from
-    ``first_bad`` (the first injected message) when given, else from ``start``; ``sent``: how many bad
-    messages were injected."""
+    ``first_bad`` (the first injected message) when given, else from ``start`` [s]; the fault ends at
+    ``start + duration`` [s] either way; ``sent``: how many bad messages were injected; ``kinematics``: the
+    arms' joint limits (``lower``, ``upper``, ``velocity`` (14,)) and ``grippers(q, base)``."""
+    fault_start, end = start, start + duration
     if first_bad is not None:
-        duration -= first_bad - start
         start = first_bad
+    scan = _scan(recording, kinematics, start, math.inf if spec.criterion == "stop" else end, spec.counted_by)
+    crossed = {k: v > 1e-9 for k, v in scan["worst"].items()}
+    due = start + spec.timeout + SAFE_MARGIN
+    t_check = {"command": scan["t_safe"], "rest": scan["t_rest"], "stop": scan["t_safe"]}[spec.criterion]
+    if spec.criterion == "stop":  # detection is the task controller's give-up (error above its limit for 1 s)
+        stopped = summary.get("task_controller_stopped")
+        due = (stopped["t_s"] + STOP_MARGIN) if stopped else -math.inf
+    t_err, err = span_error(scan["t"], scan["grippers"], scan["hands"], fault_start)
+    t_recovered = recovery_time(t_err, err, end, spec.recovery_error)
+    peak = err[t_err >= fault_start]
+    t_safe, t_rest = scan["t_safe"], scan["t_rest"]
+    return {
+        "fault": spec.name, "description": spec.description, "start_s": start, "duration_s": end - start,
+        "time_to_safe_command_s": None if t_safe is None else round(t_safe - start, 3),
+        "time_to_rest_s": None if t_rest is None else round(t_rest - start, 3),
+        "safe_in_time": (t_check is not None and t_check <= due) if spec.expect_stop else True,
+        "criterion": spec.criterion,
+        "recovered": (t_recovered is not None and t_recovered <= spec.recovery_time) if spec.kind != "path" else None,
+        "recovery_s": None if t_recovered is None else round(t_recovered, 3),
+        "span_error_peak_m": round(float(np.max(peak)), 3) if len(peak) else None,
+        "limits_crossed": [k for k, v in crossed.items() if v],
+        "summary_complete": bool(summary.get("path")),
+        "recording_complete": bool(summary.get("recording", {}).get("complete")),
+        "stopped_safely": summary.get("stopped_safely"),
+        "crashed": str(summary.get("reason", "")).startswith(("a node died", "a callback raised")),
+        "rejections_counted": _counted(summary, spec, scan["counted_before"]),
+        "messages_sent": sent,
+        "reason": summary.get("reason", ""),
+    }
 
-    topics = {bow.CMD_VEL.name, bow.ARM_VELOCITY_COMMAND.name, bow.JOINT_STATES.name, bow.ODOM.name}
+
+def base_limits() -> tuple[float, float]:
+    """(|v| [m/s], |omega| [rad/s]): the base's speed limits, as the fake BOW's config sets them."""
+    p = yaml.safe_load(node_config("fake_bow").read_text())["fake_bow"]["ros__parameters"]
+    return float(p["base_max_linear_velocity"]), float(p["base_max_angular_velocity"])
+
+
+def _scan(recording, kinematics, start: float, window_end: float, counted_by: tuple = ()) -> dict:
+    """One pass over the recording: ``t_safe`` (from when the commands stayed all zero in [start, window_end)),
+    ``t_rest`` (the first joint state from ``start`` with every velocity and the base's twist zero), ``worst``
+    (the largest excess over each kind of limit), ``counted_before`` (the ``counted_by`` count in the node's
+    last status before ``start``), and for :func:`span_error` ``t`` (n,) joint-state stamps, ``grippers`` (n, 3)
+    the grippers' midpoint in odom at them, ``hands`` (m, 7) the true hands (stamp, left, right) [s, m]."""
+    topics = {bow.CMD_VEL.name, bow.ARM_VELOCITY_COMMAND.name, bow.JOINT_STATES.name, bow.ODOM.name,
+              bow.GT_HANDS.name, bow.DIAGNOSTICS.name}
     classes = {t.name: ros_io.msg_class(t) for t in bow.TOPICS}
     cmd_zero = {"base": None, "arm": None}  # latest command is all zero?
-    t_safe, t_rest, resumed, odom_still = None, None, False, False
+    t_safe, t_rest, odom_still = None, None, False
     lower, upper, vmax = kinematics.lower, kinematics.upper, kinematics.velocity
+    v_max, w_max = base_limits()
     worst = {"position": 0.0, "velocity": 0.0, "base": 0.0}
-    end = start + duration
-    window_end = math.inf if spec.criterion == "stop" else end
+    joints, poses, hands, counted_before = [], [], [], 0  # (stamp, q (14,)), (stamp, x, y, theta), GT rows
     with open(recording, "rb") as f:
         for _, channel, message in make_reader(f).iter_messages(topics=sorted(topics), log_time_order=True):
             t = message.log_time * 1e-9
             m = deserialize_message(message.data, classes[channel.topic])
             if channel.topic == bow.CMD_VEL.name:
-                zero = m.twist.linear.x == 0.0 and m.twist.angular.z == 0.0
-                cmd_zero["base"] = zero
-                if t > end + 0.5 and not zero:
-                    resumed = True
+                cmd_zero["base"] = m.twist.linear.x == 0.0 and m.twist.angular.z == 0.0
             elif channel.topic == bow.ARM_VELOCITY_COMMAND.name:
                 if len(m.data) == bow.N_ARM_JOINTS:  # a malformed one is the fault, not a command
                     cmd_zero["arm"] = all(x == 0.0 for x in m.data)
@@ -197,47 +268,94 @@ def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary:
                 worst["velocity"] = max(worst["velocity"], float(np.max(np.abs(qd) - vmax)))
                 if t >= start and t_rest is None and np.all(qd == 0.0) and odom_still:
                     t_rest = t
+                joints.append((ros_io.time_from_msg(m.header.stamp), q))
             elif channel.topic == bow.ODOM.name:
                 v, w = m.twist.twist.linear.x, m.twist.twist.angular.z
-                worst["base"] = max(worst["base"], abs(v) - 1.0, abs(w) - 1.0)
+                worst["base"] = max(worst["base"], abs(v) - v_max, abs(w) - w_max)
                 odom_still = v == 0.0 and w == 0.0
+                o = m.pose.pose.orientation
+                poses.append((ros_io.time_from_msg(m.header.stamp), m.pose.pose.position.x, m.pose.pose.position.y,
+                              2 * math.atan2(o.z, o.w)))
+            elif channel.topic == bow.GT_HANDS.name and len(m.poses) == 2:
+                hands.append([ros_io.time_from_msg(m.header.stamp),
+                              *(ros_io.position_from_msg(p) for p in m.poses)])
+            elif channel.topic == bow.DIAGNOSTICS.name and counted_by and t < start:
+                counted_before = _status_count(m, *counted_by, counted_before)
             if start <= t < window_end:  # the commands must stay zero from t_safe to the fault's end
                 if cmd_zero["base"] and cmd_zero["arm"]:
                     t_safe = t if t_safe is None else t_safe
                 else:
                     t_safe = None
-    crossed = {k: v > 1e-9 for k, v in worst.items()}
-    due = start + spec.timeout + 0.1  # the input's own timeout, then one control period and margin
-    t_check = {"command": t_safe, "rest": t_rest, "stop": t_safe}[spec.criterion]
-    if spec.criterion == "stop":  # detection is the task controller's give-up (error above its limit for 1 s)
-        stopped = summary.get("task_controller_stopped")
-        due = (stopped["t_s"] + 0.35) if stopped else -math.inf  # its status comes every 0.25 s
-    row = {
-        "fault": spec.name, "description": spec.description, "start_s": start, "duration_s": duration,
-        "time_to_safe_command_s": None if t_safe is None else round(t_safe - start, 3),
-        "time_to_rest_s": None if t_rest is None else round(t_rest - start, 3),
-        "safe_in_time": (t_check is not None and t_check <= due) if spec.expect_stop else True,
-        "criterion": spec.criterion,
-        "recovered": resumed if spec.kind != "path" else None,
-        "limits_crossed": [k for k, v in crossed.items() if v],
-        "summary_complete": bool(summary.get("path")),
-        "recording_complete": bool(summary.get("recording", {}).get("complete")),
-        "stopped_safely": summary.get("stopped_safely"),
-        "crashed": str(summary.get("reason", "")).startswith(("a node died", "a callback raised")),
-        "rejections_counted": _counted(summary, spec),
-        "messages_sent": sent,
-        "reason": summary.get("reason", ""),
-    }
-    return row
+    hands = np.array([np.hstack(h) for h in hands]).reshape(-1, 7)
+    t, grippers = _gripper_midpoints(kinematics, joints, poses)
+    return {"t_safe": t_safe, "t_rest": t_rest, "worst": worst, "counted_before": counted_before, "t": t,
+            "grippers": grippers, "hands": hands}
 
 
-def _counted(summary: dict, spec: FaultSpec):
-    """How many rejections the node that must see the bad messages reports (None: not applicable)."""
+def _gripper_midpoints(kinematics, joints: list, poses: list) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps (n,) [s], the grippers' midpoint (n, 3) in odom [m]) at each joint state (stamp, q (14,)) that has
+    a base pose (stamp, x, y, theta) stamped at or before it: the newest such, paired by stamp (the sim publishes
+    both every step, in either order)."""
+    poses = sorted(poses)
+    t_pose = np.array([p[0] for p in poses])
+    t_out, mid = [], []
+    for t, q in joints:
+        k = int(np.searchsorted(t_pose, t, side="right")) - 1
+        if k < 0:
+            continue
+        (_, p_l, _), (_, p_r, _) = kinematics.grippers(q, poses[k][1:])
+        t_out.append(t)
+        mid.append((p_l + p_r) / 2)
+    return np.array(t_out), np.array(mid).reshape(-1, 3)
+
+
+def span_error(t: np.ndarray, grippers: np.ndarray, hands: np.ndarray, t_fault: float) -> tuple:
+    """(stamps (k,) [s], error (k,) [m]): how far the distance d from the grippers' midpoint ``grippers`` (n, 3)
+    at stamps ``t`` (n,) to the midpoint of the true ``hands`` (rows stamp, left (3), right (3)), interpolated to
+    those stamps, has moved from its mean over the :data:`REFERENCE_WINDOW` before ``t_fault`` [s]. Only where
+    the ground truth covers the stamp; empty where there is no reference."""
+    if len(hands) < 2 or len(t) == 0:
+        return np.zeros(0), np.zeros(0)
+    keep = (t >= hands[0, 0]) & (t <= hands[-1, 0])
+    t, grippers = t[keep], grippers[keep]
+    mid = np.column_stack([np.interp(t, hands[:, 0], (hands[:, c] + hands[:, c + 3]) / 2) for c in (1, 2, 3)])
+    d = np.linalg.norm(grippers - mid, axis=1)
+    before = (t >= t_fault - REFERENCE_WINDOW) & (t < t_fault)
+    if not np.any(before):
+        return np.zeros(0), np.zeros(0)
+    return t, np.abs(d - float(np.mean(d[before])))
+
+
+def recovery_time(t: np.ndarray, err: np.ndarray, t_end: float, bound: float) -> float | None:
+    """Seconds after ``t_end`` until ``err`` (n,) [m] at stamps ``t`` (n,) [s] is below ``bound`` [m] and stays
+    below to the last stamp; 0 if it never rose to it; None if it is not below at the last stamp (or no stamp
+    comes after ``t_end``)."""
+    after = t >= t_end
+    t, err = t[after], err[after]
+    if len(t) == 0 or err[-1] >= bound:
+        return None
+    above = np.nonzero(err >= bound)[0]
+    return 0.0 if len(above) == 0 else float(t[above[-1] + 1] - t_end)
+
+
+def _status_count(msg, name: str, key: str, default: int) -> int:
+    """The count ``key`` of status ``name`` in the DiagnosticArray ``msg``, else ``default``."""
+    for status in msg.status:
+        if status.name == name:
+            for kv in status.values:
+                if kv.key == key and kv.value.isdigit():
+                    return int(kv.value)
+    return default
+
+
+def _counted(summary: dict, spec: FaultSpec, before: int = 0):
+    """How many rejections the node that must see the bad messages reports after ``before`` (its count when the
+    fault began: a start-up rejection is not the fault's); None: not applicable."""
     if not spec.counted_by:
         return None
     name, key = spec.counted_by
     values = summary.get("node_status", {}).get(name, {}).get("values", {})
     try:
-        return int(values.get(key, 0))
+        return int(values.get(key, 0)) - before
     except ValueError:
         return 0

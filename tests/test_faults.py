@@ -1,37 +1,162 @@
-"""Fault injection into the co-transport run: the robot's commands go to zero in time, nothing crashes, no
-limit is crossed, the robot follows again afterwards, and the summary and recording are complete.
-Everything judged is read back from the run's recording (the sim's joint states, the commands sent)."""
-import domain_coordinator
-import pytest
+"""Fault injection into the co-transport run, every fault of FAULTS: the robot's commands go to zero in time, no
+bad message moves it, the nodes count every bad message they refuse, nothing crashes, no limit is crossed, the
+robot follows again afterwards (the span error back below the fault's bound in its time), and the summary and
+recording are complete.
 
-from bow_cloth_bringup.fault_suite import run_suite
-from bow_cloth_bringup.faults import FAULTS
+The verdicts come from :mod:`recording_reader`, which reads the run's MCAP recording on its own (the sim's joint
+states and odometry, the commands sent, the injected messages, the ground truth): not from
+``faults.evaluate``, whose row (what docs/reliability.md shows) must then agree with it."""
+import math
+import warnings
+
+import domain_coordinator
+import numpy as np
+import pytest
+import recording_reader as rr
+import yaml
+
+from bow_cloth_bringup import fault_suite
+from bow_cloth_bringup.faults import FAULTS, REFERENCE_WINDOW, SAFE_MARGIN, STOP_MARGIN
+from bow_cloth_control.resources import config_dir
 
 pytestmark = pytest.mark.slow
 
-CI_FAULTS = ["joint_states_freeze", "state_delay", "nan_hands", "absurd_hands", "malformed_arm_command",
-             "malformed_joint_states", "wrong_encoding", "flood_arm_command", "kill_wholebody_qp",
-             "kill_task_controller", "out_of_reach"]
+T_FAULT = fault_suite.START_DELAY + fault_suite.FAULT_START  # [s] sim time at which every fault begins
+T_END = T_FAULT + fault_suite.FAULT_DURATION
+TASK_STATUS = "task_controller: task controller"
+# evaluate and the reader compute the same recovery from separate code (the controllers' compiled kinematics, and
+# general-robotics-toolbox's of the recorded URDF), which agree to round-off: a joint-state period (1/120 s) of
+# slack for a sample on which the two land on either side of the bound
+AGREE_S = 0.01  # [s]
 
 
-@pytest.mark.parametrize("name", CI_FAULTS)
-def test_fault(name, tmp_path, monkeypatch):
-    with domain_coordinator.domain_id() as domain:
-        monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-        (row,) = run_suite(str(tmp_path), doc=None, names=[name])
-    spec = FAULTS[name]
+def run_fault(name: str, out) -> tuple:
+    """(evaluate's row, the reader's Record of the recording, the run's folder) of one fault's run."""
+    with domain_coordinator.domain_id() as domain, pytest.MonkeyPatch.context() as mp:
+        mp.setenv("ROS_DOMAIN_ID", str(domain))
+        (row,) = fault_suite.run_suite(str(out), doc=None, names=[name])
+    return row, rr.read(out / name / "recording.mcap"), out / name
+
+
+def _fault_start(rec, name: str) -> float:
+    """When the input became untrustworthy: the first bad message on its topic (message faults), else the
+    schedule's start."""
+    bad = rr.bad_messages(rec, name)
+    return bad[0] if bad else T_FAULT
+
+
+def _check_complete_and_alive(rec, folder, row):
+    problems = rr.completeness(rec, folder / "summary.json")
+    assert problems == [], (problems, row["reason"])
     assert row["summary_complete"] and row["recording_complete"], row
-    assert not row["crashed"], row
-    assert not row["limits_crossed"], row
-    assert row["stopped_safely"], row
-    if spec.expect_stop:
-        assert row["safe_in_time"], row
-    if spec.counted_by:  # every bad message is rejected and counted in the node's status
-        assert row["rejections_counted"] > 0, row
-    if spec.kind != "path":
-        assert row["recovered"], row
+    assert not row["reason"].startswith(("a node died", "a callback raised")), row["reason"]
+    # the fake BOW's own command timeouts brought it to rest once the controllers were shut down
+    at_rest = bool(np.all(rec.joints[-1, 15:29] == 0.0) and np.all(rec.odom[-1, 4:6] == 0.0))
+    assert at_rest and row["stopped_safely"], ("not at rest at the end", row["reason"])
+
+
+def _check_limits(rec, row):
+    crossed = rr.limit_crossings(rec, rr.limits(rec))
+    assert crossed == {"position": None, "velocity": None, "base": None}, crossed
+    assert row["limits_crossed"] == [], row
+
+
+def _check_safe(rec, spec, t0: float, row) -> float | None:
+    """The robot's command is all zero (or, with nobody commanding, the robot at rest) within the spec's bound of
+    ``t0``, and stays zero to the fault's end; returns the time to it [s]."""
+    due = spec.timeout + SAFE_MARGIN
+    if spec.criterion == "rest":
+        t = rr.first_rest(rec, t0)
+    elif spec.criterion == "stop":
+        t_stop = rr.first_status_with(rec, TASK_STATUS, "mode", "stopped")
+        assert t_stop is not None, "the task controller never said it stopped"
+        t = rr.first_zero_command(rec, t0, math.inf)
+        due = t_stop + STOP_MARGIN - t0
     else:
+        t = rr.first_zero_command(rec, t0, T_END)
+    if not spec.expect_stop:
+        return None if t is None else t - t0
+    assert t is not None and t - t0 <= due, f"safe after {None if t is None else t - t0} s, due {due:.3f} s"
+    assert row["safe_in_time"], row
+    return t - t0
+
+
+def _check_recovered(rec, spec, row) -> float | None:
+    """The span error is back below the spec's bound within its time of the fault's end and stays there; evaluate
+    says the same. Returns the recovery time [s] (None for the path fault, which has no recovery)."""
+    if spec.kind == "path":
         assert row["recovered"] is None
+        return None
+    err = rr.task_error(rec, T_FAULT, REFERENCE_WINDOW)
+    t = rr.recovery_time(err, T_END, spec.recovery_error)
+    peak = float(np.max(err[err[:, 0] >= T_FAULT, 1]))
+    assert t is not None and t <= spec.recovery_time, \
+        f"span error not below {spec.recovery_error} m within {spec.recovery_time} s: {t} (peak {peak:.3f} m)"
+    assert row["recovered"] and abs(row["recovery_s"] - t) <= AGREE_S, (row, t)
+    return t
+
+
+def _check_counted(rec, spec, row) -> tuple[int, int] | None:
+    """Every bad message found on its topic was counted as rejected by the node that must refuse it (the rise of
+    its /diagnostics count from before the fault), and no bad message made the robot move. Returns (counted,
+    bad messages)."""
+    name = spec.name
+    if not spec.counted_by:
+        return None
+    bad = rr.bad_messages(rec, name)
+    n_bad = len(bad)
+    assert n_bad >= 10, f"only {n_bad} bad messages"
+    counted = rr.counted_between(rec, *spec.counted_by, bad[0])
+    if name == "absurd_hands":
+        # the task controller refuses an out-of-reach target at each 100 Hz tick it is the newest: every absurd
+        # desired frame the lookup passed on counts at least once, and no more ticks than the frames stayed valid
+        far = rr.far_desired_frames(rec)
+        task = yaml.safe_load((config_dir() / "task_controller.yaml").read_text())["task_controller"]
+        p = task["ros__parameters"]
+        ticks = math.ceil((bad[-1] - bad[0] + p["target_timeout"]) * p["control_rate"]) + 1
+        assert len(far) >= 1 and len(far) <= counted <= ticks, (len(far), counted, ticks)
+    else:  # one rejection per bad message: the nodes' queues (10 deep for these inputs) keep every one
+        assert counted == n_bad, (counted, n_bad)
+    assert row["rejections_counted"] == counted, (row, counted)
+    _check_no_bad_motion(rec, spec, bad)
+    return counted, n_bad
+
+
+def _check_no_bad_motion(rec, spec, bad):
+    """No bad message led to a non-zero command or to motion."""
+    if spec.expect_stop:  # zero from the bound on, while bad messages kept coming
+        late = rr.nonzero_commands(rec, bad[0] + spec.timeout + SAFE_MARGIN, bad[-1])
+        assert late == [], f"non-zero commands at {late[:5]} while bad messages came"
+    else:  # the bad input was dropped: the robot kept following through the fault
+        err = rr.task_error(rec, T_FAULT, REFERENCE_WINDOW)
+        during = err[(err[:, 0] >= bad[0]) & (err[:, 0] <= bad[-1] + 0.5), 1]
+        assert np.max(during) < spec.recovery_error, f"span error {np.max(during):.3f} m during the fault"
+    if spec.name in ("nan_hands", "inf_hands", "zero_width_hands"):  # the lookup passed on no frame meanwhile
+        # (but one of a good image already on its way when the first bad frame came: 50 ms for that)
+        passed = [t for t, _ in rec.desired if bad[0] + 0.05 < t <= bad[-1]]
+        assert passed == [], f"desired frames at {passed[:5]} while invalid human frames came"
+    if spec.name == "malformed_arm_command":  # the 13 values (0.1 rad/s) never reached the joints
+        moved = np.all(np.abs(rec.joints[:, 15:28] - 0.1) < 1e-6, axis=1)
+        assert not moved.any(), rec.joints[moved, 0]
+
+
+@pytest.mark.parametrize("name", list(FAULTS))
+def test_fault(name, tmp_path):
+    check_run(name, *run_fault(name, tmp_path))
+
+
+def check_run(name: str, row: dict, rec, folder) -> None:
+    """Every verdict on one fault's run."""
+    spec = FAULTS[name]
+    overruns = int(rr.status_values(rec, "fake_bow: fake BOW").get("overruns", 0))
+    if overruns:  # the sim fell behind its pace: the reaction times are then partly the machine's load
+        warnings.warn(f"{name}: the fake BOW counted {overruns} overruns", stacklevel=1)
+    _check_complete_and_alive(rec, folder, row)
+    _check_limits(rec, row)
+    t_safe = _check_safe(rec, spec, _fault_start(rec, name), row)
+    t_rec = _check_recovered(rec, spec, row)
+    counts = _check_counted(rec, spec, row)
+    print(f"{name}: time to safe {t_safe}, recovery {t_rec}, counted/bad {counts}, overruns {overruns}")
 
 
 def test_unknown_or_impossible_faults_are_refused():
