@@ -23,14 +23,17 @@ class WholeBodyController:
     """Task controller (eqs. 5-7) feeding the whole-body QP (eqs. 8-11)."""
 
     def __init__(self, kinematics: BowKinematics | None = None, gains: TaskGains = TaskGains(),
-                 weights: QpWeights = QpWeights(), limits: QpLimits | None = None, q_nominal=None):
-        self.kin = kinematics or BowKinematics()
+                 weights: QpWeights = QpWeights(), limits: QpLimits | None = None, q_nominal=None,
+                 urdf_file: str | None = None):
+        """``urdf_file``: the robot model (default the shipped URDF) of the kinematics, unless given, and the head
+        camera."""
+        self.kin = kinematics or BowKinematics(urdf_file)
         self.task = TaskController(gains)
         self.weights = weights
         self.limits = limits or QpLimits(self.kin.lower, self.kin.upper, self.kin.velocity)
         self.q_nominal = None if q_nominal is None else np.asarray(q_nominal, dtype=float)
         self.solver = QpSolver(6, N_INEQUALITY)
-        self.camera = HeadCamera()  # read from the URDF now: the first tick with hands must not wait for it
+        self.camera = HeadCamera(urdf_file)  # read from the URDF now: the first tick with hands must not wait for it
 
     def T_odom_torso(self, base) -> np.ndarray:
         return self.kin.T_odom_torso(base)

@@ -29,12 +29,14 @@ from bow_cloth_control import interface as bow
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
+from bow_cloth_control.robot_model import URDF_PARAM, RobotModel
 from bow_cloth_control.robot_state import RobotStateInput, zero_twist_stamped
 from bow_cloth_control.task_controller import TargetPredictor, TaskController, TaskGains
 
 SCHEMA = (
     Param("control_rate", 100.0, "rate of the control loop (sim time)", "Hz", 1.0, 1000.0),
     Param("input_timeout", 0.1, "joint_states/odom older than this (sim time) make the output zero", "s", 0.001, 10.0),
+    URDF_PARAM,
     Param("target_timeout", 0.3, "a desired task frame older than this (by its stamp: the camera image it came "
           "from, 15 Hz plus processing) makes the output zero", "s", 0.001, 10.0),
     Param("gain_orientation", 3.0, "K_t for the task frame's orientation (eq. 5)", "1/s", 1e-3, 100.0),
@@ -75,9 +77,8 @@ class TaskControllerNode(Node):
         self.params = TaskControllerParams(**declare_all(self, SCHEMA))
         p = self.params
         guard_updates(self, SCHEMA, self._on_param_change)
-        self.kin = BowKinematics()
-        self.controller = TaskController(TaskGains(p.gain_orientation, p.gain_position, p.gain_width,
-                                                   p.gain_keep_orientation))
+        self.model = RobotModel(self, p.urdf_path, self._build_model)
+        self._build_model(self.model.file)
         self.state = RobotStateInput(self, p.input_timeout, self._reject)
         self._pair = ros_io.StampPair(self._on_desired)
         self.desired, self.t_desired = None, -math.inf
@@ -141,6 +142,14 @@ class TaskControllerNode(Node):
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def _build_model(self, urdf_file: str) -> None:
+        """Kinematics from the robot model in ``urdf_file``, and a controller that captures the grippers'
+        orientation offsets (eq. 7) on it at its next tick."""
+        p = self.params
+        self.kin = BowKinematics(urdf_file)
+        self.controller = TaskController(TaskGains(p.gain_orientation, p.gain_position, p.gain_width,
+                                                   p.gain_keep_orientation))
 
     def _tick(self) -> None:
         t0 = time.perf_counter()
@@ -224,7 +233,8 @@ class TaskControllerNode(Node):
                                                                                     DiagnosticStatus.WARN)
         message = self.mode + (f": {self.reason}" if self.reason else "")
         values = dict(self.counts, mode=self.mode, tick_us=f"{self._tick_time * 1e6:.0f}",
-                      last_rejection=self.last_rejection)
+                      last_rejection=self.last_rejection, robot_model=self.model.source,
+                      robot_description_rejected=self.model.rejected)
         if self.last is not None:
             values.update(position_error_m=f"{self.last.position_error:.4f}",
                           orientation_error_deg=f"{math.degrees(self.last.orientation_error):.3f}",

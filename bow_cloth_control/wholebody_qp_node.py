@@ -29,6 +29,7 @@ from bow_cloth_control import interface as bow
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
+from bow_cloth_control.robot_model import URDF_PARAM, RobotModel
 from bow_cloth_control.robot_state import RobotStateInput
 from bow_cloth_control.task_controller import TaskCommand
 from bow_cloth_control.wholebody_qp import QpError, QpLimits, QpWeights
@@ -36,6 +37,7 @@ from bow_cloth_control.wholebody_qp import QpError, QpLimits, QpWeights
 SCHEMA = (
     Param("control_rate", 100.0, "rate of the control loop (sim time)", "Hz", 1.0, 1000.0),
     Param("input_timeout", 0.1, "inputs older than this (sim time) make the command zero", "s", 0.001, 10.0),
+    URDF_PARAM,
     Param("cmd_vel_stamped", True, "publish /cmd_vel as TwistStamped (diff_drive_controller); false: Twist"),
     Param("weight_internal", 1.0, "lambda_1: internal (null-space) motion, steered to the posture", "", 0.0, 1e3),
     Param("weight_base", 0.1, "lambda_2: base motion", "", 0.0, 1e3),
@@ -74,13 +76,8 @@ class WholeBodyQpNode(Node):
         self.params = WholeBodyParams(**declare_all(self, SCHEMA))
         p = self.params
         guard_updates(self, SCHEMA)
-        self.controller = WholeBodyController(weights=QpWeights(p.weight_internal, p.weight_base, p.weight_arm_effort,
-                                                                p.posture_gain))
-        kin = self.controller.kin
-        self.controller.limits = QpLimits(kin.lower, kin.upper, kin.velocity, p.base_max_linear_velocity,
-                                          p.base_max_angular_velocity, p.joint_margin, p.barrier_gain,
-                                          p.torso_clearance, gripper_clearance=p.gripper_clearance,
-                                          sight_clearance=p.sight_clearance)
+        self.model = RobotModel(self, p.urdf_path, self._build_controller)
+        self._build_controller(self.model.file)
         self.state = RobotStateInput(self, p.input_timeout, self._reject)
         self._pair = ros_io.StampPair(self._on_twists)
         self.command, self.t_command = None, -math.inf
@@ -111,6 +108,19 @@ class WholeBodyQpNode(Node):
         if note:
             self.get_logger().info(note)
         self.get_logger().info(f"whole-body QP at {p.control_rate:g} Hz (proxsuite, eps_abs 1e-9)")
+
+    def _build_controller(self, urdf_file: str) -> None:
+        """The controller on the robot model in ``urdf_file`` (its limits, kinematics and head camera); it
+        captures its posture target again at its next tick."""
+        p = self.params
+        controller = WholeBodyController(weights=QpWeights(p.weight_internal, p.weight_base, p.weight_arm_effort,
+                                                           p.posture_gain), urdf_file=urdf_file)
+        kin = controller.kin
+        controller.limits = QpLimits(kin.lower, kin.upper, kin.velocity, p.base_max_linear_velocity,
+                                     p.base_max_angular_velocity, p.joint_margin, p.barrier_gain,
+                                     p.torso_clearance, gripper_clearance=p.gripper_clearance,
+                                     sight_clearance=p.sight_clearance)
+        self.controller = controller
 
     def _reject(self, reason: str, wrong_frame: bool = False) -> None:
         self.counts["rejected"] += 1
@@ -218,7 +228,8 @@ class WholeBodyQpNode(Node):
         message = self.mode + (f": {self.reason}" if self.reason else "")
         values = dict(self.counts, mode=self.mode, qp_status=self.qp_status, qp_solve_us=f"{self.solve_us:.0f}",
                       tick_us=f"{self.tick_us:.0f}", joint_limit_margin_min_rad=f"{self.margin:.4f}",
-                      last_rejection=self.last_rejection)
+                      last_rejection=self.last_rejection, robot_model=self.model.source,
+                      robot_description_rejected=self.model.rejected)
         self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: whole-body QP", "bow", level, message,
                                                 values, self.get_clock().now().to_msg()))
 

@@ -31,6 +31,7 @@ from bow_cloth_control import ros_io
 from bow_cloth_control.kinematics import HeadCamera, planar_transform
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates
+from bow_cloth_control.robot_model import URDF_PARAM, RobotModel
 from bow_cloth_control.task_frame import TaskFrameError, task_frame
 from bow_cloth_perception.hands import DetectorParams, GloveColour, detect_hands
 from bow_cloth_perception.tracking import HandTrack, TrackerParams
@@ -39,6 +40,7 @@ COLOUR_ENCODINGS = ("rgb8", "bgr8")
 DEPTH_ENCODINGS = ("32FC1", "16UC1")
 
 SCHEMA = (
+    URDF_PARAM,
     Param("left_hsv_low", [45.0, 120.0, 40.0], "left glove: lower HSV bound (OpenCV: H 0-179, S, V 0-255)", "",
           0.0, 255.0, length=3),
     Param("left_hsv_high", [85.0, 255.0, 255.0], "left glove: upper HSV bound", "", 0.0, 255.0, length=3),
@@ -63,6 +65,7 @@ SCHEMA = (
 
 @dataclass(frozen=True)
 class HandExtractionParams:
+    urdf_path: str
     left_hsv_low: list
     left_hsv_high: list
     right_hsv_low: list
@@ -148,7 +151,8 @@ class HandExtraction(Node):
         guard_updates(self, SCHEMA)
         self.detector = p.detector()
         self.tracks = {"left": HandTrack(p.tracker()), "right": HandTrack(p.tracker())}
-        self.camera = HeadCamera()
+        self.model = RobotModel(self, p.urdf_path, self._build_camera)
+        self._build_camera(self.model.file)
         self.odom = PoseHistory()
         self.head_pan = PoseHistory()
         self._colour, self._depth = deque(maxlen=8), deque(maxlen=8)
@@ -177,6 +181,10 @@ class HandExtraction(Node):
                                f"{p.right_hsv_low}-{p.right_hsv_high} (right), radius {p.glove_radius} m")
 
     # --- inputs -----------------------------------------------------------------------------------
+    def _build_camera(self, urdf_file: str) -> None:
+        """The head camera's pose as a function of the pan, from the robot model in ``urdf_file``."""
+        self.camera = HeadCamera(urdf_file)
+
     def _reject(self, reason: str) -> None:
         self.counts["rejected"] += 1
         self.last_reason = reason
@@ -329,7 +337,8 @@ class HandExtraction(Node):
                       latency_ms_median=ms(self._latency), processing_ms_median=ms(self._process),
                       dropouts_left=self.tracks["left"].losses, dropouts_right=self.tracks["right"].losses,
                       outliers=self.tracks["left"].outliers + self.tracks["right"].outliers,
-                      last_reason=self.last_reason)
+                      last_reason=self.last_reason, robot_model=self.model.source,
+                      robot_description_rejected=self.model.rejected)
         self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: hand extraction", "head_camera", level, message,
                                                 values, self.get_clock().now().to_msg()))
 

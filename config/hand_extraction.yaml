@@ -2,6 +2,7 @@
 #   ros2 run bow_cloth_perception hand_extraction --ros-args --params-file config/hand_extraction.yaml
 hand_extraction:
   ros__parameters:
+    urdf_path: ''                   # robot model; '' = /robot_description (the shipped bow.urdf until then)
     use_sim_time: true                    # against the fake BOW; false on the real robot
     # gloves: OpenCV HSV (H 0..179, S and V 0..255); the fake BOW's green and purple gloves
     left_hsv_low: [45.0, 120.0, 40.0]

@@ -1,6 +1,7 @@
 # Task controller (bow_cloth_control task_controller): eqs. 5-7. Units in brackets.
 task_controller:
   ros__parameters:
+    urdf_path: ''                   # robot model; '' = /robot_description (the shipped bow.urdf until then)
     use_sim_time: true              # against the fake BOW; false on the real robot
     control_rate: 100.0             # [Hz] sim time
     input_timeout: 0.1              # [s] older joint_states / odom -> zero twists

@@ -1,6 +1,7 @@
 # Whole-body QP (bow_cloth_control wholebody_qp): eqs. 8-11 with proxsuite. Units in brackets.
 wholebody_qp:
   ros__parameters:
+    urdf_path: ''                   # robot model; '' = /robot_description (the shipped bow.urdf until then)
     use_sim_time: true              # against the fake BOW; false on the real robot
     control_rate: 100.0             # [Hz] sim time
     input_timeout: 0.1              # [s] older twists / joint_states / odom -> zero command
