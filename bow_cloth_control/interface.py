@@ -99,7 +99,8 @@ DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", Qos.S
 # --- the person, as the robot perceives them -------------------------------------------------------
 HUMAN_HANDS = Topic("/human/hands", "geometry_msgs/msg/PoseArray", Qos.STATE,
                     "the person's hands from the head camera, in odom, stamped with the image time: poses[0] "
-                    "left, poses[1] right (orientation identity); published only while both are tracked")
+                    "left, poses[1] right (orientation identity); published while both are tracked, or one is and "
+                    "both were seen within pair_timeout")
 HUMAN_TASK_FRAME = Topic("/human/task_frame", "geometry_msgs/msg/PoseStamped", Qos.STATE,
                          "psi_H of eq. 1: position = hand mid-point, orientation = R_OH_t (x outwards, y right "
                          "to left hand); w = |left - right| of /human/hands with the same stamp")

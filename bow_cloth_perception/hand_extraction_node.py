@@ -4,7 +4,8 @@ Subscribes to the colour and depth images and the colour ``CameraInfo`` (approxi
 pairs whose stamps differ by at most ``sync_slop``), ``/odom`` and ``/joint_states`` (camera pose =
 odom x URDF head mount at ``head_pan``). Publishes, stamped with the image time, in ``odom``:
 
-- ``/human/hands``  geometry_msgs/PoseArray: poses[0] left, poses[1] right (only while both are tracked)
+- ``/human/hands``  geometry_msgs/PoseArray: poses[0] left, poses[1] right (while both are tracked, or one is and
+  both were seen within ``pair_timeout``: the hidden hand keeps its last offset from the other)
 - ``/human/task_frame``  geometry_msgs/PoseStamped: p and q of eq. 1 (w = |left - right|)
 - ``/diagnostics``  detection rate, latency, dropouts, rejected input
 
