@@ -4,17 +4,28 @@ limits, run timing, the sheet, the table's grid, rates) is read from the code (t
 from __future__ import annotations
 
 import importlib
+import math
 import re
 from pathlib import Path
+
+from urdf_parser_py.urdf import URDF
 
 from bow_cloth_bringup.cotransport import TORN_STRETCH
 from bow_cloth_bringup.graph import TF_RATE
 from bow_cloth_bringup.pacing import PACED_RTF
 from bow_cloth_bringup.run_config import RunConfig
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+from bow_cloth_control.resources import urdf_path
 from bow_cloth_control.wholebody_qp import SIGHT_BAND, QpLimits, QpWeights
 from bow_cloth_control.wholebody_qp_node import SCHEMA as QP
+from bow_cloth_perception.hand_extraction_node import SCHEMA as HAND_EXTRACTION
+from bow_cloth_perception.hands import MAX_AREA_RATIO, MAX_CANDIDATES, DetectorParams
+from bow_cloth_planner.optimal_pose import PlannerSettings
 from bow_cloth_planner.table import ALPHA_GRID_DEG, W_GRID
-from bow_sim_bridge.cloth import ClothSpec, SheetSettings
+from bow_sim_bridge.cloth import ClothMesh, ClothSpec, SheetSettings
+from bow_sim_bridge.person import PATHS, Hands
+from bow_sim_bridge.sheet_solver import build_links
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 GENERATED = {"results.md", "reliability.md"}
@@ -79,7 +90,91 @@ def _claims() -> list[tuple[str, str, float]]:
         ("planner.md", "(31) = ", len(W_GRID) * len(ALPHA_GRID_DEG)),
         ("interfaces.md", "the moving joints from `/joint_states`, at ", TF_RATE),
         ("performance.md", "asks for a real-time factor of ", PACED_RTF),
+        ("performance.md", "The recorder now subscribes ", ros_io.RECORDER_DEPTH),
+        *_perception_claims(), *_urdf_claims(), *_qos_claims(), *_planner_claims(), *_path_claims(),
+        ("sheet_and_person.md", "two links apart. ", len(_authors_links().nodes) - int(_authors_links().bending.sum())),
+        ("sheet_and_person.md", "two links apart. 2760 + ", int(_authors_links().bending.sum())),
+        ("sheet_and_person.md", "hands ", Hands().forward),
     ]
+
+
+def _path_claims() -> list[tuple[str, str, float]]:
+    """The person's paths as the table in sheet_and_person.md gives them."""
+    bt, fp, rp = (PATHS[n].segments for n in ("backwards_turn", "forward_park", "rotate_in_place"))
+    deg = math.degrees
+    return [("sheet_and_person.md", "| `backwards_turn` | back up ", -bt[0].forward),
+            ("sheet_and_person.md", "| `backwards_turn` | back up 0.25 m/s to ", bt[0].end),
+            ("sheet_and_person.md", "s; turn ", deg(bt[1].turn)),
+            ("sheet_and_person.md", "°/s at ", -bt[1].forward), ("sheet_and_person.md", "(backing) to ", bt[1].end),
+            ("sheet_and_person.md", "s; back up 0.25 m/s to ", bt[2].end),
+            ("sheet_and_person.md", "s; stand to ", bt[3].end),
+            ("sheet_and_person.md", "sideways to the right at ", -fp[0].lateral),
+            ("sheet_and_person.md", "m/s turning ", deg(fp[0].turn)),
+            ("sheet_and_person.md", "r = 1.02 m) to ", fp[0].end),
+            ("sheet_and_person.md", "stand; forward ", fp[2].forward),
+            ("sheet_and_person.md", "m/s from ", fp[2].start),
+            ("sheet_and_person.md", "back to the left, ", fp[4].lateral),
+            ("sheet_and_person.md", "m/s at −", -deg(fp[4].turn)),
+            ("sheet_and_person.md", "turn on the spot at ", deg(rp[0].turn)),
+            ("sheet_and_person.md", "°/s for ", rp[0].end)]
+
+
+def _planner_claims() -> list[tuple[str, str, float]]:
+    ps = PlannerSettings()
+    return [("planner.md", "fake BOW's hand height (", ps.hand_height),
+            ("planner.md", "carriers move there in ", ps.move_steps), ("planner.md", "the sheet settles for ",
+                                                                       ps.settle_steps),
+            ("planner.md", "V is the mean of three samples ", ps.sample_every),
+            ("planner.md", "corners ≥ ", ps.min_corner_distance), ("planner.md", "the robot frame ≥ ", ps.min_distance),
+            ("planner.md", "gripper separation ", ps.w_robot[0]), ("planner.md", "m and tilt ≤ ", ps.tilt_robot_deg),
+            ("planner.md", "both grippers ", ps.gripper_height[0]),
+            ("planner.md", "derivative-free: a simulated V is slightly noisy), ", ps.max_evaluations),
+            ("planner.md", "first trust region of ", 100 * ps.rhobeg), ("planner.md", "cm down to ", 1e3 * ps.rhoend),
+            ("planner.md", "per variable, step ", 100 * ps.polish_step),
+            ("planner.md", "halved to ", 100 * ps.polish_min_step),
+            ("planner.md", "halved to 1 cm, ", ps.polish_evaluations), ("planner.md", "uses a ", 100 * ps.warm_rhobeg),
+            ("planner.md", "cm trust region, ", ps.warm_max_evaluations),
+            ("planner.md", "evaluations and a ", 100 * ps.warm_polish_step)]
+
+
+def _perception_claims() -> list[tuple[str, str, float]]:
+    he = {p.name: p.default for p in HAND_EXTRACTION}
+    return [("perception.md", "morphological opening (", DetectorParams().opening),
+            ("perception.md", "(up to ", MAX_CANDIDATES), ("perception.md", "(> ", MAX_AREA_RATIO),
+            ("perception.md", "fit RMS > ", 1e3 * DetectorParams().max_fit_rms),
+            ("perception.md", "glove's radius (", he["glove_radius"]),
+            ("perception.md", "(accel. noise ", he["accel_noise"]),
+            ("perception.md", "measurement ", 1e3 * he["measurement_noise"]),
+            ("perception.md", "outlier gate ", he["gate"])]
+
+
+def _urdf_claims() -> list[tuple[str, str, float]]:
+    """From config/bow.urdf's own text (urdf_parser_py)."""
+    joints = {j.name: j for j in URDF.from_xml_file(str(urdf_path())).joints}
+    z = {name: joints[name].origin.xyz for name in ("left_gripper_base", "left_endpoint", "chair_joint",
+                                                      "torso_mount")}
+    camera = joints["head_camera"].origin
+    return [("robot_model.md", "velocities (", joints["left_s0"].limit.velocity),
+            ("robot_model.md", "rad/s s0–e1, ", joints["left_w0"].limit.velocity),
+            ("robot_model.md", "the tool point ", round(z["left_gripper_base"][2] + z["left_endpoint"][2], 6)),
+            ("robot_model.md", "(0.025 to the gripper base + ", z["left_endpoint"][2]),
+            ("robot_model.md", "flange along its z axis (", z["left_gripper_base"][2]),
+            ("robot_model.md", "`head_pan` (±", joints["head_pan"].limit.upper),
+            ("robot_model.md", "the head camera mount (", camera.xyz[0]), ("robot_model.md", "rpy ", camera.rpy[0]),
+            ("robot_model.md", "mid-point; `chair` ", z["chair_joint"][2]),
+            ("robot_model.md", "`chair` + (", z["torso_mount"][0]),
+            ("robot_model.md", "`chair` + (0.055, 0, ", z["torso_mount"][2])]
+
+
+def _qos_claims() -> list[tuple[str, str, float]]:
+    depth = {name: ros_io.qos(t).depth for name, t in (("state", bow.JOINT_STATES), ("command", bow.CMD_VEL),
+                                                         ("sensor", bow.COLOR_IMAGE), ("clock", bow.CLOCK))}
+    return [("interfaces.md", f"| {name} | reliable, volatile, keep last ", d) for name, d in depth.items()] + [
+        ("interfaces.md", "The robot (fake BOW) subscribes keep last ", ros_io.DRIVER_COMMAND_QOS.depth)]
+
+
+def _authors_links():
+    return build_links(ClothMesh.build(ClothSpec()), SheetSettings())
 
 
 NUMBER = re.compile(r"−?-?\d+(?:\.\d+)?(?:e-?\d+)?")
@@ -97,7 +192,7 @@ def test_the_numbers_the_docs_restate_from_code_are_the_codes():
             continue
         m = NUMBER.match(text, text.index(before) + len(before))
         said = None if m is None else float(m.group().replace("−", "-"))
-        if said is None or said != float(value):
+        if said is None or not math.isclose(said, float(value), rel_tol=1e-9):
             wrong.append(f"{page}: after {before!r} the docs say {said}, the code {value}")
         checked += 1
     assert not wrong, "\n".join(wrong)
