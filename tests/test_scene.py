@@ -215,7 +215,8 @@ def test_a_diverged_sheet_is_reported_and_never_published(ros_context):
         assert {kv.key: kv.value for kv in status.values}["sheet"] == "diverged"
         late = [m for m in strain if ros_io.time_from_msg(m.header.stamp) > t_fail]
         assert not late and all(np.isfinite(m.vector.x) for m in strain)
-        assert ros_io.time_from_msg(joints[-1].header.stamp) > t_fail + 0.4  # the robot's state goes on
+        # the robot's state goes on (awaited: free-running, the sim publishes faster than this executor takes it)
+        assert spin_until(ex, lambda: ros_io.time_from_msg(joints[-1].header.stamp) > t_fail + 0.4, 10.0)
     finally:
         ex.remove_node(node)
         ex.remove_node(sim)
