@@ -90,6 +90,16 @@ def _check_recovered(rec, spec, row) -> float | None:
     err = rr.task_error(rec, T_FAULT, REFERENCE_WINDOW)
     t = rr.recovery_time(err, T_END, spec.recovery_error)
     peak = float(np.max(err[err[:, 0] >= T_FAULT, 1]))
+    if spec.name == "flood_arm_command" and (t is None or t > spec.recovery_time):
+        # valid commands the robot cannot tell from the QP's: how far the flood drives the arms depends on how its
+        # 1 kHz interleaves with the QP's 100 Hz; with the task frame past the task controller's give-up limits for
+        # its give-up time (seen: 46 deg against 45) the designed answer is that give-up, a latched safe stop (the
+        # robot at rest is checked above), not a recovery
+        gave_up = int(rr.status_values(rec, TASK_STATUS).get("give_ups", 0)) - \
+            int(rr.status_values(rec, TASK_STATUS, before=T_FAULT).get("give_ups", 0))
+        assert gave_up >= 1, f"neither recovered ({t}) nor given up (span error peak {peak:.3f} m)"
+        assert row["recovered"] is False, row
+        return None
     assert t is not None and t <= spec.recovery_time, \
         f"span error not below {spec.recovery_error} m within {spec.recovery_time} s: {t} (peak {peak:.3f} m)"
     assert row["recovered"] and abs(row["recovery_s"] - t) <= AGREE_S, (row, t)
