@@ -15,12 +15,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
 import os
 import sys
 from pathlib import Path
 
 from bow_cloth_bringup.bench import BENCHMARKS
-from bow_cloth_bringup.pacing import PACED_RTF
 from bow_cloth_control.resources import config_dir, pose_table_path
 from bow_cloth_planner import build_lookup
 
@@ -46,6 +46,17 @@ def run_output_dir(path: str, out: str | None, every_path: bool, named) -> str:
     return os.path.join("results", name) if path in named else os.path.join("results", "run", name)
 
 
+def _positive(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be > 0, not {text}")
+    return value
+
+
 def _run(args: argparse.Namespace) -> int:
     cotransport, person = _module("cotransport"), importlib.import_module("bow_sim_bridge.person")
     PATH_NAMES, RunConfig, run = cotransport.PATH_NAMES, cotransport.RunConfig, cotransport.run
@@ -61,7 +72,8 @@ def _run(args: argparse.Namespace) -> int:
     for p in paths:
         out = run_output_dir(p, args.out, args.all, PATH_NAMES)
         try:
-            config = RunConfig(path=p, out=out, real_time_factor=args.real_time_factor, perception=args.perception,
+            config = RunConfig(path=p, out=out, real_time_factor=args.real_time_factor, real_time=args.real_time,
+                               perception=args.perception,
                                feed_forward=not args.no_feed_forward, processes=args.processes,
                                duration=args.duration, domain_id=args.domain_id, fault=args.fault or "",
                                fault_start=args.fault_start, fault_duration=args.fault_duration)
@@ -154,8 +166,14 @@ def parser() -> argparse.ArgumentParser:
                      help="hands from the camera (default) or the person's true hands")
     run.add_argument("--no-feed-forward", action="store_true", help="eq. 5 as in the paper, without feed-forward")
     run.add_argument("--duration", type=float, default=None, help="sim seconds of the path to run (default: all)")
-    run.add_argument("--real-time-factor", type=float, default=PACED_RTF,
-                     help=f"sim seconds per wall second (default {PACED_RTF:g}: what this graph sustains on 2 cores)")
+    pace = run.add_mutually_exclusive_group()
+    pace.add_argument("--real-time-factor", type=_positive, default=None,
+                      help="sim seconds per wall second at most (default: as fast as the graph allows; either way "
+                           "the simulation waits for the controllers' commands)")
+    pace.add_argument("--real-time", action="store_true",
+                      help="on the wall clock, as against the robot: the fake BOW stamps wall-clock time and "
+                           "publishes no /clock, every node runs with use_sim_time:=false; the 100 Hz loops' "
+                           "deadline misses go to summary.json")
     run.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
     run.add_argument("--fault", default=None, help="inject a fault (see `bow-cloth faults --list`)")
     run.add_argument("--fault-start", type=float, default=2.0, help="path time the fault begins (default 2 s)")

@@ -158,7 +158,7 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
                      "size_mb": round(info.size_bytes / 1e6, 1), "topics": info.topics}
     except RecordingError as err:
         recording = {"file": record.name, "complete": False, "error": str(err)}
-    run_trace, keyframe_slots, first_person = metrics.trace_from_recording(record, plan.keyframes)
+    run_trace, keyframe_slots, first_person = metrics.trace_from_recording(record, plan.keyframes, stopped.origin)
     trace = run_trace.arrays()
     t_end = trace["strain"][-1, 0] if len(trace["strain"]) else 0.0
     phases = _phases(plan.path, config.start_delay, t_end)
@@ -186,6 +186,10 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
         "wall_time_s": round(stopped.wall, 3),
         "real_time_factor": round(sim_time / stopped.wall, 3) if stopped.wall > 0 else None,
         "real_time_factor_requested": config.real_time_factor,
+        "clock": "wall" if config.real_time else "sim",
+        "lock_step": not config.real_time,
+        **control_deadlines(stopped.statuses),
+        "sim_overruns": _int(stopped.statuses.get("fake_bow: fake BOW", (None, "", {}))[2].get("overruns")),
         "mode": "processes" if config.processes else "one process",
         "perception": config.perception,
         "feed_forward": config.feed_forward,
@@ -213,6 +217,19 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
     return summary
 
 
+def control_deadlines(statuses: dict) -> dict:
+    """The 100 Hz loops' deadline misses (a tick more than 10 ms late) and worst lateness, summed and maxed over
+    the task controller and the whole-body QP, on their clock (sim or wall), from their last status."""
+    misses, worst, seen = 0, 0.0, False
+    for name, (_, _, values) in statuses.items():
+        if name.startswith(("task_controller", "wholebody_qp")) and "deadline_misses" in values:
+            seen = True
+            misses += int(values["deadline_misses"])
+            worst = max(worst, float(values["worst_lateness_ms"]))
+    return {"control_deadline_misses": misses if seen else None,
+            "control_worst_lateness_ms": round(worst, 2) if seen else None}
+
+
 def result_line(path, summary: dict, out) -> str:
     """The run's last line: outcome, reason, V against the optimum, times (strain "n/a" if the sim never ran)."""
     s = summary["strain"]
@@ -224,7 +241,12 @@ def result_line(path, summary: dict, out) -> str:
             f"({summary['reason']}); V mean {g(s['mean'], '.3g')} max {g(s['max'], '.3g')} "
             f"(x{g(s['ratio_to_optimum_mean'], '.2f')} / x{g(s['ratio_to_optimum_max'], '.2f')} of the optimum); "
             f"sim {summary['sim_time_s']} s in {summary['wall_time_s']} s wall (RTF {summary['real_time_factor']}); "
+            f"{summary.get('control_deadline_misses')} control deadline misses; "
             f"results in {out}")
+
+
+def _int(text) -> int | None:
+    return None if text is None else int(text)
 
 
 def _table_sheet_mismatch(table: PoseTable, fake_bow: dict) -> list[str]:

@@ -8,7 +8,6 @@ from pathlib import Path
 from bow_cloth_bringup import faults
 from bow_cloth_bringup.cotransport import RunConfig, run
 from bow_cloth_bringup.faults import FAULTS
-from bow_cloth_bringup.pacing import FAULT_RTF
 
 # the schedule of every fault run [s]: the sheet settles, the person backs up, the fault acts, then the run goes
 # on RUN_AFTER_FAULT (path time) plus the tail, long enough to see the robot follow again
@@ -30,8 +29,7 @@ def run_suite(out_dir: str = "results/faults", doc: str | None = "docs/reliabili
         cfg = RunConfig(path="backwards_turn", out=str(Path(out_dir) / name), start_delay=START_DELAY,
                         duration=None if spec.kind == "path" else FAULT_START + FAULT_DURATION + RUN_AFTER_FAULT,
                         tail=TAIL, keyframes=(), quiet=quiet, processes=spec.needs_processes, fault=name,
-                        fault_start=FAULT_START, fault_duration=FAULT_DURATION, max_hold=4.0,
-                        real_time_factor=FAULT_RTF)
+                        fault_start=FAULT_START, fault_duration=FAULT_DURATION, max_hold=4.0)
         summary = run(cfg)
         rows.append(summary["fault"])
         print(json.dumps(summary["fault"]), flush=True)
@@ -46,9 +44,9 @@ def write_reliability(rows: list[dict], doc: str) -> None:
              f"settles "
              f"{START_DELAY:g} s, the person backs up, the fault acts from path time {FAULT_START:g} s for "
              f"{FAULT_DURATION:g} s; node faults run with `--processes`; the "
-             f"sim is paced at a real-time factor of {FAULT_RTF:g}, below the ~0.4 this machine sustains with every "
-             "node, so that sim time stands in for the robot's real time: free-running, the physics thread ran "
-             "ahead while the one-process executor waited for the GIL, and reaction times measured that). "
+             "simulation waits for the controllers' commands (lock-step), so reaction times in sim time measure "
+             "the nodes, not the machine's load; a killed node's restart takes the wall time it takes, as on the "
+             "robot). "
              "Do not edit by hand. Time to a safe command: from the fault's start until both the base and the "
              "arm commands are all zero and stay zero to the fault's end (due within the input's own timeout plus "
              f"{faults.SAFE_MARGIN:g} s); time to rest: until the robot's joint velocities and base twist are "

@@ -63,10 +63,14 @@ def node_parameters(node: str, config: RunConfig) -> dict:
     except FileNotFoundError:  # a node without a shipped file (ground_truth_hands): its declared defaults
         values = {}
     values = dict(values or {})
-    values.setdefault("use_sim_time", node != "fake_bow")
+    if node != "fake_bow":  # in real time every node runs on the wall clock, as against the robot
+        values["use_sim_time"] = values.get("use_sim_time", True) and not config.real_time
     if node == "fake_bow":
-        values.update(real_time_factor=config.real_time_factor, person_path=config.person_path or config.path,
-                      person_start_delay=config.start_delay)
+        values.update(real_time_factor=config.real_time_factor or 0.0, person_path=config.person_path or config.path,
+                      person_start_delay=config.start_delay, clock="wall" if config.real_time else "sim",
+                      lock_step=not config.real_time)
+        if config.perception == "ground_truth":
+            values["camera_rate"] = 0.0  # nothing looks at the images: the render is ~0.4 core at 15 Hz
         if config.cloth_rate is not None:
             values["cloth_rate"] = config.cloth_rate
     if node == "task_controller":
@@ -91,11 +95,14 @@ TF_RATE = 30.0  # [Hz] of sim time: the recording's /tf (a 3-D view's robot), a 
 
 class Monitor:
     """The run's observer node: records every topic to MCAP (raw: no conversion) and follows, live, only what
-    ends the run (the task controller's status) and the progress line (strain). Sim time is its clock."""
+    ends the run (the task controller's status) and the progress line (strain). Its clock is the fake BOW's:
+    sim time, or the wall clock, whose time since the fake BOW's ``clock_origin`` is then the run's time."""
 
-    def __init__(self, context, record_path: Path, images: bool = True):
+    def __init__(self, context, record_path: Path, images: bool = True, wall_clock: bool = False):
         self.node = Node("run_monitor", context=context,
-                         parameter_overrides=[Parameter("use_sim_time", value=True)])
+                         parameter_overrides=[Parameter("use_sim_time", value=not wall_clock)])
+        self.wall_clock = wall_clock
+        self.origin: float | None = None if wall_clock else 0.0  # [s] the stamp of sim time 0
         self.status: dict[str, tuple] = {}  # diagnostics name -> (level, message, values)
         self.task_stopped: tuple[float, str] | None = None
         self.sheet_failure: tuple[float, str] | None = None  # (sim time, why) the fake BOW's sheet diverged
@@ -116,6 +123,8 @@ class Monitor:
             for s in m.status:
                 values = {kv.key: kv.value for kv in s.values}
                 self.status[s.name] = (s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message, values)
+                if self.wall_clock and "clock_origin" in values:
+                    self.origin = float(values["clock_origin"])
                 if values.get("sheet") == "diverged" and not self.sheet_failure:
                     self.sheet_failure = (self.sim_time, s.message)
                 if s.name.startswith("task_controller"):
@@ -132,7 +141,11 @@ class Monitor:
 
     @property
     def sim_time(self) -> float:
-        return self.node.get_clock().now().nanoseconds * 1e-9
+        """[s] the run's time: sim time, or wall time since the origin (0 until the fake BOW has said it)."""
+        now = self.node.get_clock().now().nanoseconds * 1e-9
+        if not self.wall_clock:
+            return now
+        return 0.0 if self.origin is None else max(0.0, now - self.origin)
 
     def close(self) -> None:
         self.recorder.close()
@@ -303,6 +316,7 @@ class Stopped:
     memory: dict  # process -> [(sim time, RSS MB)]
     first_bad: float | None  # message faults: sim time of the first bad message
     sent: int | None  # message faults: how many were sent
+    origin: float = 0.0  # [s] the recording's stamp of sim time 0 (the wall clock's, in real time)
 
 
 class RunningGraph:
@@ -324,7 +338,7 @@ class RunningGraph:
         self._monitor_open = False
         spec = FAULTS[config.fault] if config.fault else None
         try:
-            self.monitor = Monitor(self.context, record, images=config.record_images)
+            self.monitor = Monitor(self.context, record, images=config.record_images, wall_clock=config.real_time)
             self._monitor_open = True
             if config.processes:
                 env = dict(os.environ, ROS_DOMAIN_ID=str(self.context.get_domain_id()))
@@ -405,10 +419,12 @@ class RunningGraph:
         self.spinner.stop()
         first_bad, sent = (self.injector.t_first, self.injector.sent) if self.injector else (None, None)
         task_stopped, sheet_failure = self.monitor.task_stopped, self.monitor.sheet_failure
+        origin = self.monitor.origin or 0.0
         self.monitor.close()
         self._monitor_open = False
         self._destroy_nodes()
-        return Stopped(t_stop, statuses, task_stopped, sheet_failure, cpu, wall, self.memory, first_bad, sent)
+        return Stopped(t_stop, statuses, task_stopped, sheet_failure, cpu, wall, self.memory, first_bad, sent,
+                       origin)
 
     def _destroy_nodes(self) -> None:
         """The in-process nodes (the fake BOW closes its render process) and the injector, once."""

@@ -60,9 +60,11 @@ class RunTrace:
         return {k: getattr(self, k).array(w) for k, w in self.WIDTHS.items()}
 
 
-def trace_from_recording(path, keyframe_times=()) -> tuple[RunTrace, dict, tuple | None]:
+def trace_from_recording(path, keyframe_times=(), origin: float = 0.0) -> tuple[RunTrace, dict, tuple | None]:
     """(the series, key frames {t: {"image": (t, rgb), "points": (t, fields)}}, the person's first pose) from a
-    run's MCAP recording. Arrival times are the recording's log times (the recorder's sim clock)."""
+    run's MCAP recording. Arrival times are the recording's log times (the recorder's clock). Every time is
+    taken relative to ``origin`` [s]: the stamp of sim time 0 (0 on the sim clock; the fake BOW's
+    ``clock_origin`` on the wall clock)."""
 
     classes = {t.name: ros_io.msg_class(t) for t in bow.TOPICS}
     wanted = {bow.CLOTH_STRAIN.name, bow.GT_HANDS.name, bow.GT_PERSON_POSE.name, bow.HUMAN_HANDS.name,
@@ -72,10 +74,10 @@ def trace_from_recording(path, keyframe_times=()) -> tuple[RunTrace, dict, tuple
     keyframes = {t: {} for t in keyframe_times}
     first_person, index, desired_pose, desired_w, skipped = None, None, {}, {}, 0
     def stamp(m):
-        return ros_io.time_from_msg(m.header.stamp)
+        return ros_io.time_from_msg(m.header.stamp) - origin
     with open(path, "rb") as f:
         for _, channel, message in make_reader(f).iter_messages(topics=sorted(wanted), log_time_order=True):
-            topic, arrival = channel.topic, message.log_time * 1e-9
+            topic, arrival = channel.topic, message.log_time * 1e-9 - origin
             if topic in (bow.COLOR_IMAGE.name, bow.CLOTH_POINTS.name):
                 slots = [s for tk, s in keyframes.items() if arrival >= tk and topic not in s]
                 if not slots:

@@ -11,7 +11,6 @@ import shutil
 from pathlib import Path
 
 from bow_cloth_bringup.cotransport import KEYFRAMES, PATH_NAMES, RunConfig, run
-from bow_cloth_bringup.pacing import PACED_RTF
 from bow_cloth_control.resources import pose_table_path
 from bow_cloth_planner.table import PoseTable
 
@@ -35,10 +34,10 @@ PAPER = {  # what section IV-B reports, for the table
 
 def run_all(results: str | Path) -> None:
     results = Path(results)
-    for p in PATH_NAMES:  # paced as the main job is (pacing.PACED_RTF)
-        run(RunConfig(path=p, out=str(results / p), real_time_factor=PACED_RTF))
+    for p in PATH_NAMES:  # as the main job runs: as fast as the graph allows, the sim waiting for the controllers
+        run(RunConfig(path=p, out=str(results / p)))
     for name, kw in COMPARISONS.items():
-        run(RunConfig(out=str(results / name), real_time_factor=PACED_RTF, **kw))
+        run(RunConfig(out=str(results / name), **kw))
 
 
 def _paper_grip_optimum() -> float | None:

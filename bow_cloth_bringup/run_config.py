@@ -17,7 +17,10 @@ KEYFRAMES = {"backwards_turn": (5.0, 12.0, 18.0), "forward_park": (6.0, 19.0, 34
 class RunConfig:
     path: str = "backwards_turn"
     out: str = "results/backwards_turn"
-    real_time_factor: float = 1.0  # sim seconds per wall second (the fake BOW paces itself)
+    # sim seconds per wall second at most (the fake BOW paces itself); None: as fast as the graph allows. Either
+    # way the simulation waits for the controllers (lock-step), so a run's result does not depend on the machine
+    real_time_factor: float | None = None
+    real_time: bool = False  # the wall clock, as against the robot: no /clock, every node use_sim_time:=false
     perception: str = "camera"  # "camera": hand extraction; "ground_truth": the person's true hands
     feed_forward: bool = True
     processes: bool = False  # each node its own `ros2 run` process
@@ -41,8 +44,13 @@ class RunConfig:
     def __post_init__(self):
         if self.perception not in ("camera", "ground_truth"):
             raise ValueError(f"perception must be 'camera' or 'ground_truth', not {self.perception!r}")
-        if not (self.real_time_factor > 0 and math.isfinite(self.real_time_factor)):
+        if self.real_time_factor is not None and not (self.real_time_factor > 0
+                                                      and math.isfinite(self.real_time_factor)):
             raise ValueError(f"real_time_factor must be positive, not {self.real_time_factor}")
+        if self.real_time and self.real_time_factor is not None:
+            raise ValueError("real_time runs on the wall clock: a real_time_factor does not apply")
+        if self.real_time and self.fault:
+            raise ValueError("faults are injected and judged on the sim clock: not with real_time")
         if self.start_delay < 0 or self.tail < 0 or (self.duration is not None and self.duration <= 0):
             raise ValueError("start_delay and tail must be >= 0 and duration > 0")
         if self.fault:

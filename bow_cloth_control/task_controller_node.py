@@ -26,6 +26,7 @@ from rclpy.node import Node
 
 from bow_cloth_control import compiled, ros_io
 from bow_cloth_control import interface as bow
+from bow_cloth_control.control_clock import ClockWatch, TickDeadlines
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
@@ -98,7 +99,9 @@ class TaskControllerNode(Node):
             return self.create_publisher(ros_io.msg_class(t), t.relative, ros_io.qos(t))
         self.pub_left, self.pub_right = pub(bow.LEFT_GRIPPER_TWIST), pub(bow.RIGHT_GRIPPER_TWIST)
         self.pub_diag = pub(bow.DIAGNOSTICS)
+        self.deadlines = TickDeadlines(1.0 / p.control_rate)
         self.create_timer(1.0 / p.control_rate, self._tick)
+        self.clock_watch = ClockWatch(self)
         self.create_timer(p.diagnostics_period, self._publish_diagnostics)
         note = compiled.compile_note(self.kin.kernel_load_s)
         if note:
@@ -154,6 +157,7 @@ class TaskControllerNode(Node):
     def _tick(self) -> None:
         t0 = time.perf_counter()
         now = self._now()
+        self.deadlines.tick(now)
         stamp = ros_io.time_msg(now)
         self.counts["ticks"] += 1
         state, why = self.state.latest(now)
@@ -234,7 +238,7 @@ class TaskControllerNode(Node):
         message = self.mode + (f": {self.reason}" if self.reason else "")
         values = dict(self.counts, mode=self.mode, tick_us=f"{self._tick_time * 1e6:.0f}",
                       last_rejection=self.last_rejection, robot_model=self.model.source,
-                      robot_description_rejected=self.model.rejected)
+                      robot_description_rejected=self.model.rejected, **self.deadlines.values())
         if self.last is not None:
             values.update(position_error_m=f"{self.last.position_error:.4f}",
                           orientation_error_deg=f"{math.degrees(self.last.orientation_error):.3f}",

@@ -2,7 +2,7 @@
 
 Subscribes to ``/task_controller/{left,right}_gripper_twist`` (paired by stamp), ``/joint_states``,
 ``/odom`` and ``/human/hands`` (the arms keep clear of the camera's sight lines to them,
-``sight_clearance``); at ``control_rate`` (sim time) solves the QP and publishes
+``sight_clearance``); on each pair of twists (or, when they stop, at ``control_rate``) solves the QP and publishes
 ``/arm_velocity_controller/commands`` (14 values, ARM_JOINTS order), ``/cmd_vel`` (TwistStamped, or Twist
 with ``cmd_vel_stamped:=false``), within the URDF's velocity limits, and, while it tracks, the head pan
 towards the hands on ``/head_position_controller/commands`` (``head_tracking``). Stale or rejected input,
@@ -26,6 +26,7 @@ from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_control import compiled, ros_io
 from bow_cloth_control import interface as bow
+from bow_cloth_control.control_clock import ClockWatch, TickDeadlines
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
@@ -35,7 +36,11 @@ from bow_cloth_control.task_controller import TaskCommand
 from bow_cloth_control.wholebody_qp import QpError, QpLimits, QpWeights
 
 SCHEMA = (
-    Param("control_rate", 100.0, "rate of the control loop (sim time)", "Hz", 1.0, 1000.0),
+    Param("control_rate", 100.0, "rate of the control loop: of the task controller's twists, and of the timer "
+          "that commands when they stop coming", "Hz", 1.0, 1000.0),
+    Param("compute_on_twists", True, "solve when the task controller's twists arrive (the chain from the state to "
+          "the command takes one tick); the timer then solves only when the latest twists are two periods old. "
+          "false: solve on the timer alone"),
     Param("input_timeout", 0.1, "inputs older than this (sim time) make the command zero", "s", 0.001, 10.0),
     URDF_PARAM,
     Param("cmd_vel_stamped", True, "publish /cmd_vel as TwistStamped (diff_drive_controller); false: Twist"),
@@ -102,7 +107,9 @@ class WholeBodyQpNode(Node):
                                               ros_io.qos(bow.CMD_VEL))
         self.pub_diag = self.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.relative,
                                               ros_io.qos(bow.DIAGNOSTICS))
-        self.create_timer(1.0 / p.control_rate, self._tick)
+        self.deadlines = TickDeadlines(1.0 / p.control_rate)
+        self.create_timer(1.0 / p.control_rate, self._on_timer)
+        self.clock_watch = ClockWatch(self)
         self.create_timer(p.diagnostics_period, self._publish_diagnostics)
         note = compiled.compile_note(self.controller.kin.kernel_load_s)
         if note:
@@ -138,6 +145,15 @@ class WholeBodyQpNode(Node):
             return self._reject(str(err), wrong_frame=isinstance(err, ros_io.WrongFrame))
         self.command = TaskCommand(v_l, v_r, w_l, w_r, np.zeros(7), math.nan, math.nan, math.nan)
         self.t_command = ros_io.time_from_msg(l.header.stamp)
+        if self.params.compute_on_twists:
+            self._tick(on_twists=True)
+
+    def _on_timer(self) -> None:
+        """Solve on the timer when no twists are coming: their tick's stamp two periods old (a sim clock ticks
+        up to 1.7 periods apart at 120 Hz, so a live task controller's next pair is not pre-empted)."""
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if not self.params.compute_on_twists or now - self.t_command >= 2.0 / self.params.control_rate:
+            self._tick()
 
     def _on_hands(self, msg) -> None:
         if len(msg.poses) != 2:
@@ -168,9 +184,11 @@ class WholeBodyQpNode(Node):
             pan = self.controller.head_pan_towards(base, hands.mean(axis=0))
             self.pub_head.publish(Float64MultiArray(data=[pan]))
 
-    def _tick(self) -> None:
+    def _tick(self, on_twists: bool = False) -> None:
         t0 = time.perf_counter()
         now = self.get_clock().now().nanoseconds * 1e-9
+        if on_twists or not self.params.compute_on_twists:  # the 100 Hz chain; the timer's solves are fallbacks
+            self.deadlines.tick(now)
         self.counts["ticks"] += 1
         state, why = self.state.latest(now)
         if state is None:
@@ -229,7 +247,7 @@ class WholeBodyQpNode(Node):
         values = dict(self.counts, mode=self.mode, qp_status=self.qp_status, qp_solve_us=f"{self.solve_us:.0f}",
                       tick_us=f"{self.tick_us:.0f}", joint_limit_margin_min_rad=f"{self.margin:.4f}",
                       last_rejection=self.last_rejection, robot_model=self.model.source,
-                      robot_description_rejected=self.model.rejected)
+                      robot_description_rejected=self.model.rejected, **self.deadlines.values())
         self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: whole-body QP", "bow", level, message,
                                                 values, self.get_clock().now().to_msg()))
 

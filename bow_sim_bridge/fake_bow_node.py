@@ -1,7 +1,9 @@
 """The fake Baxter-On-Wheels node: a pybullet BOW that speaks the real robot's topics.
 
 Steps :class:`~bow_sim_bridge.world.BowWorld` at ``physics_rate`` on its own thread, paced by
-``real_time_factor`` against the wall clock, and owns ``/clock``. Publishes ``/joint_states``, ``/odom``,
+``real_time_factor`` against the wall clock (or, with ``lock_step``, waiting for the controllers' commands),
+and owns ``/clock`` (published with the joint states); with ``clock`` wall it stamps in wall-clock time, publishes
+no ``/clock`` and runs at real time, as against the physical robot. Publishes ``/joint_states``, ``/odom``,
 the head camera's RGB, depth and ``CameraInfo``, ``/robot_description`` and ``/diagnostics``; obeys
 ``/arm_velocity_controller/commands`` (or the named ``/joint_velocity_command``) and ``/cmd_vel``.
 A command older than its timeout (sim time) is replaced by zero; rejected commands never move the robot.
@@ -53,13 +55,24 @@ NEUTRAL_ARMS = [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0] * 2  # baxter_interface m
 CARRY_LEFT = [0.1943, -0.2151, -1.9629, 2.418, 2.3502, 1.5346, -1.4635]
 CARRY_ARMS = CARRY_LEFT + [-v if i % 2 == 0 else v for i, v in enumerate(CARRY_LEFT)]  # y-mirror
 
+FIRST_WAIT = 10  # the lock-step waits this many times lock_step_wait_wall for the controllers' first command
 _SHEET = SheetSettings()  # the authors' sheet: the defaults of the cloth_* parameters
 
 SCHEMA = (
     Param("urdf_path", "", "URDF of the robot; empty: the shipped config/bow.urdf"),
     Param("physics_rate", 240.0, "physics steps per second of sim time", "Hz", 30.0, 2000.0),
-    Param("real_time_factor", 1.0, "sim seconds per wall second; 0 runs as fast as possible", "", 0.0, 1000.0,
-          dynamic=True),
+    Param("real_time_factor", 1.0, "sim seconds per wall second; 0 runs as fast as possible (clock sim only)", "",
+          0.0, 1000.0, dynamic=True),
+    Param("clock", "sim", "sim: stamps in sim time, published on /clock (controllers use_sim_time:=true); wall: "
+          "stamps in wall-clock time, no /clock, paced at real time, as the physical robot's drivers",
+          choices=("sim", "wall")),
+    Param("lock_step", False, "the simulation waits for the controllers: at each /clock tick that passes a "
+          "multiple of lock_step_period it holds until an arm command arrives, so the control loop sees every "
+          "tick's state at any machine load (clock sim only)"),
+    Param("lock_step_period", 0.01, "the period of the arm commands the lock-step waits for (the whole-body QP's "
+          "control_rate; sim-time timers tick on multiples of their period)", "s", 0.001, 1.0),
+    Param("lock_step_wait_wall", 1.0, "wall time the simulation waits for an arm command before it runs on "
+          "without them until the next one arrives (ten times as long for the first)", "s", 0.01, 60.0),
     Param("state_rate", 120.0, "rate of /joint_states and /odom; every rate is rounded to a whole number "
           "of physics steps", "Hz", 1.0, 1000.0),
     Param("camera_rate", 15.0, "rate of the head camera images; 0 switches the camera off", "Hz", 0.0, 60.0),
@@ -178,6 +191,18 @@ class FakeBow(Node):
             raise ParameterError(f"parameter 'depth_min' = {p.depth_min} must be below depth_max = {p.depth_max}")
         guard_updates(self, SCHEMA, self._on_param_change)
         self._rtf = p.real_time_factor
+        self._wall_clock = p.clock == "wall"
+        if self._wall_clock:
+            self._rtf = 1.0  # the robot's own time
+        # stamp = sim time + origin: 0 on the sim clock; on the wall clock the epoch of sim time 0, moved on by
+        # any time the simulation could not keep up with (stamps stay the wall clock's)
+        self._origin = time.time() if self._wall_clock else 0.0
+        self._origin0 = self._origin  # the stamp of sim time 0, said on /diagnostics as clock_origin
+        self._lock_step = p.lock_step and not self._wall_clock
+        self._arm_arrived = threading.Event()
+        self._lock_released = False  # lock-step waited lock_step_wait_wall in vain: runs on until a command
+        self._synced_tick = 0  # the last multiple of lock_step_period the lock-step waited at (timers first fire at 1)
+        self._commanded = False  # an arm command has arrived (the first may take the controllers' start-up)
         self.urdf_file = p.urdf_path or str(urdf_path())
         physics_every = p.physics_rate / p.cloth_rate
         if abs(physics_every - round(physics_every)) > 1e-9:
@@ -218,7 +243,8 @@ class FakeBow(Node):
         self._base = _Command(np.zeros(2))
         self.counts = {"arm_accepted": 0, "arm_rejected": 0, "base_accepted": 0, "base_rejected": 0,
                        "arm_timeouts": 0, "base_timeouts": 0, "arm_watchdog_stops": 0, "base_watchdog_stops": 0,
-                       "overruns": 0, "head_accepted": 0, "head_rejected": 0}
+                       "overruns": 0, "head_accepted": 0, "head_rejected": 0, "lock_step_waits": 0,
+                       "lock_step_timeouts": 0}
         self._head_target = None  # held at head_pan until a head command
         self._was_fresh = {"arm": False, "base": False}
         self._step_time = 0.0  # wall time of the last physics step [s], EMA
@@ -291,13 +317,16 @@ class FakeBow(Node):
         now = self.sim_time
         timeout = self.params.arm_command_timeout if what == "arm" else self.params.base_command_timeout
         if stamp is not None and (stamp.sec or stamp.nanosec):
-            age = now - ros_io.time_from_msg(stamp)
+            age = now + self._origin - ros_io.time_from_msg(stamp)
             if age > timeout:
                 self._reject(what, f"stamp is {age:.3f} s old (timeout {timeout} s)")
                 return
         with self._lock:
             cmd.set(value, now)
             self.counts[f"{what}_accepted"] += 1
+            if what == "arm":
+                self._lock_released, self._commanded = False, True
+                self._arm_arrived.set()
 
     def _on_arm_command(self, msg: Float64MultiArray) -> None:
         try:
@@ -334,8 +363,12 @@ class FakeBow(Node):
         self._accept("base", self._base, np.array([v, omega]), stamp)
 
     def _on_param_change(self, name: str, value) -> None:
-        if name == "real_time_factor":
+        if name == "real_time_factor" and not self._wall_clock:
             self._rtf = value
+
+    def stamp(self, t: float):
+        """The ``builtin_interfaces/Time`` of sim time ``t`` [s] on this node's clock (sim or wall)."""
+        return ros_io.time_msg(t + self._origin)
 
     # --- the physics thread -----------------------------------------------------------------------
     def start(self) -> None:
@@ -378,16 +411,24 @@ class FakeBow(Node):
         markers_every = self._every(p.markers_rate) if self.scene else 0
         step = 0
         wall0, sim0, rtf0 = time.monotonic(), self.world.time, self._rtf
+        if self._wall_clock:  # the clock starts now, not when the node was built (wait_for_nodes)
+            self._origin = self._origin0 = time.time() - self.world.time
         try:
             self._publish_state()
+            self._publish_diagnostics()  # the clock's origin, for whoever records the run
             while not self._stop.is_set() and rclpy.ok(context=self.context):
                 t0 = time.perf_counter()
                 self._step_once()
                 step += 1
                 self._step_time = 0.99 * self._step_time + 0.01 * (time.perf_counter() - t0)
-                self.pub_clock.publish(Clock(clock=ros_io.time_msg(self.world.time)))
                 if step % state_every == 0:
+                    # /clock with the state: every sim-time node takes a callback per /clock message, and no
+                    # message is stamped between two states (all rates are multiples of the state's here)
+                    if not self._wall_clock:
+                        self.pub_clock.publish(Clock(clock=ros_io.time_msg(self.world.time)))
                     self._publish_state()
+                    if self._lock_step:
+                        self._await_controllers()
                 if self.renderer is not None:
                     self._collect_frame(wait=False)
                 if camera_every and step % camera_every == 0:
@@ -408,11 +449,48 @@ class FakeBow(Node):
                         with self._lock:
                             self.counts["overruns"] += 1
                         wall0, sim0 = time.monotonic(), self.world.time
+                        if self._wall_clock:
+                            self._origin += lag
         except Exception as err:  # a crash of the physics thread must be seen, not silently stop the clock
             if self._stop.is_set() or not rclpy.ok(context=self.context):
                 return  # shutting down: publishers may already be gone
             self.get_logger().fatal(f"physics thread stopped: {err!r}")
             raise
+
+    def _await_controllers(self) -> None:
+        """Lock-step, after a /clock tick that passed a multiple of lock_step_period (the controllers' timers, made
+        before the clock started, fire there): wait until an arm command arrives at this sim time, for at most
+        lock_step_wait_wall of wall time (a dead controller must not stop the world)."""
+        p = self.params
+        tick = self._clock_ns() // int(round(p.lock_step_period * 1e9))
+        if tick <= self._synced_tick:
+            return
+        now, deadline = self.world.time, None
+        while True:
+            with self._lock:
+                received, released, commanded = self._arm.received, self._lock_released, self._commanded
+                self._arm_arrived.clear()
+            if released or received >= now:
+                self._synced_tick = tick
+                return
+            if deadline is None:  # the first command may take the controllers' start-up: wait longer for it
+                wait = p.lock_step_wait_wall * (1 if commanded else FIRST_WAIT)
+                deadline = time.monotonic() + wait
+                with self._lock:
+                    self.counts["lock_step_waits"] += 1
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or self._stop.is_set():
+                with self._lock:
+                    self._lock_released = True
+                    self.counts["lock_step_timeouts"] += 1
+                self.get_logger().warning(f"lock-step: no arm command for {wait:g} s of wall time: running on "
+                                          "without the controllers", throttle_duration_sec=5.0)
+                self._synced_tick = tick
+                return
+            self._arm_arrived.wait(min(remaining, 0.1))
+
+    def _clock_ns(self) -> int:
+        return int(round(self.world.time * 1e9))
 
     def _step_once(self) -> None:
         now = self.world.time
@@ -449,7 +527,7 @@ class FakeBow(Node):
 
     def _publish_state(self) -> None:
         w = self.world
-        stamp = ros_io.time_msg(w.time)
+        stamp = self.stamp(w.time)
         joints = ros_io.joint_state_msg(bow.JOINT_STATE_NAMES, np.append(w.q, w.head_pan), np.append(w.qd, w.head_qd),
                                         stamp)
         odom = Odometry()
@@ -494,7 +572,7 @@ class FakeBow(Node):
     def _publish_frame(self, t: float, rgb: np.ndarray, depth: np.ndarray) -> None:
         if self._fault() and self._fault_rng.random() < self.params.fault_camera_drop:
             return  # a dropped frame
-        stamp = ros_io.time_msg(t)
+        stamp = self.stamp(t)
         c = self.camera
         info = ros_io.camera_info_msg(c.K, c.width, c.height, stamp, bow.FRAME_CAMERA_OPTICAL)
         for pub, topic, msg in ((self.pub_color, bow.COLOR_IMAGE, lambda: ros_io.image_msg(rgb, "rgb8", stamp,
@@ -507,7 +585,7 @@ class FakeBow(Node):
                 pub.publish(msg())
 
     def _publish_cloth(self, points: bool, markers: bool) -> None:
-        sc, stamp = self.scene, ros_io.time_msg(self.world.time)
+        sc, stamp = self.scene, self.stamp(self.world.time)
         person = PoseStamped(pose=ros_io.pose_msg([sc.person.x, sc.person.y, 0.0],
                                                   ros_io.yaw_quat_xyzw(sc.person.theta)))
         person.header.stamp, person.header.frame_id = stamp, bow.FRAME_ODOM
@@ -543,9 +621,10 @@ class FakeBow(Node):
                 level, message = DiagnosticStatus.ERROR, f"not publishing the sheet: {failure}"
             counts["person_phase"] = self.scene.phase
         values = dict(counts, sim_time_s=f"{self.world.time:.3f}", step_ms=f"{self._step_time * 1e3:.3f}",
-                      render_ms=f"{self._render_time * 1e3:.2f}", real_time_factor=f"{self._rtf:g}")
+                      render_ms=f"{self._render_time * 1e3:.2f}", real_time_factor=f"{self._rtf:g}",
+                      clock=self.params.clock, clock_origin=f"{self._origin0:.9f}")
         self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: fake BOW", "bow_sim_bridge", level, message,
-                                                values, ros_io.time_msg(self.world.time)))
+                                                values, self.stamp(self.world.time)))
 
 
 def main(args=None) -> int:

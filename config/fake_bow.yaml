@@ -6,6 +6,10 @@ fake_bow:
     urdf_path: ""                  # empty: the shipped config/bow.urdf
     physics_rate: 240.0            # [Hz] robot steps per sim second
     real_time_factor: 1.0          # sim s per wall s; 0 = as fast as possible (changeable at run time)
+    clock: sim                     # sim: stamps in sim time on /clock | wall: wall-clock stamps, no /clock
+    lock_step: false               # wait for an arm command at each multiple of lock_step_period (sim clock)
+    lock_step_period: 0.01         # [s] the whole-body QP's period
+    lock_step_wait_wall: 1.0       # [s] wall time to wait for a command before running on without one
     state_rate: 120.0              # [Hz] /joint_states and /odom
     camera_rate: 15.0              # [Hz] head RGB-D images; 0 = camera off
     camera_width: 320              # [px]

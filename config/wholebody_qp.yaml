@@ -3,7 +3,8 @@ wholebody_qp:
   ros__parameters:
     urdf_path: ''                   # robot model; '' = /robot_description (the shipped bow.urdf until then)
     use_sim_time: true              # against the fake BOW; false on the real robot
-    control_rate: 100.0             # [Hz] sim time
+    control_rate: 100.0             # [Hz] of the twists; the timer commands when they stop coming
+    compute_on_twists: true         # solve when the twists arrive; the timer only when they are 2 periods old
     input_timeout: 0.1              # [s] older twists / joint_states / odom -> zero command
     cmd_vel_stamped: true           # TwistStamped (diff_drive_controller); false: Twist (wheelchair driver)
     weight_internal: 1.0            # lambda_1, null-space motion steered to the start posture

@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from xml.etree import ElementTree
 
 import domain_coordinator
@@ -17,13 +18,14 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_bringup.cotransport import RunConfig, run
 from bow_cloth_bringup.metrics import trace_from_recording
-from bow_cloth_bringup.pacing import PACED_RTF
 from bow_cloth_bringup.recording import RecordingError, check_recording
 from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
 from bow_cloth_control.resources import config_dir, urdf_path
 from bow_cloth_planner.table import PoseTable
 from bow_sim_bridge.cloth import ClothSpec
@@ -35,8 +37,8 @@ pytestmark = pytest.mark.slow
 # (one camera run, seen once, ended 3.4 cm from its ground-truth twin, against the usual 1-3 mm)
 # V/V* while the person walks: measured 1.06 mean, 1.09-1.12 max with either perception
 STRAIN_MEAN, STRAIN_MAX = 1.2, 1.3
-SHORT = dict(path="backwards_turn", start_delay=2.0, duration=3.0, tail=0.5, quiet=True, keyframes=(1.0,),
-             real_time_factor=PACED_RTF)
+# as the main job runs: as fast as the graph allows, the simulation waiting for the controllers (lock-step)
+SHORT = dict(path="backwards_turn", start_delay=2.0, duration=3.0, tail=0.5, quiet=True, keyframes=(1.0,))
 
 
 def _run(tmp_path_factory, name, **kw):
@@ -165,14 +167,34 @@ def test_ground_truth_perception_gives_the_same_control_metrics(camera_run, grou
 def test_results_do_not_depend_on_the_real_time_factor(ground_truth_run, tmp_path_factory):
     slow, out = _run(tmp_path_factory, "slow", perception="ground_truth", real_time_factor=0.1)
     fast = ground_truth_run[0]
-    # paced as asked (no pace is demanded of the machine: it may run slower than either)
-    assert slow["real_time_factor_requested"] == 0.1 and fast["real_time_factor_requested"] == PACED_RTF
+    # paced as asked, or as fast as it goes; lock-stepped either way (no pace is demanded of the machine)
+    assert slow["real_time_factor_requested"] == 0.1 and fast["real_time_factor_requested"] is None
+    assert slow["lock_step"] and fast["lock_step"] and slow["clock"] == fast["clock"] == "sim"
     assert slow["real_time_factor"] < 0.12
     assert np.linalg.norm(_final_base(out)[:2] - _final_base(ground_truth_run[1])[:2]) < 0.02
     assert _walk(slow)["strain"]["ratio_to_optimum_mean"] == pytest.approx(
         _walk(fast)["strain"]["ratio_to_optimum_mean"], abs=0.05)
     assert slow["tracking_error"]["position_m"]["mean"] == pytest.approx(
         fast["tracking_error"]["position_m"]["mean"], abs=0.01)
+
+
+def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
+    """As against the robot: no /clock in the recording, every stamp the wall clock's, the run's figures on the
+    time since the fake BOW's clock origin, and the control loops' deadlines counted."""
+    wall0 = time.time()
+    rt, out = _run(tmp_path_factory, "real_time", perception="ground_truth", real_time=True)
+    assert rt["completed"] and rt["stopped_safely"], rt["reason"]
+    assert rt["clock"] == "wall" and not rt["lock_step"]
+    assert isinstance(rt["control_deadline_misses"], int) and rt["control_worst_lateness_ms"] >= 0.0
+    assert rt["recording"]["topics"].get("/clock", 0) == 0
+    assert rt["sim_time_s"] == pytest.approx(2.0 + 3.0 + 0.5, abs=1.0)
+    origin = float(rt["node_status"]["fake_bow: fake BOW"]["values"]["clock_origin"])
+    assert wall0 < origin < time.time()
+    with open(out / "recording.mcap", "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=[bow.JOINT_STATES.name]):
+            stamp = ros_io.time_from_msg(deserialize_message(message.data, JointState).header.stamp)
+            assert abs(stamp - message.log_time * 1e-9) < 0.2  # stamped and logged on the same wall clock
+            assert stamp >= origin - 1e-6
 
 
 def test_separate_processes_give_the_same_run(ground_truth_run, tmp_path_factory):

@@ -12,7 +12,6 @@ from urdf_parser_py.urdf import URDF
 
 from bow_cloth_bringup.cotransport import TORN_STRETCH
 from bow_cloth_bringup.graph import TF_RATE
-from bow_cloth_bringup.pacing import PACED_RTF
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
@@ -89,7 +88,6 @@ def _claims() -> list[tuple[str, str, float]]:
         ("planner.md", "0.550 m (", len(W_GRID)), ("planner.md", "−28°, …, 30° (", len(ALPHA_GRID_DEG)),
         ("planner.md", "(31) = ", len(W_GRID) * len(ALPHA_GRID_DEG)),
         ("interfaces.md", "the moving joints from `/joint_states`, at ", TF_RATE),
-        ("performance.md", "asks for a real-time factor of ", PACED_RTF),
         ("performance.md", "The recorder now subscribes ", ros_io.RECORDER_DEPTH),
         *_perception_claims(), *_urdf_claims(), *_qos_claims(), *_planner_claims(), *_path_claims(),
         ("sheet_and_person.md", "two links apart. ", len(_authors_links().nodes) - int(_authors_links().bending.sum())),

@@ -1,0 +1,83 @@
+"""The control loop's clock: a periodic tick's deadline misses, and a sim-time node that gets no ``/clock``.
+
+Against the physical robot every node runs on the wall clock (``use_sim_time:=false``) and the 100 Hz loop
+must keep its deadlines; against the fake BOW on its sim clock the same counts are in sim time.
+"""
+from __future__ import annotations
+
+import math
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+DEADLINE = 0.010  # [s] a tick more than this past its due time misses its deadline
+NO_CLOCK_AFTER = 2.0  # [s] of wall time without /clock before a sim-time node says so
+
+
+class TickDeadlines:
+    """Deadline misses of a tick due every ``period`` [s] on a grid anchored at the first tick.
+
+    A tick's lateness is its time past its grid point; a grid point with no tick at all (the timer skipped it,
+    as rcl timers do when they fall a period behind) is a miss too, late by at least a period.
+    """
+
+    def __init__(self, period: float, deadline: float = DEADLINE):
+        self.period, self.deadline = period, deadline
+        self.t0: float | None = None
+        self.n = 0  # grid index of the last tick
+        self.misses = 0
+        self.worst = 0.0  # [s] largest lateness seen
+
+    def tick(self, now: float) -> float:
+        """Count the tick at time ``now`` [s]; returns its lateness [s]."""
+        if self.t0 is None or now < self.t0 + self.n * self.period:  # the first tick, or time went back
+            self.t0, self.n = now, 0
+            return 0.0
+        expected = self.t0 + (self.n + 1) * self.period
+        if now < expected:  # the anchor was a late tick: the grid is earlier (the anchor only moves back)
+            self.t0 -= expected - now
+            self.n += 1
+            return 0.0
+        n = int(math.floor((now - self.t0) / self.period + 1e-9))
+        late = now - (self.t0 + n * self.period)
+        if n > self.n + 1:  # grid points without a tick: each a miss, the first the latest
+            self.misses += n - self.n - 1
+            self.worst = max(self.worst, now - expected)
+        self.n = n
+        self.worst = max(self.worst, late)
+        if late > self.deadline:
+            self.misses += 1
+        return late
+
+    def values(self) -> dict:
+        """The counts for a ``/diagnostics`` status."""
+        return {"deadline_misses": self.misses, "worst_lateness_ms": f"{self.worst * 1e3:.2f}"}
+
+
+class ClockWatch:
+    """With ``use_sim_time`` true, says (ERROR, then every 10 s) when no ``/clock`` has arrived ``limit`` [s] of
+    wall time after start: the node's sim-time timers then never fire and it commands nothing, and it must not
+    wait silently. ``missing`` is true while it says so."""
+
+    def __init__(self, node: Node, limit: float = NO_CLOCK_AFTER):
+        self.node, self.limit, self._said = node, limit, False
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._start = self._steady.now()
+        self._timer = None
+        if node.get_parameter("use_sim_time").value:
+            self._timer = node.create_timer(0.25, self._check, clock=self._steady)
+
+    @property
+    def missing(self) -> bool:
+        return self._said and self.node.get_clock().now().nanoseconds == 0
+
+    def _check(self) -> None:
+        if self.node.get_clock().now().nanoseconds > 0:  # the clock runs: nothing more to watch
+            self.node.destroy_timer(self._timer)
+            return
+        waited = (self._steady.now() - self._start).nanoseconds * 1e-9
+        if waited >= self.limit:
+            self._said = True
+            self.node.get_logger().error(
+                f"use_sim_time is true but no /clock has arrived for {waited:.1f} s: commanding nothing (against "
+                "the robot or a wall-clock fake BOW, run with use_sim_time:=false)", throttle_duration_sec=10.0)
