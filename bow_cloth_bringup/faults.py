@@ -45,10 +45,9 @@ RECOVERY_ERROR = 0.08  # [m]
 # pipeline's ~0.2 s latency and any hold after the fault (the lookup's and the task controller's reject_hold,
 # 0.5 s): 2 s covers these (0.4-1.6 s seen); a killed node has NODE_RECOVERY_TIME
 RECOVERY_TIME = 2.0  # [s]
-# a killed node's restart adds its process start (Python, rclpy and numpy imports, the lookup's table, the
-# controllers' compiled kernels from numba's cache) before its first output: ~5 s of wall time here, 1.3 s of sim
-# time at the fault suite's real-time factor (0.25); with a 0.5 m gap to close after it (~0.8 s) a killed node's
-# task recovered in 0.8-2.1 s: 3 s leaves a third more for a loaded machine
+# a killed node's replacement starts (Python, rclpy and numpy imports, the lookup's table, the controllers' compiled
+# kernels: ~5 s of wall time here) while the simulation is held, then needs its first inputs and outputs; its task
+# recovered in 0.5-1.7 s after the fault: 3 s leaves room for a slower start of its inputs
 NODE_RECOVERY_TIME = 3.0  # [s]
 # a safe command is due this long after the input's own timeout: a control period (0.01 s) and margin for the
 # zero's way down the graph (task controller -> whole-body QP -> robot)

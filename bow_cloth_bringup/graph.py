@@ -24,6 +24,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, Si
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.signals import SignalHandlerOptions
 
 from bow_cloth_bringup.faults import FAULTS, FaultInjector
@@ -90,6 +91,8 @@ def _parameters(values: dict):
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
+RESTART_WAIT = 30.0  # [s] of wall time a restarted node may take to come up while the simulation is held
+RESTART_SETTLE = 1.0  # [s] of wall time for its subscriptions and publishers to match, once it is built
 TF_RATE = 30.0  # [Hz] of sim time: the recording's /tf (a 3-D view's robot), a quarter of the joint states' rate
 
 
@@ -212,6 +215,7 @@ class ProcessGraph:
     def __init__(self, names: list[str], config: RunConfig, env: dict, log_dir: Path):
         compiled.warm_up()  # compile the controllers' kernels here once, not in each node process at the same time
         self.procs: dict[str, subprocess.Popen] = {}
+        self._restart_offset = 0
         self.logs = {}
         self._env = env
         try:
@@ -234,7 +238,16 @@ class ProcessGraph:
 
     def restart(self, name: str) -> None:
         old = self.procs[name]
+        self.logs[name].flush()
+        self._restart_offset = self.logs[name].tell()
         self.procs[name] = subprocess.Popen(old.args, env=self._env, stdout=self.logs[name], stderr=subprocess.STDOUT)
+
+    def has_started(self, name: str) -> bool:
+        """Whether ``name``'s restarted process has logged its first line (its nodes log once built; the graph
+        still lists a killed node's publishers until its lease runs out, so it cannot tell)."""
+        with open(self.logs[name].name, "rb") as f:
+            f.seek(self._restart_offset)
+            return f"[{name}]".encode() in f.read()
 
     def dead(self, names=None) -> list[str]:
         return [f"{n} (exit {p.returncode})" for n, p in self.procs.items()
@@ -278,19 +291,43 @@ def _rss_mb(pid: int) -> float | None:
 
 
 def cpu_share(cpu0: float, wall: float, graph: ProcessGraph | None) -> dict:
-    """CPU seconds per wall second: this process (all in-process nodes, or the monitor) and each child."""
+    """CPU seconds per wall second: this process (all in-process nodes, or the monitor), each node process, and
+    the processes those started (the fake BOW's render child) as ``<parent>_children``."""
     t = os.times()
     share = {"this_process": round((t.user + t.system - cpu0) / wall, 3)}
-    if graph is not None:
-        for name, p in graph.procs.items():
-            try:
-                with open(f"/proc/{p.pid}/stat") as f:
-                    fields = f.read().rsplit(")", 1)[1].split()
-                ticks = os.sysconf("SC_CLK_TCK")
-                share[name] = round((int(fields[11]) + int(fields[12])) / ticks / wall, 3)
-            except (OSError, IndexError):
-                share[name] = None
-    return share
+    procs = {name: p.pid for name, p in graph.procs.items()} if graph is not None else {}
+    if not procs:
+        share["this_process_children"] = _round(_cpu_of(_children(os.getpid())), wall)
+    for name, pid in procs.items():
+        share[name] = _round(_cpu_of([pid]), wall)
+        share[f"{name}_children"] = _round(_cpu_of(_children(pid)), wall)
+    return {k: v for k, v in share.items() if v is not None and not (k.endswith("_children") and v == 0.0)}
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(c) for c in f.read().split()]
+    except OSError:
+        return []
+
+
+def _cpu_of(pids: list[int]) -> float | None:
+    """CPU seconds (user + system) the processes ``pids`` have used, None if none could be read."""
+    total, seen = 0.0, False
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+            seen = True
+        except (OSError, IndexError):
+            pass
+    return total if seen else None
+
+
+def _round(cpu: float | None, wall: float) -> float | None:
+    return None if cpu is None else round(cpu / wall, 3)
 
 
 def build_nodes(context, names: list[str], config: RunConfig) -> dict:
@@ -333,6 +370,7 @@ class RunningGraph:
         self.injector: FaultInjector | None = None
         self.spinner: Spinner | None = None
         self.killed: tuple[str, str] | None = None  # node faults: (node, "killed" or "restarted")
+        self._fake_bow_params: AsyncParameterClient | None = None
         self.memory: dict[str, list] = {}
         self._next_sample = time.monotonic()
         self._monitor_open = False
@@ -364,14 +402,36 @@ class RunningGraph:
         return self.monitor.sim_time
 
     def node_fault(self, node: str, start: float, end: float) -> None:
-        """Kill ``node``'s process at sim time ``start``, start it again at ``end``."""
+        """Kill ``node``'s process at sim time ``start``, start it again at ``end``; the simulation is held while
+        the new process starts (seconds of wall time: imports, the compiled kernels), so that the node is away
+        for ``end - start`` of sim time, whatever the machine."""
         t = self.sim_time
         if self.killed is None and t >= start:
             self.processes.kill(node)
             self.killed = (node, "killed")
         elif self.killed == (node, "killed") and t >= end:
+            self._set_fake_bow(paused=True)
             self.processes.restart(node)
             self.killed = (node, "restarted")
+            deadline = time.monotonic() + RESTART_WAIT
+            while not self.processes.has_started(node) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            time.sleep(RESTART_SETTLE)  # it is built: let its subscriptions and publishers match
+            self._set_fake_bow(paused=False)
+
+    def _set_fake_bow(self, **values) -> None:
+        """Set the fake BOW's parameters through its parameter service (the run's executor spins the monitor)."""
+        if self._fake_bow_params is None:  # one client for the run (the monitor node owns and ends it)
+            self._fake_bow_params = AsyncParameterClient(self.monitor.node, "fake_bow")
+        client = self._fake_bow_params
+        if not client.wait_for_services(timeout_sec=5.0):
+            raise RuntimeError("the fake BOW's parameter services are not there")
+        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+        deadline = time.monotonic() + 5.0
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if not future.done() or not all(r.successful for r in future.result().results):
+            raise RuntimeError(f"the fake BOW did not take {values}")
 
     def sample_memory(self) -> None:
         """Every ``memory_period`` s of wall time: each process's resident memory."""

@@ -141,10 +141,11 @@ class WholeBodyQpNode(Node):
                 ros_io.require_frame(msg, bow.FRAME_ODOM, f"{side} gripper twist")
             (v_l, w_l), (v_r, w_r) = twist_arrays(l), twist_arrays(r)
         except ros_io.RejectedInput as err:
-            self.command = None
-            return self._reject(str(err), wrong_frame=isinstance(err, ros_io.WrongFrame))
-        self.command = TaskCommand(v_l, v_r, w_l, w_r, np.zeros(7), math.nan, math.nan, math.nan)
-        self.t_command = ros_io.time_from_msg(l.header.stamp)
+            self.command = None  # never act on older twists once a bad pair came: zero in this same period
+            self._reject(str(err), wrong_frame=isinstance(err, ros_io.WrongFrame))
+        else:
+            self.command = TaskCommand(v_l, v_r, w_l, w_r, np.zeros(7), math.nan, math.nan, math.nan)
+            self.t_command = ros_io.time_from_msg(l.header.stamp)
         if self.params.compute_on_twists:
             self._tick(on_twists=True)
 

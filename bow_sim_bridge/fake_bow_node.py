@@ -63,6 +63,8 @@ SCHEMA = (
     Param("physics_rate", 240.0, "physics steps per second of sim time", "Hz", 30.0, 2000.0),
     Param("real_time_factor", 1.0, "sim seconds per wall second; 0 runs as fast as possible (clock sim only)", "",
           0.0, 1000.0, dynamic=True),
+    Param("paused", False, "hold the simulation: no steps, no /clock (a fault run holds it while a killed node's "
+          "replacement starts, so that the start-up's wall time is not sim time)", dynamic=True),
     Param("clock", "sim", "sim: stamps in sim time, published on /clock (controllers use_sim_time:=true); wall: "
           "stamps in wall-clock time, no /clock, paced at real time, as the physical robot's drivers",
           choices=("sim", "wall")),
@@ -191,6 +193,7 @@ class FakeBow(Node):
             raise ParameterError(f"parameter 'depth_min' = {p.depth_min} must be below depth_max = {p.depth_max}")
         guard_updates(self, SCHEMA, self._on_param_change)
         self._rtf = p.real_time_factor
+        self._paused = p.paused
         self._wall_clock = p.clock == "wall"
         if self._wall_clock:
             self._rtf = 1.0  # the robot's own time
@@ -365,6 +368,9 @@ class FakeBow(Node):
     def _on_param_change(self, name: str, value) -> None:
         if name == "real_time_factor" and not self._wall_clock:
             self._rtf = value
+        if name == "paused":
+            self._paused = value
+            self.get_logger().info("paused" if value else "resumed")
 
     def stamp(self, t: float):
         """The ``builtin_interfaces/Time`` of sim time ``t`` [s] on this node's clock (sim or wall)."""
@@ -417,6 +423,12 @@ class FakeBow(Node):
             self._publish_state()
             self._publish_diagnostics()  # the clock's origin, for whoever records the run
             while not self._stop.is_set() and rclpy.ok(context=self.context):
+                if self._paused:
+                    time.sleep(0.01)
+                    wall0, sim0 = time.monotonic(), self.world.time  # the pace starts again at the resume
+                    if self._wall_clock:  # the robot's time went on: stamps stay the wall clock's
+                        self._origin = time.time() - self.world.time
+                    continue
                 t0 = time.perf_counter()
                 self._step_once()
                 step += 1

@@ -6,6 +6,7 @@ fake_bow:
     urdf_path: ""                  # empty: the shipped config/bow.urdf
     physics_rate: 240.0            # [Hz] robot steps per sim second
     real_time_factor: 1.0          # sim s per wall s; 0 = as fast as possible (changeable at run time)
+    paused: false                  # hold the simulation (changeable at run time)
     clock: sim                     # sim: stamps in sim time on /clock | wall: wall-clock stamps, no /clock
     lock_step: false               # wait for an arm command at each multiple of lock_step_period (sim clock)
     lock_step_period: 0.01         # [s] the whole-body QP's period

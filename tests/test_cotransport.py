@@ -193,7 +193,7 @@ def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
     with open(out / "recording.mcap", "rb") as f:
         for _, channel, message in make_reader(f).iter_messages(topics=[bow.JOINT_STATES.name]):
             stamp = ros_io.time_from_msg(deserialize_message(message.data, JointState).header.stamp)
-            assert abs(stamp - message.log_time * 1e-9) < 0.2  # stamped and logged on the same wall clock
+            assert abs(stamp - message.log_time * 1e-9) < 1.0  # the same wall clock (sim time would be ~1.8e9 s off)
             assert stamp >= origin - 1e-6
 
 

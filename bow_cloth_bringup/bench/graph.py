@@ -13,25 +13,40 @@ from bow_sim_bridge.person import shuttle_path
 
 
 def cotransport(seconds: float = 4.0) -> dict:
-    """The whole graph on the backwards corner turn (26 s of path): real-time factor in one process and as
-    separate processes, with each process's CPU share. ``seconds`` is unused: the run is the path.
+    """The whole graph on the backwards corner turn (26 s of path, camera perception): lock-stepped as fast as
+    it goes in one process and as separate processes, then on the wall clock (``--real-time``, processes).
+    ``seconds`` is unused: the run is the path.
 
-    Target: less wall time than sim time (real-time factor > 1) with every node running.
+    Targets: ``rtf_processes`` >= 1 (goal 1.5), ``rtf_one_process`` >= 1, ``cpu_core_s_per_sim_s`` <= 1.5
+    (every process and the render child, summed), ``image_to_command_ms_median`` <= 30,
+    ``control_deadline_misses_real_time`` 0.
     """
 
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for mode, processes in (("one_process", False), ("processes", True)):
-            s = run(RunConfig(path="backwards_turn", out=f"{tmp}/{mode}", processes=processes, quiet=True,
-                              real_time_factor=2.0))
-            out[f"{mode}_real_time_factor"] = s["real_time_factor"]
-            out[f"{mode}_wall_time_s"] = s["wall_time_s"]
-            out[f"{mode}_sim_time_s"] = s["sim_time_s"]
+        for mode, kw in (("one_process", {}), ("processes", dict(processes=True)),
+                         ("real_time", dict(processes=True, real_time=True))):
+            s = run(RunConfig(path="backwards_turn", out=f"{tmp}/{mode}", quiet=True, **kw))
+            cpu = sum(v for v in s["cpu_share"].values() if v is not None)
             out[f"{mode}_completed"] = s["completed"]
             out[f"{mode}_cpu_share"] = s["cpu_share"]
-            print(f"{mode}: RTF {s['real_time_factor']}, {s['sim_time_s']} s sim in {s['wall_time_s']} s wall, "
-                  f"CPU share {s['cpu_share']}", flush=True)
+            out[f"rtf_{mode}"] = s["real_time_factor"]
+            out[f"cpu_core_s_per_sim_s_{mode}"] = round(cpu / s["real_time_factor"], 3)
+            out[f"image_to_command_ms_median_{mode}"] = _ms(s["latency_s"]["image_to_base_command_median"])
+            out[f"control_deadline_misses_{mode}"] = s["control_deadline_misses"]
+            out[f"control_worst_lateness_ms_{mode}"] = s["control_worst_lateness_ms"]
+            out[f"sim_overruns_{mode}"] = s["sim_overruns"]
+            print(f"{mode}: completed {s['completed']}, RTF {s['real_time_factor']}, {s['sim_time_s']} s sim in "
+                  f"{s['wall_time_s']} s wall, CPU {cpu:.2f} cores {s['cpu_share']}, deadline misses "
+                  f"{s['control_deadline_misses']}", flush=True)
+    out["cpu_core_s_per_sim_s"] = out["cpu_core_s_per_sim_s_processes"]
+    out["image_to_command_ms_median"] = out["image_to_command_ms_median_processes"]
+    out["control_deadline_misses_real_time"] = out.pop("control_deadline_misses_real_time")
     return out
+
+
+def _ms(seconds):
+    return None if seconds is None else round(1e3 * seconds, 1)
 
 
 def soak(seconds: float = 1800.0) -> dict:
@@ -47,7 +62,7 @@ def soak(seconds: float = 1800.0) -> dict:
         path = Path(tmp) / "shuttle.yaml"
         path.write_text(yaml.safe_dump(shuttle_path(seconds), sort_keys=False))
         s = run(RunConfig(path=str(path), out=f"{tmp}/soak", processes=True, quiet=True, keyframes=(),
-                          record_images=False, real_time_factor=2.0, memory_period=max(2.0, seconds / 100)))
+                          record_images=False, memory_period=max(2.0, seconds / 100)))
         trace, _, _ = trace_from_recording(Path(tmp) / "soak" / "recording.mcap")
     return soak_figures(s, trace.arrays()["desired"])
 
