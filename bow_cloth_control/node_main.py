@@ -4,6 +4,7 @@ from __future__ import annotations
 import sys
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 
 from bow_cloth_control.node_params import ParameterError
@@ -15,6 +16,9 @@ def run(node_class, name: str, args=None) -> int:
     node = None
     try:
         node = node_class()
+        # a signal's shutdown can land while the executor builds its wait set and never wake it (seen 1 in ~16
+        # SIGTERMs of a loaded fake BOW, which has no timer of its own): a 1 s wall-clock tick wakes it to see
+        node.create_timer(1.0, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
         rclpy.spin(node)
     except ParameterError as err:
         print(f"{name}: {err}", file=sys.stderr)
