@@ -173,7 +173,7 @@ def parser() -> argparse.ArgumentParser:
     pace.add_argument("--real-time", action="store_true",
                       help="on the wall clock, as against the robot: the fake BOW stamps wall-clock time and "
                            "publishes no /clock, every node runs with use_sim_time:=false; the 100 Hz loops' "
-                           "deadline misses go to summary.json")
+                           "deadline misses go to summary.json; use it with --processes, as on the robot")
     run.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
     run.add_argument("--fault", default=None, help="inject a fault (see `bow-cloth faults --list`)")
     run.add_argument("--fault-start", type=float, default=2.0, help="path time the fault begins (default 2 s)")

@@ -457,8 +457,8 @@ class RunningGraph:
         return None
 
     def shut_down(self) -> Stopped:
-        """Stop the controllers, wait (up to 0.8 s of sim time) for the robot to come to rest on the fake BOW's
-        own command timeouts, then stop the fake BOW, the executor and the monitor."""
+        """Stop the controllers, wait (0.8 s of sim time, 1.3 s on the wall clock) for the robot to come to rest on
+        the fake BOW's own command timeouts, then stop the fake BOW, the executor and the monitor."""
         t_stop, statuses = self.sim_time, dict(self.monitor.status)
         cpu = cpu_share(self._cpu0, time.monotonic() - self.wall0, self.processes)
         controllers = [n for n in self.names if n != "fake_bow"]
@@ -468,7 +468,9 @@ class RunningGraph:
             # sometimes left the monitor unspun, and the run waited out its deadline with no sim time recorded)
             self.spinner.remove([self.nodes[n] for n in controllers])
         deadline = time.monotonic() + 30.0
-        while (self.sim_time < t_stop + 0.8 and time.monotonic() < deadline
+        # on the wall clock the fake BOW's stamps may lag the wall by up to its 0.25-s overrun limit
+        rest_wait = 0.8 + (0.5 if self.config.real_time else 0.0)
+        while (self.sim_time < t_stop + rest_wait and time.monotonic() < deadline
                and not (self.processes and self.processes.dead(["fake_bow"]))):
             time.sleep(0.02)
         wall = time.monotonic() - self.wall0
