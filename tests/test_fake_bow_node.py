@@ -141,9 +141,12 @@ def test_constant_command_follows_the_unicycle_model(graph, v, omega):
     assert abs(v) * duration > 1.0
     assert math.hypot(final.x - predicted.x, final.y - predicted.y) < 1e-6
     assert abs(math.remainder(final.theta - predicted.theta, 2 * math.pi)) < 1e-6
-    # it started from the start pose (the first moving odometry is a whole number of steps on from it) ...
+    # it started from the start pose: the first moving odometry is a whole number of steps on from it, no more than
+    # lie between it and the last odometry at rest that arrived (a loaded probe may drop some from its queue) ...
     start = Pose2D(0.5, -0.3, 0.4)
-    assert min(math.dist(_xy(_pose(moving[0])), _xy(_unicycle_ode(start, v, omega, k * DT))) for k in (1, 2, 3)) < 1e-6
+    t_rest = max(ros_io.time_from_msg(o.header.stamp) for o in p.odom if ros_io.time_from_msg(o.header.stamp) < t0)
+    steps = range(1, round((t0 - t_rest) / DT) + 2)
+    assert min(math.dist(_xy(_pose(moving[0])), _xy(_unicycle_ode(start, v, omega, k * DT))) for k in steps) < 1e-6
     # ... and stopped on the timeout: at most the one physics step after the last moving odometry
     assert math.dist(_xy(_pose(p.odom[-1])), _xy(final)) <= abs(v) * DT + 1e-9
 
