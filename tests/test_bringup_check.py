@@ -1,6 +1,7 @@
 """``bow-cloth check`` against the fake BOW (everything passes) and against nothing (every check fails)."""
 import threading
 
+import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
@@ -8,6 +9,7 @@ from bow_cloth_bringup.bringup_check import run_checks
 from bow_sim_bridge.fake_bow_node import FakeBow
 
 
+@pytest.mark.slow  # pybullet or whole nodes: the quick set stays under 2 minutes
 def test_check_passes_against_the_fake_bow(ros_context, ros_domain):
     sim = FakeBow(context=ros_context, parameter_overrides=[Parameter("cloth", value=False)])
     ex = SingleThreadedExecutor(context=ros_context)

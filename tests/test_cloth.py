@@ -72,6 +72,7 @@ def _flat_cloth(client, z=1.0):
     return cloth
 
 
+@pytest.mark.slow  # pybullet or whole nodes: the quick set stays under 2 minutes
 def test_hanging_sheet_settles_and_stays():
     client = new_client()
     client.setGravity(0, 0, -9.81)
@@ -94,6 +95,7 @@ def test_hanging_sheet_settles_and_stays():
     assert v0 > 0  # gravity: V = 0 is unattainable (fig. 4)
 
 
+@pytest.mark.slow  # pybullet or whole nodes: the quick set stays under 2 minutes
 def test_grasps_follow_their_carriers():
     """Carriers move at the paper's fastest speed (0.6 m/s) and turn at 11.25 deg/s: every grasped node
     stays within 5 mm of where its carrier holds it, at every probe."""

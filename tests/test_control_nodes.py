@@ -87,6 +87,7 @@ def _drive(ex, sim, target, frame, seconds, wall_limit=60.0):
         spin_until(ex, lambda: False, 0.01)
 
 
+@pytest.mark.slow  # pybullet or whole nodes: the quick set stays under 2 minutes
 def test_grippers_reach_the_desired_frame_within_limits(graph):
     ex, sim, task, qp, target = graph
     assert spin_until(ex, lambda: sim.sim_time > 0.3, 10.0)

@@ -47,6 +47,7 @@ def executor(ros_context):
     ex.shutdown()
 
 
+@pytest.mark.slow  # pybullet or whole nodes: the quick set stays under 2 minutes
 def test_hands_and_task_frame_match_the_fake_bows_ground_truth(ros_context, executor):
     ex, add = executor
     sim = add(FakeBow(context=ros_context, parameter_overrides=[

@@ -252,6 +252,7 @@ def test_optimum_V_at_negative_tilt_is_the_V_of_the_looked_up_pose():
         assert table.optimum_V(w_h, math.radians(alpha_deg)) == pytest.approx(_fresh_V(w_h, alpha_deg, pose), rel=1e-3)
 
 
+@pytest.mark.slow  # pybullet or whole nodes: the quick set stays under 2 minutes
 def test_build_resumes_from_the_partial_file_and_mirrors():
     """A one-row build interrupted after its first cell: only the second is optimised (warm-started from the
     first), the -alpha cell is the +alpha cell mirrored, and the progress line counts the cells."""

@@ -1,6 +1,7 @@
 """The camera's render copy (the process that draws the fake BOW's head camera) shows what the simulated
 world shows: the robot, the person and the sheet where the sheet's solver put them, not where they started."""
 import numpy as np
+import pytest
 
 from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.camera import PinholeCamera
@@ -11,6 +12,7 @@ from bow_sim_bridge.unicycle import Pose2D
 from bow_sim_bridge.world import BowWorld, new_client
 
 
+@pytest.mark.slow  # pybullet or whole nodes: the quick set stays under 2 minutes
 def test_render_copy_draws_the_moved_sheet_where_the_world_does():
     camera = PinholeCamera.from_vertical_fov(160, 120, 60.0)
     spec = SceneSpec(start_delay=0.0)

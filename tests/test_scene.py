@@ -133,6 +133,7 @@ class Recorder(Node):
             self.create_subscription(ros_io.msg_class(t), t.name, self.msgs[t.name].append, ros_io.qos(t))
 
 
+@pytest.mark.slow  # pybullet or whole nodes: the quick set stays under 2 minutes
 @pytest.mark.parametrize("camera_process", [True, False], ids=["render process", "render in thread"])
 def test_fake_bow_publishes_the_sheet_and_ground_truth(ros_context, camera_process):
     sim = FakeBow(context=ros_context, parameter_overrides=[

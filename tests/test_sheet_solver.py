@@ -220,6 +220,7 @@ def test_compiled_step_is_bullets_step(settings):
 # -- against pybullet's legacy soft body -----------------------------------------------------------------
 
 
+@pytest.mark.slow  # pybullet or whole nodes: the quick set stays under 2 minutes
 @pytest.mark.parametrize("turn", [False, True], ids=["level", "rotated_carriers"])
 def test_matches_pybullets_legacy_soft_body(turn):
     """pybullet's legacy soft body (BulletCloth, an empty world, 1/240 s) and our solver with pybullet's
