@@ -32,6 +32,7 @@ from bow_cloth_bringup.recording import McapRecorder
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import compiled, ros_io
 from bow_cloth_control import interface as bow
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.resources import node_config
 from bow_cloth_control.task_controller_node import TaskControllerNode
 from bow_cloth_control.wholebody_qp_node import WholeBodyQpNode
@@ -176,16 +177,19 @@ class Interrupt:
 
 
 class Spinner:
-    """An executor spinning ``nodes`` on a thread of its own until :meth:`stop` (``spin()``, not ``spin_once``
-    in a loop: rclpy rebuilds its wait set per ``spin_once``, which cost a third of the CPU here)."""
+    """An executor spinning ``nodes`` on a thread of its own until :meth:`stop`: by default the
+    :class:`~bow_cloth_control.executor.LeanExecutor`, which keeps its wait set (rclpy's executors rebuild it
+    before every wait, ~1 ms of Python per message with our nodes)."""
 
     def __init__(self, context, kind: str, nodes):
         if kind == "events":
             self.executor = EventsExecutor(context=context)
         elif kind == "multi":
             self.executor = MultiThreadedExecutor(num_threads=3, context=context)
-        else:
+        elif kind == "single":
             self.executor = SingleThreadedExecutor(context=context)
+        else:
+            self.executor = LeanExecutor(context=context)
         for n in nodes:
             self.executor.add_node(n)
         self.error = None

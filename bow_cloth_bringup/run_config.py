@@ -29,7 +29,7 @@ class RunConfig:
     tail: float = 1.0  # [s] after the path (or after the robot stopped)
     max_hold: float = 2.0  # [s] the run ends when the robot has held still this long after following
     cloth_rate: float | None = None  # [Hz] sheet steps per sim second; None: config/fake_bow.yaml's (the table's)
-    executor: str = "single"  # of this process: events (rclpy's EventsExecutor), multi, single
+    executor: str = "lean"  # of this process: lean (LeanExecutor), single, multi or events (rclpy's)
     keyframes: tuple | None = None  # path times; None: the paper's
     domain_id: int | None = None
     quiet: bool = False

@@ -7,19 +7,22 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.node_params import ParameterError
 
 
 def run(node_class, name: str, args=None) -> int:
     """Build ``node_class()`` and spin it until SIGINT/SIGTERM; exit 2 with one line on a bad parameter."""
     rclpy.init(args=args)
-    node = None
+    node = executor = None
     try:
         node = node_class()
-        # a signal's shutdown can land while the executor builds its wait set and never wake it (seen 1 in ~16
+        # a signal's shutdown can land while the executor fills its wait set and never wake it (seen 1 in ~16
         # SIGTERMs of a loaded fake BOW, which has no timer of its own): a 1 s wall-clock tick wakes it to see
         node.create_timer(1.0, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        rclpy.spin(node)
+        executor = LeanExecutor()
+        executor.add_node(node)
+        executor.spin()
     except ParameterError as err:
         print(f"{name}: {err}", file=sys.stderr)
         return 2
@@ -30,6 +33,8 @@ def run(node_class, name: str, args=None) -> int:
             raise
         # a signal arrived while the node was being built: its context is gone, nothing to report
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
