@@ -1,7 +1,8 @@
 """The robot's measured state for the controller nodes: /joint_states and /odom, validated and aged.
 
 Node edge code (rclpy). ``latest(now)`` returns (q (14,), base (x, y, theta)) or the reason it cannot:
-missing, older than the timeout in sim time, or rejected (NaN, missing joints).
+missing, older than the timeout in sim time, or rejected (NaN, missing joints, bytes that do not parse). Both
+topics are taken serialized and read by :mod:`bow_cloth_control.cdr` (240 messages a second).
 """
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ import math
 import numpy as np
 from geometry_msgs.msg import TwistStamped
 
+from bow_cloth_control import cdr, ros_io
 from bow_cloth_control import interface as bow
-from bow_cloth_control import ros_io
 
 
 class RobotStateInput:
@@ -22,29 +23,34 @@ class RobotStateInput:
         self.head_pan = 0.0
         self.t_q = self.t_base = -math.inf
         node.create_subscription(ros_io.msg_class(bow.JOINT_STATES), bow.JOINT_STATES.relative, self._on_joints,
-                                 ros_io.qos(bow.JOINT_STATES))
-        node.create_subscription(ros_io.msg_class(bow.ODOM), bow.ODOM.relative, self._on_odom, ros_io.qos(bow.ODOM))
+                                 ros_io.qos(bow.JOINT_STATES), raw=True)
+        node.create_subscription(ros_io.msg_class(bow.ODOM), bow.ODOM.relative, self._on_odom, ros_io.qos(bow.ODOM),
+                                 raw=True)
 
-    def _on_joints(self, msg) -> None:
+    def _on_joints(self, data: bytes) -> None:
         try:
+            msg = cdr.joint_state(data)
             q, _ = ros_io.joint_positions_from_msg(msg, bow.ARM_JOINTS)
-        except ros_io.RejectedInput as err:
+        except (cdr.CdrError, ros_io.RejectedInput) as err:
             return self._on_reject(f"joint_states rejected: {err}")
-        self.q, self.t_q = q, ros_io.time_from_msg(msg.header.stamp)
+        self.q, self.t_q = q, msg.stamp
         try:  # the camera's pan, if the message has a finite one (else the last one stays)
             (pan,), _ = ros_io.joint_positions_from_msg(msg, (bow.HEAD_JOINT,))
             self.head_pan = float(pan)
         except ros_io.RejectedInput:
             pass
 
-    def _on_odom(self, msg) -> None:
-        p, o = msg.pose.pose.position, msg.pose.pose.orientation
-        values = (p.x, p.y, o.x, o.y, o.z, o.w)
-        if not all(math.isfinite(v) for v in values):
+    def _on_odom(self, data: bytes) -> None:
+        try:
+            msg = cdr.odometry_pose(data)
+        except cdr.CdrError as err:
+            return self._on_reject(f"odom rejected: {err}")
+        (x, y, _), (ox, oy, oz, ow) = msg.position, msg.orientation
+        if not all(math.isfinite(v) for v in (x, y, ox, oy, oz, ow)):
             return self._on_reject("odom holds NaN or inf")
-        if abs(o.x) > 1e-6 or abs(o.y) > 1e-6 or abs(o.z * o.z + o.w * o.w - 1.0) > 1e-3:
+        if abs(ox) > 1e-6 or abs(oy) > 1e-6 or abs(oz * oz + ow * ow - 1.0) > 1e-3:
             return self._on_reject("odom orientation is not a unit rotation about z")
-        self.base, self.t_base = (p.x, p.y, 2.0 * math.atan2(o.z, o.w)), ros_io.time_from_msg(msg.header.stamp)
+        self.base, self.t_base = (x, y, 2.0 * math.atan2(oz, ow)), msg.stamp
 
     def latest(self, now: float):
         """((q, base), "") when both are fresh, else (None, reason)."""

@@ -27,8 +27,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.node import Node
 
+from bow_cloth_control import cdr, ros_io
 from bow_cloth_control import interface as bow
-from bow_cloth_control import ros_io
 from bow_cloth_control.kinematics import HeadCamera, planar_transform
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates
@@ -165,13 +165,13 @@ class HandExtraction(Node):
         self._latency = deque(maxlen=100)  # wall time from image arrival to publication [s]
         self._process = deque(maxlen=100)
 
-        def sub(topic, cb):
-            return self.create_subscription(ros_io.msg_class(topic), topic.relative, cb, ros_io.qos(topic))
+        def sub(topic, cb, raw=False):
+            return self.create_subscription(ros_io.msg_class(topic), topic.relative, cb, ros_io.qos(topic), raw=raw)
         sub(bow.COLOR_IMAGE, lambda m: self._on_image(self._colour, m, COLOUR_ENCODINGS, "colour image"))
         sub(bow.DEPTH_IMAGE, lambda m: self._on_image(self._depth, m, DEPTH_ENCODINGS, "depth image"))
         sub(bow.COLOR_INFO, self._on_info)
-        sub(bow.ODOM, self._on_odom)
-        sub(bow.JOINT_STATES, self._on_joints)
+        sub(bow.ODOM, self._on_odom, raw=True)  # 120 Hz each: read from the bytes (bow_cloth_control.cdr)
+        sub(bow.JOINT_STATES, self._on_joints, raw=True)
         def pub(topic):
             return self.create_publisher(ros_io.msg_class(topic), topic.relative, ros_io.qos(topic))
         self.pub_hands = pub(bow.HUMAN_HANDS)
@@ -210,19 +210,24 @@ class HandExtraction(Node):
             return self._reject(f"camera_info rejected: {err}")
         self._info = msg
 
-    def _on_odom(self, msg) -> None:
-        q = msg.pose.pose.orientation
-        value = (msg.pose.pose.position.x, msg.pose.pose.position.y, 2.0 * np.arctan2(q.z, q.w))
+    def _on_odom(self, data: bytes) -> None:
+        try:
+            msg = cdr.odometry_pose(data)
+        except cdr.CdrError as err:
+            return self._reject(f"odom rejected: {err}")
+        (x, y, _), (_, _, qz, qw) = msg.position, msg.orientation
+        value = (x, y, 2.0 * np.arctan2(qz, qw))
         if not all(np.isfinite(value)):
             return self._reject("odom holds NaN or inf")
-        self.odom.add(ros_io.time_from_msg(msg.header.stamp), value)
+        self.odom.add(msg.stamp, value)
 
-    def _on_joints(self, msg) -> None:
+    def _on_joints(self, data: bytes) -> None:
         try:
+            msg = cdr.joint_state(data)
             q, _ = ros_io.joint_positions_from_msg(msg, (bow.HEAD_JOINT,))
-        except ros_io.RejectedInput as err:
+        except (cdr.CdrError, ros_io.RejectedInput) as err:
             return self._reject(f"joint_states rejected: {err}")
-        self.head_pan.add(ros_io.time_from_msg(msg.header.stamp), (float(q[0]),))
+        self.head_pan.add(msg.stamp, (float(q[0]),))
 
     def _on_image(self, queue, msg, accept, what: str) -> None:
         # checked on arrival (a view, no copy): an image that never finds its pair must still be rejected

@@ -1,0 +1,117 @@
+"""The robot's state messages read straight from their serialized bytes (CDR, as ``raw=True`` hands them over).
+
+Turning a ``/joint_states`` or ``/odom`` message into rclpy's Python objects costs ~100–200 µs (Odometry is 19
+nested messages); the controllers take 240 of them a second and use a few numbers of each. These readers take
+those numbers from the bytes: XCDR1 (ROS 2's encoding), little or big endian, primitives aligned to their size
+from the start of the payload. Anything that does not parse raises :class:`CdrError`.
+"""
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class CdrError(ValueError):
+    """The bytes are not the expected message."""
+
+
+@dataclass(frozen=True)
+class JointStateView:
+    """What the controllers use of a ``sensor_msgs/JointState``: stamp [s], names, positions and velocities
+    ((n,), [rad], [rad/s]; a sequence may be empty or of another length than ``name``, as the message allows)."""
+
+    stamp: float
+    name: tuple
+    position: np.ndarray
+    velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class OdometryPose:
+    """What the controllers use of a ``nav_msgs/Odometry``: stamp [s], position (x, y, z) [m] and orientation
+    (x, y, z, w)."""
+
+    stamp: float
+    position: tuple
+    orientation: tuple
+
+
+class _Reader:
+    def __init__(self, data: bytes):
+        if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+            raise CdrError("no CDR encapsulation header")
+        self.data, self.pos = memoryview(data), 4
+        self.end = "<" if data[1] == 1 else ">"
+
+    def _align(self, n: int) -> None:
+        self.pos += -(self.pos - 4) % n
+
+    def _take(self, fmt: str, size: int, align: int):
+        self._align(align)
+        if self.pos + size > len(self.data):
+            raise CdrError("message ends early")
+        value = struct.unpack_from(self.end + fmt, self.data, self.pos)
+        self.pos += size
+        return value
+
+    def u32(self) -> int:
+        return self._take("I", 4, 4)[0]
+
+    def stamp(self) -> float:
+        sec, nanosec = self._take("iI", 8, 4)
+        return sec + nanosec * 1e-9
+
+    def string(self) -> bytes:
+        n = self.u32()
+        if n == 0 or self.pos + n > len(self.data) or self.data[self.pos + n - 1] != 0:
+            raise CdrError("bad string")
+        s = bytes(self.data[self.pos:self.pos + n - 1])
+        self.pos += n
+        return s
+
+    def doubles(self, n: int) -> np.ndarray:
+        if n:
+            self._align(8)
+        if self.pos + 8 * n > len(self.data):
+            raise CdrError("message ends early")
+        out = np.frombuffer(self.data, dtype=self.end + "f8", count=n, offset=self.pos).astype(float)
+        self.pos += 8 * n
+        return out
+
+    def double_sequence(self) -> np.ndarray:
+        n = self.u32()
+        if n > len(self.data) // 8:
+            raise CdrError("sequence longer than the message")
+        return self.doubles(n)
+
+
+def joint_state(data: bytes) -> JointStateView:
+    """The :class:`JointStateView` of a serialized ``sensor_msgs/msg/JointState``."""
+    r = _Reader(data)
+    try:
+        stamp = r.stamp()
+        r.string()  # frame_id
+        n = r.u32()
+        if n > len(data) // 5:
+            raise CdrError("more names than the message holds")
+        names = tuple(r.string().decode() for _ in range(n))
+        position = r.double_sequence()
+        velocity = r.double_sequence()
+    except (struct.error, UnicodeDecodeError) as err:
+        raise CdrError(str(err)) from None
+    return JointStateView(stamp, names, position, velocity)
+
+
+def odometry_pose(data: bytes) -> OdometryPose:
+    """The :class:`OdometryPose` of a serialized ``nav_msgs/msg/Odometry``."""
+    r = _Reader(data)
+    try:
+        stamp = r.stamp()
+        r.string()  # header.frame_id
+        r.string()  # child_frame_id
+        pose = r.doubles(7)
+    except struct.error as err:
+        raise CdrError(str(err)) from None
+    return OdometryPose(stamp, tuple(float(v) for v in pose[:3]), tuple(float(v) for v in pose[3:]))
