@@ -87,16 +87,33 @@ class _Reader:
         return self.doubles(n)
 
 
+# (offset, bytes, names) of the last name sequence read: a robot's joint states repeat the same names, which
+# are then matched as bytes rather than read string by string
+_last_names: tuple = (-1, b"", ())
+
+
+def _names(r: _Reader, data: bytes) -> tuple:
+    global _last_names
+    start, block, names = _last_names
+    if r.pos == start and data[start:start + len(block)] == block:
+        r.pos += len(block)
+        return names
+    start = r.pos
+    n = r.u32()
+    if n > len(data) // 5:
+        raise CdrError("more names than the message holds")
+    names = tuple(r.string().decode() for _ in range(n))
+    _last_names = (start, bytes(data[start:r.pos]), names)
+    return names
+
+
 def joint_state(data: bytes) -> JointStateView:
     """The :class:`JointStateView` of a serialized ``sensor_msgs/msg/JointState``."""
     r = _Reader(data)
     try:
         stamp = r.stamp()
         r.string()  # frame_id
-        n = r.u32()
-        if n > len(data) // 5:
-            raise CdrError("more names than the message holds")
-        names = tuple(r.string().decode() for _ in range(n))
+        names = _names(r, data)
         position = r.double_sequence()
         velocity = r.double_sequence()
     except (struct.error, UnicodeDecodeError) as err:

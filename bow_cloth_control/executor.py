@@ -106,6 +106,7 @@ class _Entities:
                     if kind != "waitables":
                         self.handles[kind].append(entity.handle)
                         self.by_pointer[entity.handle.pointer] = (entity, node, _direct(kind, entity))
+        self.other_waitables = [(w, node) for w, node in self.lists["waitables"] if not isinstance(w, EventHandler)]
         counts = [len(self.lists["subscriptions"]), len(self.lists["guards"]) + 2, len(self.lists["timers"]) + 1,
                   len(self.lists["clients"]), len(self.lists["services"]), 0]  # +2 guards, +1 timeout timer
         for w, _ in self.lists["waitables"]:  # a waitable may hold several rcl entities
@@ -284,8 +285,10 @@ class LeanExecutor(SingleThreadedExecutor):
             guards, waitables = lists["guards"], lists["waitables"]
         if waitables and time.monotonic() >= self._next_events:
             self._next_events = time.monotonic() + EVENT_POLL
-        else:  # QoS events (an incompatible profile, a type mismatch) stay pending until taken: seen soon enough
+        elif busy:  # QoS events (an incompatible profile, a type mismatch) stay pending until taken: seen soon enough
             waitables = [(w, node) for w, node in waitables if not isinstance(w, EventHandler)]
+        else:
+            waitables = e.other_waitables
         for gc, _ in guards:
             if gc._executor_triggered:  # triggered but not handled: again
                 gc.trigger()

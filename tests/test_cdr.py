@@ -78,3 +78,18 @@ def test_truncated_or_foreign_bytes_raise_cdr_error():
                                                                                            dtype=np.uint8))):
         with pytest.raises(cdr.CdrError):
             cdr.joint_state(foreign)
+
+
+def test_repeated_names_are_read_again_when_they_or_their_offset_change():
+    """The reader reuses the last names while their bytes repeat at the same offset: a change of a name, of
+    their number or of the frame_id before them (which moves them) must be read afresh."""
+    rng = np.random.default_rng(3)
+    base = ["left_s0", "left_s1", "head_pan"]
+    cases = [(base, ""), (base, ""), (base, "odom"), (base, "odom"), (["left_s0", "left_s1", "head_pam"], "odom"),
+             (base[:2], "odom"), (base + ["x"], "odom"), (base, ""), (base, "abcd"), (base, "abcdefgh")]
+    for names, frame in cases:
+        m = JointState(name=names, position=rng.normal(size=len(names)).tolist())
+        m.header.frame_id = frame
+        view = cdr.joint_state(serialize_message(m))
+        assert view.name == tuple(names)
+        np.testing.assert_array_equal(view.position, np.array(m.position))
