@@ -119,11 +119,15 @@ def _check_counted(rec, spec, row) -> tuple[int, int] | None:
     counted = rr.counted_between(rec, *spec.counted_by, bad[0])
     if name == "absurd_hands":
         # the task controller refuses an out-of-reach target at each 100 Hz tick it is the newest: every absurd
-        # desired frame the lookup passed on counts at least once, and no more ticks than the frames stayed valid
+        # desired frame the lookup passed on counts at least once, and rejections last from the first one on
         far = rr.far_desired_frames(rec)
         task = yaml.safe_load((config_dir() / "task_controller.yaml").read_text())["task_controller"]
         p = task["ros__parameters"]
-        ticks = math.ceil((bad[-1] - bad[0] + p["target_timeout"]) * p["control_rate"]) + 1
+        # and after the last one until it is too old (target_timeout) or has left the feed-forward window, seen
+        # only at the next camera frame's desired frame
+        camera = yaml.safe_load((config_dir() / "fake_bow.yaml").read_text())["fake_bow"]["ros__parameters"]
+        after = max(p["target_timeout"], p["feed_forward_window"]) + 1.0 / camera["camera_rate"]
+        ticks = math.ceil((far[-1] - far[0] + after) * p["control_rate"]) + 1
         assert len(far) >= 1 and len(far) <= counted <= ticks, (len(far), counted, ticks)
     else:  # one rejection per bad message: the nodes' queues (10 deep for these inputs) keep every one
         assert counted == n_bad, (counted, n_bad)
