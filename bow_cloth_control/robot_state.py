@@ -42,15 +42,9 @@ class RobotStateInput:
 
     def _on_odom(self, data: bytes) -> None:
         try:
-            msg = cdr.odometry_pose(data)
-        except cdr.CdrError as err:
-            return self._on_reject(f"odom rejected: {err}")
-        (x, y, _), (ox, oy, oz, ow) = msg.position, msg.orientation
-        if not all(math.isfinite(v) for v in (x, y, ox, oy, oz, ow)):
-            return self._on_reject("odom holds NaN or inf")
-        if abs(ox) > 1e-6 or abs(oy) > 1e-6 or abs(oz * oz + ow * ow - 1.0) > 1e-3:
-            return self._on_reject("odom orientation is not a unit rotation about z")
-        self.base, self.t_base = (x, y, 2.0 * math.atan2(oz, ow)), msg.stamp
+            self.t_base, self.base = planar_odom(data)
+        except ros_io.RejectedInput as err:
+            return self._on_reject(str(err))
 
     def latest(self, now: float):
         """((q, base), "") when both are fresh, else (None, reason)."""
@@ -60,6 +54,21 @@ class RobotStateInput:
         if age > self.timeout:
             return None, f"robot state is {age:.3f} s old (timeout {self.timeout} s)"
         return (np.array(self.q), self.base), ""
+
+
+def planar_odom(data: bytes) -> tuple[float, tuple[float, float, float]]:
+    """(stamp [s], (x [m], y [m], theta [rad])) of a serialized ``/odom``; RejectedInput if it does not parse, holds
+    NaN or inf, or its orientation is not a unit rotation about z."""
+    try:
+        msg = cdr.odometry_pose(data)
+    except cdr.CdrError as err:
+        raise ros_io.RejectedInput(f"odom rejected: {err}") from None
+    (x, y, _), (ox, oy, oz, ow) = msg.position, msg.orientation
+    if not all(math.isfinite(v) for v in (x, y, ox, oy, oz, ow)):
+        raise ros_io.RejectedInput("odom holds NaN or inf")
+    if abs(ox) > 1e-6 or abs(oy) > 1e-6 or abs(oz * oz + ow * ow - 1.0) > 1e-3:
+        raise ros_io.RejectedInput("odom orientation is not a unit rotation about z")
+    return msg.stamp, (x, y, 2.0 * math.atan2(oz, ow))
 
 
 def zero_twist_stamped(stamp, frame_id: str):

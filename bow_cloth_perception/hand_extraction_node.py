@@ -33,6 +33,7 @@ from bow_cloth_control.kinematics import HeadCamera, planar_transform
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates
 from bow_cloth_control.robot_model import URDF_PARAM, RobotModel
+from bow_cloth_control.robot_state import planar_odom
 from bow_cloth_control.task_frame import TaskFrameError, task_frame
 from bow_cloth_perception.hands import DetectorParams, GloveColour, detect_hands
 from bow_cloth_perception.tracking import HandTrack, TrackerParams
@@ -212,14 +213,10 @@ class HandExtraction(Node):
 
     def _on_odom(self, data: bytes) -> None:
         try:
-            msg = cdr.odometry_pose(data)
-        except cdr.CdrError as err:
-            return self._reject(f"odom rejected: {err}")
-        (x, y, _), (_, _, qz, qw) = msg.position, msg.orientation
-        value = (x, y, 2.0 * np.arctan2(qz, qw))
-        if not all(np.isfinite(value)):
-            return self._reject("odom holds NaN or inf")
-        self.odom.add(msg.stamp, value)
+            stamp, pose = planar_odom(data)
+        except ros_io.RejectedInput as err:
+            return self._reject(str(err))
+        self.odom.add(stamp, pose)
 
     def _on_joints(self, data: bytes) -> None:
         try:
