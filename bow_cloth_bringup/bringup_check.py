@@ -22,12 +22,12 @@ from dataclasses import dataclass
 import numpy as np
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from urdf_parser_py.urdf import URDF
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.resources import urdf_path
 
 # topic -> minimum rate [Hz] over the listening window
@@ -65,7 +65,7 @@ def run_checks(timeout: float = 5.0, domain_id: int | None = None, print_lines: 
     checks: list[Check] = []
     try:
         node = Node("bow_check", context=ctx)
-        ex = SingleThreadedExecutor(context=ctx)
+        ex = LeanExecutor(context=ctx)
         ex.add_node(node)
         clock = {"t": None, "n": 0}  # the latest /clock: the reference time when a simulator publishes one
         seen: dict[str, list] = {t: [] for t in RATES}

@@ -20,13 +20,13 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import TwistStamped
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.interface import ARM_JOINTS
 from bow_sim_bridge.fake_bow_node import FakeBow
 from bow_sim_bridge.unicycle import Pose2D, integrate
@@ -124,7 +124,7 @@ def run(path: str, out_dir: str, real_time_factor: float = 1.0, domain_id: int |
         cmd.create_subscription(ros_io.msg_class(bow.COLOR_IMAGE), bow.COLOR_IMAGE.relative, frames.append,
                                 ros_io.qos(bow.COLOR_IMAGE))
         cmd.create_timer(0.02, tick)  # 50 Hz of sim time
-        ex = SingleThreadedExecutor(context=ctx)
+        ex = LeanExecutor(context=ctx)
         ex.add_node(sim)
         ex.add_node(cmd)
         sim.start()

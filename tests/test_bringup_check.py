@@ -2,17 +2,17 @@
 import threading
 
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from bow_cloth_bringup.bringup_check import run_checks
+from bow_cloth_control.executor import LeanExecutor
 from bow_sim_bridge.fake_bow_node import FakeBow
 
 
 @pytest.mark.slow  # pybullet or whole nodes: the quick set stays under 2 minutes
 def test_check_passes_against_the_fake_bow(ros_context, ros_domain):
     sim = FakeBow(context=ros_context, parameter_overrides=[Parameter("cloth", value=False)])
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     ex.add_node(sim)
     spinner = threading.Thread(target=ex.spin, daemon=True)
     spinner.start()

@@ -8,7 +8,6 @@ import time
 import numpy as np
 import pytest
 from conftest import spin_until
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -18,6 +17,7 @@ from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.control_clock import TickDeadlines
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.task_controller_node import TaskControllerNode
 from bow_sim_bridge.fake_bow_node import FakeBow
 
@@ -68,7 +68,7 @@ def test_a_late_first_tick_does_not_shift_the_grid():
 def test_a_sim_time_node_without_clock_says_so_and_commands_nothing(ros_context):
     """use_sim_time true and no /clock: within 2 s the task controller says so (and publishes no twist); the
     first /clock ends it."""
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     wall0 = time.monotonic()
     node = TaskControllerNode(context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)])
     probe = Node("probe", context=ros_context)
@@ -117,7 +117,7 @@ class SlowController(Node):
 
 
 def _commands_per_sim_second(ros_context, lock_step: bool, work: float) -> tuple[float, FakeBow]:
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     sim = FakeBow(context=ros_context, autostart=False, parameter_overrides=[
         Parameter(k, value=v) for k, v in dict(real_time_factor=0.0, camera_rate=0.0, cloth=False,
                                                lock_step=lock_step, lock_step_wait_wall=0.3).items()])
@@ -153,7 +153,7 @@ def test_lock_step_keeps_every_control_tick_of_a_slow_controller(ros_context):
 
 
 def test_wall_clock_stamps_wall_time_and_publishes_no_clock(ros_context):
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     sim = FakeBow(context=ros_context, parameter_overrides=[
         Parameter(k, value=v) for k, v in dict(clock="wall", real_time_factor=5.0, camera_rate=0.0,
                                                cloth=False).items()])

@@ -11,13 +11,13 @@ import pytest
 from conftest import spin_until
 from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.task_controller import TaskController, TaskGains
 from bow_cloth_control.task_controller_node import TaskControllerNode
@@ -58,7 +58,7 @@ class Target(Node):
 
 @pytest.fixture
 def graph(ros_context):
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     sim = FakeBow(context=ros_context, parameter_overrides=[
         Parameter("real_time_factor", value=1.0), Parameter("cloth", value=False), Parameter("camera_rate", value=0.0)])
     task = TaskControllerNode(context=ros_context, parameter_overrides=SIM)
@@ -216,7 +216,7 @@ def _moving(twists) -> bool:
 def bench(ros_context, request):
     """(executor, task controller with the test's parameters, Bench), connected and ticking."""
     params = getattr(request, "param", {})
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     task = TaskControllerNode(context=ros_context, parameter_overrides=SIM + [
         Parameter(k, value=v) for k, v in params.items()])
     b = Bench(ros_context)

@@ -17,12 +17,12 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 from conftest import spin_until
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 
 pytestmark = pytest.mark.slow
 
@@ -69,7 +69,7 @@ def test_node_starts_like_ros2_run_and_joins_the_graph(package, executable, ros_
     proc = subprocess.Popen([str(path)], env=dict(os.environ), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     node = Node("watcher", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     ex.add_node(node)
     name = EXECUTABLES[package][executable]
     try:
@@ -94,7 +94,7 @@ def test_fake_bow_starts_like_ros2_run_moves_and_stops_on_a_signal(package, exec
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     node = Node("watcher", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     ex.add_node(node)
     clocks, odom = [], []
     node.create_subscription(Clock, bow.CLOCK.name, clocks.append, ros_io.qos(bow.CLOCK))

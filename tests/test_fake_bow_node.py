@@ -11,7 +11,6 @@ from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from scipy.integrate import solve_ivp
@@ -20,6 +19,7 @@ from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 from bow_sim_bridge.fake_bow_node import FakeBow
 from bow_sim_bridge.unicycle import Pose2D
 
@@ -69,7 +69,7 @@ class Probe(Node):
 @pytest.fixture
 def graph(ros_context):
     """(executor, fake BOW factory, probe factory), all torn down after the test."""
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     nodes = []
 
     def fake_bow(**params):

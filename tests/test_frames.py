@@ -8,13 +8,13 @@ import pytest
 from conftest import spin_until
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.resources import config_dir
 from bow_cloth_control.robot_state import zero_twist_stamped
 from bow_cloth_control.task_frame import task_frame
@@ -52,7 +52,7 @@ HUMAN = task_frame(np.array([1.5, -0.175, 0.85]), np.array([1.5, 0.175, 0.85])) 
 
 @pytest.fixture
 def lookup(ros_context):
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     node = PoseLookup(context=ros_context, parameter_overrides=[Parameter("reject_hold", value=REJECT_HOLD),
                                                                  Parameter("diagnostics_period", value=0.1)])
     person = Person(ros_context)
@@ -149,7 +149,7 @@ class Robot(Node):
 
 @pytest.fixture
 def qp(ros_context):
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     node = WholeBodyQpNode(context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)])
     robot = Robot(ros_context)
     for n in (node, robot):

@@ -4,7 +4,6 @@ from types import SimpleNamespace
 
 from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from bow_cloth_bringup.cotransport import prepare, watch
@@ -12,13 +11,14 @@ from bow_cloth_bringup.graph import Monitor
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 
 
 def test_a_diverged_sheet_ends_the_run_with_the_fake_bows_reason(ros_context, tmp_path):
     monitor = Monitor(ros_context, tmp_path / "recording.mcap", images=False)
     sender = Node("fake_bow_stand_in", context=ros_context)
     pub = sender.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name, ros_io.qos(bow.DIAGNOSTICS))
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     ex.add_node(monitor.node)
     ex.add_node(sender)
     try:

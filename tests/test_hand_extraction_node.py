@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 from conftest import spin_until
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
@@ -15,6 +14,7 @@ from synthetic import GREEN, PURPLE, K, frame
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.kinematics import HeadCamera
 from bow_cloth_control.task_frame import task_frame
 from bow_cloth_perception.hand_extraction_node import HandExtraction
@@ -32,7 +32,7 @@ class Listener(Node):
 
 @pytest.fixture
 def executor(ros_context):
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     nodes = []
 
     def add(node):

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 from conftest import spin_until
 from geometry_msgs.msg import TwistStamped
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 from bow_sim_bridge.fake_bow_node import FakeBow
 
 
@@ -28,7 +28,7 @@ class Driver(Node):
 
 
 def test_two_namespaced_fake_bows_run_side_by_side_without_cross_talk(ros_context):
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     params = [Parameter("real_time_factor", value=2.0), Parameter("camera_rate", value=0.0),
               Parameter("cloth", value=False)]
     sims = {ns: FakeBow(context=ros_context, namespace=ns, parameter_overrides=params) for ns in ("/bow1", "/bow2")}

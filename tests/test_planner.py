@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import spin_until
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from scipy.optimize import minimize
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.resources import config_dir
 from bow_cloth_control.task_frame import task_frame
 from bow_cloth_planner.lookup_node import PoseLookup, frame_msgs
@@ -432,7 +432,7 @@ class Human(Node):
 
 
 def test_lookup_node(ros_context):
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     node, human = PoseLookup(context=ros_context), Human(ros_context)
     ex.add_node(node)
     ex.add_node(human)

@@ -7,7 +7,6 @@ from conftest import spin_until
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from scipy.spatial.transform import Rotation
 from std_msgs.msg import String
@@ -16,6 +15,7 @@ from urdf_parser_py.urdf import URDF
 from bow_cloth_bringup.recording import McapRecorder
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
@@ -23,7 +23,7 @@ from bow_sim_bridge.fake_bow_node import CARRY_ARMS
 
 def _record(ros_context, path, q: np.ndarray, base: tuple[float, float, float]) -> None:
     """A robot description, one odometry and one joint state (arms at ``q`` (14,), head at 0.3 rad) recorded."""
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     robot, monitor = Node("robot", context=ros_context), Node("monitor", context=ros_context)
     topics = [bow.ROBOT_DESCRIPTION, bow.JOINT_STATES, bow.ODOM]
     recorder = McapRecorder(monitor, path, topics, tf_rate=30.0)

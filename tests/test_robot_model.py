@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import pytest
 from conftest import spin_until
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.resources import urdf_path
 from bow_cloth_control.task_controller_node import TaskControllerNode
 from bow_cloth_control.wholebody_qp_node import WholeBodyQpNode
@@ -42,7 +42,7 @@ def test_a_urdf_path_parameter_is_the_model(ros_context, tmp_path):
 
 
 def test_the_robots_description_replaces_the_shipped_model(ros_context):
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     qp, task, hands = (WholeBodyQpNode(context=ros_context), TaskControllerNode(context=ros_context),
                        HandExtraction(context=ros_context))
     robot = Node("robot", context=ros_context)

@@ -7,12 +7,12 @@ import pytest
 import scipy.sparse as sp
 from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.cloth import ClothSpec, SheetSettings
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS, FakeBow
@@ -141,7 +141,7 @@ def test_fake_bow_publishes_the_sheet_and_ground_truth(ros_context, camera_proce
         Parameter("person_start_delay", value=0.5), Parameter("camera_process", value=camera_process),
         Parameter("markers_rate", value=5.0)])
     rec = Recorder(ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     ex.add_node(sim)
     ex.add_node(rec)
     try:
@@ -198,7 +198,7 @@ def test_a_diverged_sheet_is_reported_and_never_published(ros_context):
                              ros_io.qos(bow.DIAGNOSTICS))
     node.create_subscription(ros_io.msg_class(bow.JOINT_STATES), bow.JOINT_STATES.name, joints.append,
                              ros_io.qos(bow.JOINT_STATES))
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = LeanExecutor(context=ros_context)
     ex.add_node(sim)
     ex.add_node(node)
     try:

@@ -8,9 +8,9 @@ import time
 import numpy as np
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
+from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.camera import PinholeCamera
 from bow_sim_bridge.cloth import BulletCloth, ClothMesh, SheetSettings
@@ -29,7 +29,7 @@ def _node_rtf(seconds: float, **params) -> float:
     try:
         node = FakeBow(context=ctx, autostart=False, parameter_overrides=[
             Parameter(k, value=v) for k, v in dict(real_time_factor=0.0, **params).items()])
-        ex = SingleThreadedExecutor(context=ctx)
+        ex = LeanExecutor(context=ctx)
         ex.add_node(node)
         node.start()
         ex.spin_once(timeout_sec=0.5)  # warm-up
