@@ -221,7 +221,7 @@ class LeanExecutor(SingleThreadedExecutor):
                 if self._is_shutdown:
                     break
                 e = self._current(nodes_to_use)
-                ready, guards, waitables = self._wait_on(e, busy, timeout_nsec, timeout_timer)
+                ready, guards = self._wait_on(e, busy, timeout_nsec, timeout_timer)
             subs_ready, timers_ready, clients_ready, services_ready, waitables_ready = ready
             for w, node in waitables_ready:
                 yielded = True
@@ -260,7 +260,7 @@ class LeanExecutor(SingleThreadedExecutor):
 
     def _wait_on(self, e: _Entities, busy: bool, timeout_nsec: int, timeout_timer):
         """Fill the kept wait set (only what may execute when tasks are in progress), wait, and read what is
-        ready: ``(subs, timers, clients, services, waitables)``, the guards and waitables waited on."""
+        ready: ``(subs, timers, clients, services, waitables)``, and the guards waited on."""
         ws = e.wait_set
         ws.clear_entities()
         lists, handles = e.lists, e.handles
@@ -324,4 +324,4 @@ class LeanExecutor(SingleThreadedExecutor):
                     gc._executor_triggered = True
             waitables_ready = [(w, node) for w, node in waitables
                                if w.is_ready(ws) and w.callback_group.can_execute(w)]
-        return (subs_ready, timers_ready, clients_ready, services_ready, waitables_ready), guards, waitables
+        return (subs_ready, timers_ready, clients_ready, services_ready, waitables_ready), guards
