@@ -1,9 +1,10 @@
 """The robot's state messages read straight from their serialized bytes (CDR, as ``raw=True`` hands them over).
 
-Turning a ``/joint_states`` or ``/odom`` message into rclpy's Python objects costs ~100–200 µs (Odometry is 19
-nested messages); the controllers take 240 of them a second and use a few numbers of each. These readers take
-those numbers from the bytes: XCDR1 (ROS 2's encoding), little or big endian, primitives aligned to their size
-from the start of the payload. Anything that does not parse raises :class:`CdrError`.
+Turning an ``/odom`` message into rclpy's Python objects costs ~85 µs here (19 nested messages), a
+``/joint_states`` one ~26 µs; the controllers take 240 of them a second and use a few numbers of each. These
+readers (~18 µs each, a joint state's names matched as bytes when they repeat) take those numbers from the
+bytes: XCDR1 (ROS 2's encoding), little or big endian, primitives aligned to their size from the start of the
+payload. Anything that does not parse raises :class:`CdrError`.
 """
 from __future__ import annotations
 
