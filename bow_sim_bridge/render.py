@@ -133,9 +133,14 @@ class AsyncRenderer:
 
     def close(self) -> None:
         try:
+            if self.busy and self._conn.poll(5.0):
+                # the child blocks sending a frame in flight (larger than the socket's buffer) until it is read,
+                # and would only see the goodbye after that
+                self._conn.recv()
             self._conn.send(None)
-        except (OSError, BrokenPipeError):
+        except (OSError, EOFError):
             pass
+        self.busy = False
         try:
             self._proc.wait(timeout=5.0)
         except subprocess.TimeoutExpired:

@@ -6,7 +6,7 @@ import pytest
 from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.camera import PinholeCamera
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
-from bow_sim_bridge.render import RenderCopy, SceneConfig, snapshot
+from bow_sim_bridge.render import AsyncRenderer, RenderCopy, SceneConfig, Snapshot, snapshot
 from bow_sim_bridge.scene import CoTransportScene, SceneSpec
 from bow_sim_bridge.unicycle import Pose2D
 from bow_sim_bridge.world import BowWorld, new_client
@@ -34,3 +34,19 @@ def test_render_copy_draws_the_moved_sheet_where_the_world_does():
         return np.mean(~np.isclose(a, b, atol=0.01, equal_nan=True))
     assert differ(depth_start, depth_world) > 0.01  # the sheet moved in view: a stale one is visible
     assert differ(depth_copy, depth_world) < 0.002
+
+
+@pytest.mark.slow
+def test_closing_with_a_frame_in_flight_lets_the_render_process_exit_by_itself():
+    """The in-flight frame (more than a socket buffer) is read before the goodbye, so the child is not left
+    blocked on it until the parent kills it."""
+    camera = PinholeCamera.from_vertical_fov(320, 240, 60.0)
+    renderer = AsyncRenderer(SceneConfig(str(urdf_path()), tuple(CARRY_ARMS), Pose2D(), 0.0, camera, None))
+    frame = Snapshot(0.0, np.array(CARRY_ARMS), Pose2D(), 0.0)
+    renderer.submit(frame)
+    t, rgb, depth = renderer.result(wait=True)
+    assert t == 0.0 and rgb.shape == (240, 320, 3) and depth.shape == (240, 320)
+    assert rgb.nbytes + depth.nbytes > 256 * 1024  # larger than the Unix socket's default buffer
+    renderer.submit(frame)  # and closed before its result is taken
+    renderer.close()
+    assert renderer._proc.returncode == 0  # exited on the goodbye; a kill would be -9
