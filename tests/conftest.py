@@ -42,6 +42,12 @@ def pytest_sessionstart(session):
     compiled.warm_up()
 
 
+def pytest_collection_modifyitems(session, config, items):
+    """The slow tests (whole-graph runs, 10-120 s each) first: two xdist workers take the next test as each
+    finishes, so the quick ones fill in at the end rather than one long run finishing alone."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 def make_context(domain: int, args=None) -> Context:
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain, args=args)

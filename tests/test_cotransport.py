@@ -41,6 +41,10 @@ STRAIN_MEAN, STRAIN_MAX = 1.2, 1.3
 SHORT = dict(path="backwards_turn", start_delay=2.0, duration=3.0, tail=0.5, quiet=True, keyframes=(1.0,))
 
 
+# the tests sharing the module's runs on one xdist worker, so that each run is made once
+SHARED_RUNS = pytest.mark.xdist_group("cotransport_runs")
+
+
 def _run(tmp_path_factory, name, **kw):
     with domain_coordinator.domain_id() as domain:
         out = tmp_path_factory.mktemp(name)
@@ -101,6 +105,7 @@ def _assert_the_qp_kept_commanding(out, t0: float, t1: float) -> None:
     assert np.all(np.any(u != 0.0, axis=1)), f"{np.sum(~np.any(u != 0.0, axis=1))} all-zero commands"
 
 
+@SHARED_RUNS
 def test_short_run_follows_the_person_and_holds_the_sheet(camera_run):
     s, out = camera_run
     assert s["completed"] and s["stopped_safely"], s["reason"]
@@ -135,6 +140,7 @@ def test_short_run_follows_the_person_and_holds_the_sheet(camera_run):
     assert [p["name"] for p in s["phases"]][:2] == ["settle", "back up"]
 
 
+@SHARED_RUNS
 def test_recording_is_complete_and_a_truncated_one_is_reported(camera_run, tmp_path):
     s, out = camera_run
     info = check_recording(out / "recording.mcap")
@@ -147,6 +153,7 @@ def test_recording_is_complete_and_a_truncated_one_is_reported(camera_run, tmp_p
         check_recording(cut)
 
 
+@SHARED_RUNS
 def test_ground_truth_perception_gives_the_same_control_metrics(camera_run, ground_truth_run):
     cam, gt = camera_run[0], ground_truth_run[0]
     assert gt["completed"] and gt["stopped_safely"]
@@ -164,6 +171,7 @@ def test_ground_truth_perception_gives_the_same_control_metrics(camera_run, grou
     assert np.linalg.norm(_final_base(camera_run[1])[:2] - _final_base(ground_truth_run[1])[:2]) < 0.03
 
 
+@SHARED_RUNS
 def test_results_do_not_depend_on_the_real_time_factor(ground_truth_run, tmp_path_factory):
     slow, out = _run(tmp_path_factory, "slow", perception="ground_truth", real_time_factor=0.1)
     fast = ground_truth_run[0]
@@ -201,6 +209,7 @@ def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
             assert stamp >= origin - 1e-6
 
 
+@SHARED_RUNS
 def test_separate_processes_give_the_same_run(ground_truth_run, tmp_path_factory):
     procs, out = _run(tmp_path_factory, "processes", perception="ground_truth", processes=True)
     assert procs["completed"] and procs["stopped_safely"], procs["reason"]
