@@ -74,7 +74,8 @@ def _run(args: argparse.Namespace) -> int:
         try:
             config = RunConfig(path=p, out=out, real_time_factor=args.real_time_factor, real_time=args.real_time,
                                perception=args.perception,
-                               feed_forward=not args.no_feed_forward, processes=args.processes,
+                               controller=args.controller, feed_forward=False if args.no_feed_forward else None,
+                               processes=args.processes,
                                duration=args.duration, domain_id=args.domain_id, fault=args.fault or "",
                                fault_start=args.fault_start, fault_duration=args.fault_duration)
         except ValueError as err:
@@ -164,7 +165,11 @@ def parser() -> argparse.ArgumentParser:
                      help="start every node as its own process, as `ros2 run` does (default: one process)")
     run.add_argument("--perception", choices=("camera", "ground_truth"), default="camera",
                      help="hands from the camera (default) or the person's true hands")
-    run.add_argument("--no-feed-forward", action="store_true", help="eq. 5 as in the paper, without feed-forward")
+    run.add_argument("--controller", choices=("ours", "paper"), default="ours",
+                     help="the controllers' profile: ours (default: config/*.yaml) or paper (eqs. 5-11 as "
+                     "written: no feed-forward, give-up latch, arm-effort weight, posture target or line-of-sight "
+                     "rows; config/paper/)")
+    run.add_argument("--no-feed-forward", action="store_true", help="eq. 5 without feed-forward (the rest ours)")
     run.add_argument("--duration", type=float, default=None, help="sim seconds of the path to run (default: all)")
     pace = run.add_mutually_exclusive_group()
     pace.add_argument("--real-time-factor", type=_positive, default=None,

@@ -58,10 +58,10 @@ def node_names(config: RunConfig) -> list[str]:
 
 
 def node_parameters(node: str, config: RunConfig) -> dict:
-    """The node's parameters: its config/<node>.yaml, then what this run sets, then ``config.overrides``."""
-
+    """The node's parameters: its file of the run's controller profile (config/<node>.yaml, or the profile's
+    own), then what this run sets, then ``config.overrides``."""
     try:
-        values = yaml.safe_load(node_config(node).read_text())[node]["ros__parameters"]
+        values = yaml.safe_load(node_config(node, config.controller).read_text())[node]["ros__parameters"]
     except FileNotFoundError:  # a node without a shipped file (ground_truth_hands): its declared defaults
         values = {}
     values = dict(values or {})
@@ -75,7 +75,7 @@ def node_parameters(node: str, config: RunConfig) -> dict:
             values["camera_rate"] = 0.0  # nothing looks at the images: the render is ~0.4 core at 15 Hz
         if config.cloth_rate is not None:
             values["cloth_rate"] = config.cloth_rate
-    if node == "task_controller":
+    if node == "task_controller" and config.feed_forward is not None:
         values["feed_forward"] = config.feed_forward
     if node in ("task_controller", "wholebody_qp"):
         values["diagnostics_period"] = 0.25  # the monitor reads their counts from /diagnostics

@@ -5,6 +5,7 @@ import math
 from dataclasses import dataclass, field
 
 from bow_cloth_bringup.faults import FAULTS
+from bow_cloth_control.resources import CONTROLLER_PROFILES
 
 PATH_NAMES = ("backwards_turn", "forward_park", "rotate_in_place")
 # the paper's figure times (path time [s]): fig. 8 (5, 12, 18 s); fig. 10 (a: initial rotation, b: backing
@@ -22,7 +23,8 @@ class RunConfig:
     real_time_factor: float | None = None
     real_time: bool = False  # the wall clock, as against the robot: no /clock, every node use_sim_time:=false
     perception: str = "camera"  # "camera": hand extraction; "ground_truth": the person's true hands
-    feed_forward: bool = True
+    controller: str = "ours"  # the controllers' profile: "ours" (config/*.yaml) or "paper" (config/paper/)
+    feed_forward: bool | None = None  # eq. 5's feed-forward on or off; None: the profile's
     processes: bool = False  # each node its own `ros2 run` process
     start_delay: float = 3.0  # [s] the sheet settles before the person walks
     duration: float | None = None  # [s] of path time to run; None: the whole path
@@ -42,6 +44,8 @@ class RunConfig:
     memory_period: float = 5.0  # [s] of wall time between samples of each process's resident memory
 
     def __post_init__(self):
+        if self.controller not in CONTROLLER_PROFILES:
+            raise ValueError(f"controller must be one of {', '.join(CONTROLLER_PROFILES)}, not {self.controller!r}")
         if self.perception not in ("camera", "ground_truth"):
             raise ValueError(f"perception must be 'camera' or 'ground_truth', not {self.perception!r}")
         if self.real_time_factor is not None and not (self.real_time_factor > 0

@@ -17,6 +17,8 @@ OWNERS = {
     "bow.urdf": "bow_cloth_control",
     "task_controller.yaml": "bow_cloth_control",
     "wholebody_qp.yaml": "bow_cloth_control",
+    "paper/task_controller.yaml": "bow_cloth_control",
+    "paper/wholebody_qp.yaml": "bow_cloth_control",
     "hand_extraction.yaml": "bow_cloth_perception",
     "pose_lookup.yaml": "bow_cloth_planner",
     "pose_lookup.json": "bow_cloth_planner",
@@ -47,8 +49,18 @@ def config_file(name: str) -> Path:
                             "reinstall with `pip install .` (and set AMENT_PREFIX_PATH to the prefix)")
 
 
-def node_config(node: str) -> Path:
-    """The shipped parameter file of ``node`` (``<node>.yaml``)."""
+# the controller profiles: "ours" is every node's own file (its declared defaults); "paper" replaces the two
+# controllers' files with eqs. 5-11 as written (config/paper/)
+CONTROLLER_PROFILES = ("ours", "paper")
+PROFILE_NODES = ("task_controller", "wholebody_qp")
+
+
+def node_config(node: str, profile: str = "ours") -> Path:
+    """The shipped parameter file of ``node`` (``<node>.yaml``) in the controller ``profile``."""
+    if profile not in CONTROLLER_PROFILES:
+        raise ValueError(f"controller profile must be one of {', '.join(CONTROLLER_PROFILES)}, not {profile!r}")
+    if profile != "ours" and node in PROFILE_NODES:
+        return config_file(f"{profile}/{node}.yaml")
     return config_file(f"{node}.yaml")
 
 

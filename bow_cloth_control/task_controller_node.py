@@ -8,7 +8,8 @@ frame older than ``target_timeout`` (it carries its camera image's stamp), or re
 published twists zero in the same period. A desired frame or hands message not in ``odom`` is rejected
 (counted as ``wrong_frame``) like an invalid one. A tracking error that stays above ``give_up_*`` for
 ``give_up_time`` latches the node in ``stopped`` (zero twists, diagnostics ERROR, the reason logged) until
-the error falls below half its limit: the robot stops instead of contorting when it cannot follow.
+the error falls below half its limit: the robot stops instead of contorting when it cannot follow (``give_up``;
+the paper's controller has no such latch).
 ``max_linear_speed`` and ``max_angular_speed`` may change while running; the other parameters may not.
 
     ros2 run bow_cloth_control task_controller --ros-args --params-file config/task_controller.yaml
@@ -52,6 +53,8 @@ SCHEMA = (
           "rejected (absurd input: the robot never lunges at it)", "m", 0.05, 100.0),
     Param("reject_hold", 0.5, "after a rejected desired frame (invalid or out of reach) the output stays zero "
           "this long, even if good frames come in between", "s", 0.0, 60.0),
+    Param("give_up", True, "latch a stop (zero twists) when the tracking error stays beyond give_up_* for "
+          "give_up_time (beyond the paper)"),
     Param("give_up_position_error", 0.35, "a task-frame position error above this for give_up_time stops the "
           "robot (it cannot follow: the person went where the robot cannot reach)", "m", 0.01, 10.0),
     Param("give_up_orientation_error", 45.0, "the same for the task-frame orientation error", "deg", 1.0, 180.0),
@@ -200,6 +203,8 @@ class TaskControllerNode(Node):
     def _give_up(self, now: float, cmd) -> bool:
         """Whether the error has been beyond its limit for give_up_time (latched until it halves)."""
         p = self.params
+        if not p.give_up:
+            return False
         ratio = max(cmd.position_error / p.give_up_position_error,
                     math.degrees(cmd.orientation_error) / p.give_up_orientation_error)
         if self.gave_up:

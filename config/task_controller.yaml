@@ -14,6 +14,7 @@ task_controller:
     feed_forward_window: 0.3        # [s] samples this recent estimate that velocity
     max_target_distance: 1.0        # [m] a desired frame farther than this from the grippers is rejected
     reject_hold: 0.5                # [s] zero output this long after a rejected desired frame
+    give_up: true                   # latch a stop while the error stays beyond the limits (beyond the paper)
     give_up_position_error: 0.35    # [m] task-frame error above this for give_up_time -> stop (cannot follow)
     give_up_orientation_error: 45.0 # [deg] the same for orientation
     give_up_time: 1.0               # [s] sim time

@@ -354,3 +354,24 @@ def test_desired_frames_in_another_frame_are_rejected(bench):
         values = {kv.key: kv.value for m in b.diag[-1:] for kv in m.status[0].values}
         return values.get("wrong_frame") == "3" and "frame ''" in values.get("last_rejection", "")
     assert spin_until(ex, reported, 5.0)
+
+
+@pytest.mark.parametrize("bench", [{"give_up": True, "give_up_time": 0.5}, {"give_up": False, "give_up_time": 0.5}],
+                         indirect=True, ids=["give_up", "paper: never"])
+def test_an_error_beyond_the_give_up_limits_latches_a_stop_only_with_give_up(bench):
+    """The bench's robot never moves: a goal 0.5 m off (beyond the 0.35 m limit, within reach) keeps the error up.
+    With ``give_up`` the node stops (zero twists) after give_up_time; without it (the paper's) it tracks on."""
+    ex, task, b = bench
+    goal = _goal(b.current_frame(), dp=(0.5, 0.0, 0.0), angle=0.0)
+    t0 = b.t
+    twists = b.drive(ex, task, goal, 1.5)
+    assert task.counts["rejected"] == 0
+    early = [tw for tw in twists if tw[0] < t0 + 0.45]
+    late = [tw for tw in twists if tw[0] > t0 + 0.6]
+    assert len(early) >= 40 and len(late) >= 80 and _moving(early)
+    if task.params.give_up:
+        assert task.mode == "stopped" and task.counts["give_ups"] == 1
+        assert not _moving(late)
+    else:
+        assert task.mode == "tracking" and task.counts["give_ups"] == 0
+        assert all(np.any(v) for _, v, _ in late)

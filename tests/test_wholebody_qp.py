@@ -10,7 +10,7 @@ from scipy.optimize import linprog
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.task_controller import TaskCommand, TaskGains
 from bow_cloth_control.task_frame import TaskFrame, task_frame
-from bow_cloth_control.wholebody_qp import N_INEQUALITY, N_U, QpError, QpProblem, QpSolver, build_qp
+from bow_cloth_control.wholebody_qp import N_INEQUALITY, N_U, QpError, QpProblem, QpSolver, QpWeights, build_qp
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
 
 CERTIFICATE = 1e-9  # KKT certificate: constraint violation, stationarity residual and wrong-signed multipliers
@@ -247,3 +247,56 @@ def test_joint_limit_barrier_rows_follow_their_formula():
         regimes["pushed back in"] += int(np.sum((lo > 0) | (hi < 0)))
     print(regimes)
     assert min(regimes.values()) >= 200  # every regime visited many times
+
+
+# the paper's profile (config/paper/wholebody_qp.yaml): eq. 10 with lambda_1, lambda_2 only, no posture target
+PAPER_WEIGHTS = QpWeights(internal=1.0, base=0.1, arm_effort=0.0, posture_gain=0.0)
+
+
+def test_eq9_null_space_form_gives_the_same_command_as_the_equality_form():
+    """Eq. 9 as written: u = J_E^+ v_E + J_E^perp xi, eq. 10 minimised over xi under eq. 11's rows, solved by the
+    active-set iteration above. The QP's cost is eq. 10 with the paper's weights (built here from the Jacobians,
+    J_TEC^perp by an SVD: the same to the null projector's 1e-10 damping), and where J_E has full row rank eq. 9
+    spans the same affine set, so its optimum must be the QP's (orientation as an equality)."""
+    from scipy.linalg import null_space
+
+    rng = np.random.default_rng(9)
+    c = WholeBodyController(weights=PAPER_WEIGHTS)
+    base_rows = np.zeros((2, N_U))
+    base_rows[0, 14] = base_rows[1, 15] = 1.0
+    compared = with_active_limits = 0
+    for _ in range(60):
+        q = np.clip(CARRY + rng.normal(scale=0.5, size=14), c.kin.lower, c.kin.upper)
+        base = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3))
+        c.capture(q, base)
+        (_, p_l, _), (_, p_r, _) = c.kin.grippers(q, base)
+        f = task_frame(p_l, p_r)
+        desired = TaskFrame(f.p + rng.normal(scale=0.1, size=3),
+                            rox.R2q(rox.rot(_unit(rng), rng.normal(scale=0.2)) @ f.R), f.w + rng.normal(scale=0.05))
+        grippers, cmd = c.tick_task(q, base, desired)
+        p = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(base), cmd, c.limits, PAPER_WEIGHTS)
+        try:
+            ours = c.solver.solve(p)
+        except QpError:
+            continue
+        (_, _, J_l), (_, _, J_r) = grippers
+        J_E, J_T = np.vstack([J_l[:3], J_r[:3]]), np.vstack([J_l[3:], J_r[3:]])
+        if ours.status != "solved" or np.linalg.matrix_rank(J_E) < 6:
+            continue
+        v_E = np.concatenate([cmd.omega_left, cmd.omega_right])
+        v_T = np.concatenate([cmd.v_left, cmd.v_right])
+        u0, N_E = np.linalg.pinv(J_E) @ v_E, null_space(J_E)  # eq. 9
+        N = null_space(np.vstack([J_T, J_E, base_rows]))  # J_TEC^perp
+        w = PAPER_WEIGHTS
+        H = J_T.T @ J_T + w.internal * N @ N.T + w.base * base_rows.T @ base_rows + w.damping * np.eye(N_U)
+        np.testing.assert_allclose(p.H, H, atol=1e-8)
+        np.testing.assert_allclose(p.g, -J_T.T @ v_T, atol=1e-12)
+        H, g = p.H, p.g  # the damping's 3e-9 in H moves this ill-conditioned optimum by up to ~4e-6
+        xi = _kkt_optimum(N_E.T @ H @ N_E, N_E.T @ (H @ u0 + g), np.zeros((0, N_E.shape[1])), np.zeros(0),
+                          p.C @ N_E, p.l - p.C @ u0, p.u - p.C @ u0, N_E.T @ (ours.u - u0))
+        assert xi is not None, "no KKT certificate for eq. 9's problem"
+        np.testing.assert_allclose(u0 + N_E @ xi, ours.u, atol=MATCH)
+        compared += 1
+        Cu = p.C @ ours.u
+        with_active_limits += bool(np.any((Cu - p.l < 1e-7) | (p.u - Cu < 1e-7)))
+    assert compared >= 30 and with_active_limits >= 10, (compared, with_active_limits)
