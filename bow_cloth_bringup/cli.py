@@ -210,8 +210,9 @@ def parser() -> argparse.ArgumentParser:
     where.add_argument("--out", default="results/results.md", help="the page (default results/results.md; its "
                        "pictures go to a results/ folder beside it)")
     where.add_argument("--update-docs", action="store_true", help="write the checkout's docs/results.md instead")
-    results.add_argument("--run", action="store_true", help="make the runs first (the three paths with and "
-                         "without feed-forward, and three comparisons of the backwards turn; ~25 min)")
+    results.add_argument("--run", action="store_true", help="make the runs first (the three paths with our "
+                         "controller, without feed-forward and with the paper's controller; three comparisons of the "
+                         "backwards turn; ~35 min)")
     results.set_defaults(func=_results)
 
     check = sub.add_parser("check", help="bring-up check of a running robot: topics, rates, joints, camera, clock",

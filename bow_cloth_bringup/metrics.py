@@ -216,6 +216,9 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
         worst = np.unravel_index(np.argmin(margin), margin.shape)
         out["joint_limit_margin_min_at"] = {"t_s": float(j[worst[0], 0]), "joint": int(worst[1])}
 
+    out["joint_limit_contacts"] = joint_limit_contacts(j[:, 0], margin) if n else []
+    out["initial_transient"] = initial_transient(series["t"], series["V"], start_delay)
+
     # --- perception error ----------------------------------------------------------------------------
     h = a["hands"]
     hand_err = np.full(len(h), np.nan)
@@ -260,6 +263,7 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
                        "max_stretch": _f(np.max(series["max_stretch"][ms])) if V.size else None},
             "tracking_error": _tracking(track[mr]),
             "base_share_of_gripper_motion": _f(ba[0] / ba.sum()) if ba.sum() > 1e-9 else None,
+            "base_reversals": base_reversals(o[mr, 4]),
         }
 
     t_end = max(series["t"][-1] if len(series["t"]) else 0.0, series["t_robot"][-1] if n else 0.0)
@@ -271,6 +275,59 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
     out["phases"] = [dict(name=name, start_s=t0, end_s=min(t1, t_end), **window(t0, t1))
                      for name, t0, t1 in phases if t0 < t_end]
     return out, series
+
+
+# a joint meets its limit when it is held at the QP's barrier: the shipped joint_margin (0.05 rad) plus this much
+CONTACT_SLACK = 0.01  # [rad]
+JOINT_MARGIN = 0.05  # [rad] config/wholebody_qp.yaml's joint_margin, the same in both controller profiles
+CONTACT_GAP = 0.1  # [s] contacts this close together are one
+# the base drives forward or backward when |v| is above this; a change of that sign is a reversal (the zig-zag a
+# unicycle makes to shift sideways in its no-slip direction)
+REVERSAL_SPEED = 0.02  # [m/s]
+# the start transient has settled when V stays within this of its value at the end of the settle phase
+SETTLED = 0.05  # relative
+SETTLE_TAIL = 0.5  # [s]
+
+
+def joint_limit_contacts(t: np.ndarray, margin: np.ndarray) -> list[dict]:
+    """Each arm joint's spells at its limit: ``t`` (n,) [s], ``margin`` (n, 14) [rad] from the nearer limit ->
+    [{"joint": name, "from_s", "to_s", "min_margin_rad"}], in time order."""
+    out = []
+    for i, name in enumerate(bow.ARM_JOINTS):
+        idx = np.flatnonzero(margin[:, i] <= JOINT_MARGIN + CONTACT_SLACK)
+        if not len(idx):
+            continue
+        breaks = np.flatnonzero(np.diff(t[idx]) >= CONTACT_GAP)
+        for first, last in zip(idx[np.r_[0, breaks + 1]], idx[np.r_[breaks, len(idx) - 1]]):
+            out.append({"joint": name, "from_s": float(t[first]), "to_s": float(t[last]),
+                        "min_margin_rad": float(np.min(margin[first:last + 1, i]))})
+    return sorted(out, key=lambda c: c["from_s"])
+
+
+def initial_transient(t: np.ndarray, V: np.ndarray, start_delay: float) -> dict:
+    """The strain's start transient, before the person walks (``t`` < ``start_delay``): its peak V [m^2] and when
+    [s], the value it settles to (V's mean over the settle phase's last SETTLE_TAIL), and the time [s] from the
+    peak until V stays within SETTLED of that value (None: still outside at the settle phase's end)."""
+    m = (t < start_delay) & np.isfinite(V)
+    if not np.any(m):
+        return {"peak_V": None, "peak_at_s": None, "settled_V": None, "settling_time_s": None}
+    ts, Vs = t[m], V[m]
+    k = int(np.argmax(Vs))
+    settled = float(np.mean(Vs[ts >= ts[-1] - SETTLE_TAIL]))
+    outside = np.flatnonzero(np.abs(Vs[k:] - settled) > SETTLED * settled)
+    if not len(outside):
+        settling = 0.0
+    elif k + outside[-1] == len(Vs) - 1:
+        settling = None
+    else:
+        settling = float(ts[k + outside[-1] + 1] - ts[k])
+    return {"peak_V": float(Vs[k]), "peak_at_s": float(ts[k]), "settled_V": settled, "settling_time_s": settling}
+
+
+def base_reversals(v: np.ndarray) -> int:
+    """How often the base's forward speed ``v`` (n,) [m/s] changes sign, counting only |v| > REVERSAL_SPEED."""
+    moving = v[np.abs(v) > REVERSAL_SPEED]
+    return int(np.count_nonzero(np.diff(np.sign(moving)))) if len(moving) > 1 else 0
 
 
 def _tracking(track: np.ndarray) -> dict:

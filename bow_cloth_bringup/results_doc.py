@@ -1,8 +1,9 @@
 """``bow-cloth results``: docs/results.md, the paper's section IV-B compared with our runs, figure by figure.
 
-Reads ``<results>/<path>/summary.json`` (from ``bow-cloth run --all``) and, when present, the comparison runs
-``<results>/backwards_turn_no_ff`` (eq. 5 without feed-forward) and ``<results>/backwards_turn_gt`` (ground-truth
-perception); copies each run's plots to ``docs/results/`` and writes the page. ``--run`` makes all of them first.
+Reads ``<results>/<path>/summary.json`` (from ``bow-cloth run --all``) and, when present, the comparison runs of
+:data:`COMPARISONS` (``<results>/<path>_paper``: the paper's controller as written, judged claim by claim by
+:mod:`bow_cloth_bringup.paper_claims` beside ours; ``<results>/backwards_turn_no_ff``: eq. 5 without feed-forward;
+...); copies each run's plots to ``docs/results/`` and writes the page. ``--run`` makes all of them first.
 """
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import shutil
 from pathlib import Path
 
 from bow_cloth_bringup.cotransport import KEYFRAMES, PATH_NAMES, RunConfig, run
+from bow_cloth_bringup.paper_claims import judge
 from bow_cloth_control.resources import pose_table_path
 from bow_cloth_planner.table import PoseTable
 
@@ -22,7 +24,12 @@ COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=
                "backwards_turn_gt": dict(path="backwards_turn", perception="ground_truth"),
                "backwards_turn_gt_no_ff": dict(path="backwards_turn", perception="ground_truth", feed_forward=False),
                "backwards_turn_no_sight": dict(path="backwards_turn", overrides={
-                   "wholebody_qp": {"sight_clearance": 0.0, "head_tracking": False}})}
+                   "wholebody_qp": {"sight_clearance": 0.0, "head_tracking": False}}),
+               # the paper's controller as written (config/paper/), on each path
+               **{f"{p}_paper": dict(path=p, controller="paper") for p in PATH_NAMES},
+               # the smallest change found to let it complete the forward park: the line-of-sight rows
+               "forward_park_paper_sight": dict(path="forward_park", controller="paper",
+                                                overrides={"wholebody_qp": {"sight_clearance": 0.10}})}
 PAPER = {  # what section IV-B reports, for the table
     "backwards_turn": "completes; initial spike to V = 0.3 vs optimum 0.108; arms engage in the turn (t = 12 s), "
                       "base leads in the straight parts (t = 5 s, 18 s); left gripper out of position at a joint limit",
@@ -91,6 +98,46 @@ def _findings(runs: dict) -> list[str]:
     return out
 
 
+def _verdict(c) -> str:
+    word = {True: "reproduced", False: "**not reproduced**", None: "not reached"}[c.verdict]
+    return f"{word}: {c.measured}"
+
+
+def _claims_section(results: Path, runs: dict) -> list[str]:
+    """Every observation the paper makes, with its figure, against the paper's controller (``--controller paper``)
+    and ours, one line each."""
+    out = ["## The paper's controller beside ours, claim by claim", "",
+           "`paper`: eqs. 5-11 as written (`bow-cloth run --controller paper`: no feed-forward, give-up latch, "
+           "arm-effort weight, posture target or line-of-sight rows; `docs/control.md`). `ours`: the default "
+           "profile. Both on the authors' sheet with camera perception; the criteria are in "
+           "`bow_cloth_bringup/paper_claims.py`.", ""]
+    for p in PATH_NAMES:
+        ours, paper = runs.get(p), _load(results, f"{p}_paper")
+        out += [f"### {p}", "", "| fig. | the paper | `paper` profile | ours |", "|---|---|---|---|"]
+        if ours is None and paper is None:
+            out += ["| | not run | | |", ""]
+            continue
+        judged = [judge(p, s) if s is not None else None for s in (paper, ours)]
+        rows = judged[0] or judged[1]
+        for k, c in enumerate(rows):
+            cells = [_verdict(j[k]) if j is not None and k < len(j) else "not run" for j in judged]
+            out.append(f"| {c.figure} | {c.paper} | {cells[0]} | {cells[1]} |")
+        out.append("")
+        for label, s in (("`paper`", paper), ("ours", ours)):
+            if s is not None and s.get("joint_limit_contacts") is not None:
+                contacts = s["joint_limit_contacts"]
+                listed = "; ".join(f"{c['joint']} {c['from_s']:.1f}-{c['to_s']:.1f} s" for c in contacts[:12])
+                out.append(f"Joint-limit contacts, {label}: {listed or 'none'}"
+                           f"{' (and more)' if len(contacts) > 12 else ''}.")
+        out.append("")
+    sight = _load(results, "forward_park_paper_sight")
+    if sight is not None:
+        out += [f"The forward park with the `paper` profile plus the line-of-sight rows (`sight_clearance` 0.10 m, "
+                f"the smallest change found): {'completed' if sight['completed'] else 'not completed'} "
+                f"({sight['reason'][:200]}).", ""]
+    return out
+
+
 def write_results(results: str | Path = "results", out: str | Path = "docs/results.md") -> str:
     results, out = Path(results), Path(out)
     pictures = out.parent / "results"
@@ -103,8 +150,10 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
              "",
              "Generated by `bow-cloth results --update-docs` from the runs in `results/` (`--run` makes them first: "
              "the "
-             "three paths with and without feed-forward, and the backwards turn with ground-truth perception, with "
-             "and without feed-forward, and without the line-of-sight rows). Do not edit by hand. Every figure below "
+             "three paths with our controller, without feed-forward and with the paper's controller as written; the "
+             "backwards turn with ground-truth perception, with and without feed-forward, and without the "
+             "line-of-sight rows; the forward park with the paper's controller plus the line-of-sight rows). "
+             "Do not edit by hand. Every figure below "
              "comes from the run's own MCAP recording.",
              "",
              "V is eq. 3 over the authors' sheet (31 x 31 nodes, kLST 0.1, kDP 0.1, 5 iterations at 1/120 s, "
@@ -168,6 +217,7 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
         lines += [f"Latency image -> desired frame {_g(lat.get('image_to_desired_frame_median'))} s median, image -> "
                   f"base command {_g(lat.get('image_to_base_command_median'))} s median "
                   f"(p95 {_g(lat.get('image_to_base_command_p95'))} s).", ""]
+    lines += _claims_section(results, runs)
     lines += _findings(runs)
     base = runs.get("backwards_turn")
     noff, gt = _load(results, "backwards_turn_no_ff"), _load(results, "backwards_turn_gt")

@@ -1,0 +1,65 @@
+"""The run metrics that compare with the paper's claims, on synthetic series whose answers are known by
+construction: joint-limit contacts (which joint, from when to when), the start transient (peak, settling time)
+and the base's reversals (the zig-zag of a unicycle shifting sideways)."""
+import numpy as np
+import pytest
+
+from bow_cloth_bringup.metrics import (
+    CONTACT_GAP,
+    JOINT_MARGIN,
+    REVERSAL_SPEED,
+    SETTLED,
+    base_reversals,
+    initial_transient,
+    joint_limit_contacts,
+)
+from bow_cloth_control import interface as bow
+
+T = np.arange(0.0, 10.0, 1.0 / 120.0)  # the joint states' 120 Hz
+
+
+def test_joint_limit_contacts_name_the_joint_and_the_spell():
+    margin = np.full((len(T), 14), 0.5)
+    held = (T >= 2.0) & (T < 4.0)  # the barrier holds joint 3 at the margin
+    margin[held, 3] = JOINT_MARGIN + 1e-4
+    margin[(T >= 6.0) & (T < 6.5), 10] = JOINT_MARGIN + 0.005
+    margin[(T >= 3.0) & (T < 3.5), 5] = JOINT_MARGIN + 0.02  # near, not at, its limit
+    # a flicker shorter than CONTACT_GAP off the limit stays one contact
+    flicker = (T >= 6.5) & (T < 6.5 + CONTACT_GAP / 2)
+    margin[flicker, 10] = 0.2
+    margin[(T >= 6.5 + CONTACT_GAP / 2) & (T < 7.0), 10] = JOINT_MARGIN
+    contacts = joint_limit_contacts(T, margin)
+    assert [c["joint"] for c in contacts] == [bow.ARM_JOINTS[3], bow.ARM_JOINTS[10]]
+    first, second = contacts
+    assert first["from_s"] == pytest.approx(2.0) and first["to_s"] == pytest.approx(4.0 - 1 / 120)
+    assert first["min_margin_rad"] == pytest.approx(JOINT_MARGIN + 1e-4)
+    assert second["from_s"] == pytest.approx(6.0) and second["to_s"] == pytest.approx(7.0 - 1 / 120)
+    assert second["min_margin_rad"] == pytest.approx(JOINT_MARGIN)
+    # a gap of CONTACT_GAP or more: two contacts
+    margin[(T >= 6.5) & (T < 6.5 + 2 * CONTACT_GAP), 10] = 0.2
+    assert [c["joint"] for c in joint_limit_contacts(T, margin)].count(bow.ARM_JOINTS[10]) == 2
+
+
+def test_the_start_transient_peak_and_settling_time():
+    """V rises to 0.3 at t = 0.5 s and decays exponentially (time constant 0.2 s) to 0.108: it is within SETTLED
+    of 0.108 from 0.5 + 0.2 ln(0.192 / (SETTLED 0.108)) on."""
+    t = np.arange(0.0, 3.0, 1.0 / 60.0)
+    V = np.where(t < 0.5, 0.108 + 0.192 * t / 0.5, 0.108 + 0.192 * np.exp(-(t - 0.5) / 0.2))
+    tr = initial_transient(t, V, start_delay=3.0)
+    assert tr["peak_V"] == pytest.approx(0.3) and tr["peak_at_s"] == pytest.approx(0.5)
+    assert tr["settled_V"] == pytest.approx(0.108, rel=1e-3)
+    expected = 0.2 * np.log(0.192 / (SETTLED * tr["settled_V"]))
+    assert tr["settling_time_s"] == pytest.approx(expected, abs=1.0 / 60.0)
+    # still ringing at the end of the settle phase: not settled
+    ringing = 0.108 + 0.05 * np.sin(2 * np.pi * t)
+    assert initial_transient(t, ringing, start_delay=3.0)["settling_time_s"] is None
+    assert initial_transient(t, V, start_delay=0.0)["peak_V"] is None  # no settle phase
+
+
+def test_base_reversals_count_the_sign_changes_of_driving():
+    t = np.arange(0.0, 4.0, 0.01)
+    zigzag = 0.1 * np.sign(np.sin(2 * np.pi * t))  # forward, back, ... : 8 half-periods, 7 changes
+    assert base_reversals(zigzag) == 7
+    creep = 0.5 * REVERSAL_SPEED * np.sin(2 * np.pi * t)  # never above REVERSAL_SPEED: standing
+    assert base_reversals(creep) == 0
+    assert base_reversals(np.full(100, -0.2)) == 0

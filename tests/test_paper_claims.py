@@ -1,0 +1,78 @@
+"""The paper's claims judged on a run's summary: each verdict follows the run's own figures across its criterion
+(synthetic summaries that sit on either side of it), and a run that ended early leaves the rest not reached."""
+import copy
+
+import pytest
+
+from bow_cloth_bringup import paper_claims as pc
+
+
+def _phase(name, t0, t1, share, V=0.15, reversals=0):
+    return {"name": name, "start_s": t0, "end_s": t1, "base_share_of_gripper_motion": share,
+            "base_reversals": reversals, "strain": {"mean": V}}
+
+
+def _summary(phases, contacts=(), completed=True, stretch=1.8, peak=0.3, settled=0.108, settling=0.05):
+    return {"completed": completed, "reason": "path completed" if completed else "stopped", "phases": phases,
+            "strain": {"max_stretch": stretch}, "joint_limit_contacts": list(contacts),
+            "initial_transient": {"peak_V": peak, "peak_at_s": 0.4, "settled_V": settled, "settling_time_s": settling}}
+
+
+BT = _summary([_phase("settle", 0, 3, 0.5), _phase("back up", 3, 11, 0.95, 0.15), _phase("turn", 11, 19, 0.85, 0.2),
+               _phase("back up", 19, 27, 0.93, 0.16)],
+              contacts=[{"joint": "left_e0", "from_s": 14.0, "to_s": 15.5, "min_margin_rad": 0.05}])
+
+
+def _verdicts(path, s):
+    return {c.paper: c.verdict for c in pc.judge(path, s)}
+
+
+def test_a_backwards_turn_like_the_papers_reproduces_every_claim():
+    assert all(_verdicts("backwards_turn", BT).values()), pc.judge("backwards_turn", BT)
+
+
+@pytest.mark.parametrize("change,claim", [
+    (lambda s: s["phases"][2].update(base_share_of_gripper_motion=0.95 - pc.ARMS_ENGAGE / 2), "arms become more"),
+    (lambda s: (s["phases"][1].update(base_share_of_gripper_motion=pc.BASE_LEADS - 0.01),  # the turn still lower
+                s["phases"][2].update(base_share_of_gripper_motion=pc.BASE_LEADS - 0.1)), "arms stay static"),
+    (lambda s: s["joint_limit_contacts"][0].update(joint="right_e0"), "left gripper"),
+    (lambda s: s["joint_limit_contacts"][0].update(from_s=20.0, to_s=21.0), "left gripper"),
+    (lambda s: s["initial_transient"].update(peak_V=pc.SPIKE_RATIO * 0.108 - 0.001), "start spike"),
+    (lambda s: s["phases"][3]["strain"].update(mean=0.25), "falls back"),
+    (lambda s: s["strain"].update(max_stretch=pc.TORN_STRETCH), "completes"),
+])
+def test_each_backwards_turn_claim_fails_across_its_criterion(change, claim):
+    s = copy.deepcopy(BT)
+    change(s)
+    failed = [text for text, v in _verdicts("backwards_turn", s).items() if v is False]
+    assert len(failed) == 1 and claim in failed[0], failed
+
+
+def test_a_run_that_ended_before_the_turn_leaves_its_claims_not_reached():
+    s = _summary(BT["phases"][:2], completed=False)
+    v = _verdicts("backwards_turn", s)
+    assert v["the path completes with the sheet held"] is False
+    assert v["in the turn the left gripper is out of position at a joint limit"] is None
+    assert v["in the turn the arms become more engaged (the base cannot slide)"] is None
+
+
+def test_rotate_in_place_fails_after_arms_then_zig_zag():
+    s = _summary([_phase("settle", 0, 3, 0.5), _phase("rotate", 3, 10, 0.3, reversals=pc.ZIGZAG_REVERSALS)],
+                 completed=False)
+    assert all(_verdicts("rotate_in_place", s).values())
+    s["phases"][1].update(base_reversals=pc.ZIGZAG_REVERSALS - 1, base_share_of_gripper_motion=0.6)
+    s.update(completed=True)
+    v = _verdicts("rotate_in_place", s)
+    assert not any(v.values()), v
+
+
+def test_forward_park_names_the_right_shoulder():
+    phases = [_phase("settle", 0, 3, 0.5), _phase("rotate", 3, 13, 0.6), _phase("pause", 13, 15, 0.5),
+              _phase("forward", 15, 29, 0.95), _phase("pause", 29, 31, 0.5), _phase("rotate back", 31, 41, 0.6)]
+    contacts = [{"joint": "left_s0", "from_s": 8.0, "to_s": 12.0, "min_margin_rad": 0.05},
+                {"joint": "right_s1", "from_s": 36.0, "to_s": 40.0, "min_margin_rad": 0.05}]
+    assert all(_verdicts("forward_park", _summary(phases, contacts)).values())
+    contacts[1]["joint"] = "right_w1"  # a wrist, not the shoulder
+    v = _verdicts("forward_park", _summary(phases, contacts))
+    assert [k for k, x in v.items() if x is False] == [
+        "in the final rotation the arms turn until the right shoulder's joint limit"]
