@@ -18,6 +18,7 @@ from bow_cloth_planner.table import PoseTable
 
 PAPER_V_OPTIMUM = 0.108  # [m^2] the paper's V at the optimum for its grip (section IV-A)
 PAPER_V_SPIKE = 0.3  # [m^2] the start transient of figs. 9 and 11
+SENSITIVITY_GAINS = (1.5, 6.0)  # [1/s] K_t at half and twice the shipped 3 /s
 COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=False),
                "forward_park_no_ff": dict(path="forward_park", feed_forward=False),
                "rotate_in_place_no_ff": dict(path="rotate_in_place", feed_forward=False),
@@ -27,6 +28,10 @@ COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=
                    "wholebody_qp": {"sight_clearance": 0.0, "head_tracking": False}}),
                # the paper's controller as written (config/paper/), on each path
                **{f"{p}_paper": dict(path=p, controller="paper") for p in PATH_NAMES},
+               # how much the paper's results depend on K_t, which it does not give (ours: 3 /s)
+               **{f"backwards_turn_paper_kt{k:g}": dict(path="backwards_turn", controller="paper", overrides={
+                   "task_controller": {f"gain_{e}": k for e in ("orientation", "position", "width")}})
+                  for k in SENSITIVITY_GAINS},
                # the smallest change found to let it complete the forward park: the line-of-sight rows
                "forward_park_paper_sight": dict(path="forward_park", controller="paper",
                                                 overrides={"wholebody_qp": {"sight_clearance": 0.10}})}
@@ -130,6 +135,21 @@ def _claims_section(results: Path, runs: dict) -> list[str]:
                 out.append(f"Joint-limit contacts, {label}: {listed or 'none'}"
                            f"{' (and more)' if len(contacts) > 12 else ''}.")
         out.append("")
+    out += ["The paper gives no gains; both profiles use K_t = 3 /s (`docs/control.md`). The `paper` profile's "
+            "backwards turn at half and twice that:", "",
+            "| K_t [1/s] | completed | V/V* mean | V/V* max | tracking err mean [m] | base share turn / backing up | "
+            "joint-limit contacts |", "|---|---|---|---|---|---|---|"]
+    for k, s in [(3.0, _load(results, "backwards_turn_paper"))] + \
+            [(k, _load(results, f"backwards_turn_paper_kt{k:g}")) for k in SENSITIVITY_GAINS]:
+        if s is None:
+            out.append(f"| {k:g} | not run | | | | | |")
+            continue
+        shares = [_g(p["base_share_of_gripper_motion"]) for name in ("turn", "back up")
+                  for p in s["phases"] if p["name"] == name][:2]
+        out.append(f"| {k:g} | {s['completed']} | {_g(s['strain']['ratio_to_optimum_mean'])} | "
+                   f"{_g(s['strain']['ratio_to_optimum_max'])} | {_g(s['tracking_error']['position_m']['mean'])} | "
+                   f"{' / '.join(shares)} | {len(s.get('joint_limit_contacts', []))} |")
+    out.append("")
     sight = _load(results, "forward_park_paper_sight")
     if sight is not None:
         out += [f"The forward park with the `paper` profile plus the line-of-sight rows (`sight_clearance` 0.10 m, "

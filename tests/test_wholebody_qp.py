@@ -116,18 +116,24 @@ def _unit(rng):
     return v / np.linalg.norm(v)
 
 
+def _random_state(c: WholeBodyController, rng):
+    """(q, base, desired frame, grippers, task command) of a random state around the carry pose (some joints at
+    their limits), the controller captured there, with a desired frame a little off the current one."""
+    q = np.clip(CARRY + rng.normal(scale=0.5, size=14), c.kin.lower, c.kin.upper)
+    base = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3))
+    c.capture(q, base)
+    (_, p_l, _), (_, p_r, _) = c.kin.grippers(q, base)
+    f = task_frame(p_l, p_r)
+    desired = TaskFrame(f.p + rng.normal(scale=0.1, size=3),
+                        rox.R2q(rox.rot(_unit(rng), rng.normal(scale=0.2)) @ f.R), f.w + rng.normal(scale=0.05))
+    return (q, base, desired, *c.tick_task(q, base, desired))
+
+
 def _problems(c: WholeBodyController, rng, n: int):
     """``n`` QPs around the carry pose, where the robot works (some joints at their limits), each with a desired
     frame a little off the current one, with and without the line-of-sight rows."""
     for _ in range(n):
-        q = np.clip(CARRY + rng.normal(scale=0.5, size=14), c.kin.lower, c.kin.upper)
-        base = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3))
-        c.capture(q, base)
-        (_, p_l, _), (_, p_r, _) = c.kin.grippers(q, base)
-        f = task_frame(p_l, p_r)
-        desired = TaskFrame(f.p + rng.normal(scale=0.1, size=3),
-                            rox.R2q(rox.rot(_unit(rng), rng.normal(scale=0.2)) @ f.R), f.w + rng.normal(scale=0.05))
-        grippers, cmd = c.tick_task(q, base, desired)
+        q, base, desired, grippers, cmd = _random_state(c, rng)
         hands = np.array(desired.hands()) + desired.R[:, 0] * rng.uniform(0.3, 0.8)  # the person, ahead
         sight = c.sight(q, base, hands) if rng.random() < 0.5 else None
         yield build_qp(grippers, q, c.q_nominal, c.T_odom_torso(base), cmd, c.limits, c.weights, sight)
@@ -266,14 +272,7 @@ def test_eq9_null_space_form_gives_the_same_command_as_the_equality_form():
     base_rows[0, 14] = base_rows[1, 15] = 1.0
     compared = with_active_limits = 0
     for _ in range(60):
-        q = np.clip(CARRY + rng.normal(scale=0.5, size=14), c.kin.lower, c.kin.upper)
-        base = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3))
-        c.capture(q, base)
-        (_, p_l, _), (_, p_r, _) = c.kin.grippers(q, base)
-        f = task_frame(p_l, p_r)
-        desired = TaskFrame(f.p + rng.normal(scale=0.1, size=3),
-                            rox.R2q(rox.rot(_unit(rng), rng.normal(scale=0.2)) @ f.R), f.w + rng.normal(scale=0.05))
-        grippers, cmd = c.tick_task(q, base, desired)
+        q, base, _, grippers, cmd = _random_state(c, rng)
         p = build_qp(grippers, q, c.q_nominal, c.T_odom_torso(base), cmd, c.limits, PAPER_WEIGHTS)
         try:
             ours = c.solver.solve(p)
