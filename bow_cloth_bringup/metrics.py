@@ -264,6 +264,8 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
             "tracking_error": _tracking(track[mr]),
             "base_share_of_gripper_motion": _f(ba[0] / ba.sum()) if ba.sum() > 1e-9 else None,
             "base_reversals": base_reversals(o[mr, 4]),
+            "base_speed_max": ({"v_m_s": _f(np.max(np.abs(o[mr, 4]))), "omega_rad_s": _f(np.max(np.abs(o[mr, 5])))}
+                               if np.any(mr) else None),
         }
 
     t_end = max(series["t"][-1] if len(series["t"]) else 0.0, series["t_robot"][-1] if n else 0.0)

@@ -55,13 +55,25 @@ def _fmt(x: float | None) -> str:
     return "n/a" if x is None else f"{x:.3f}"
 
 
+def _speed_text(p: dict) -> str:
+    """The base's fastest driving and turning in phase ``p``: a unicycle that needs neither at its limit (1 m/s,
+    1 rad/s) follows a turn of radius v / omega without sliding."""
+    speed = p.get("base_speed_max")
+    if not speed or speed["v_m_s"] is None:
+        return ""
+    return f"; the base at most {speed['v_m_s']:.2f} m/s and {speed['omega_rad_s']:.2f} rad/s there"
+
+
 def _transient(s: dict, fig: str) -> Claim:
     tr = s.get("initial_transient") or {}
     peak, settled, settling = tr.get("peak_V"), tr.get("settled_V"), tr.get("settling_time_s")
     verdict = None if peak is None or not settled else peak >= SPIKE_RATIO * settled
     settle_text = "not settled before the person walks" if settling is None else f"settled in {settling:.2f} s"
+    settle = (_phases(s, "settle") or [None])[0]
+    step = None if settle is None else settle["tracking_error"]["position_m"]["max"]
+    step_text = "" if step is None else f"; the grippers start up to {step:.3f} m from the pose the lookup asks for"
     measured = "n/a" if peak is None else (f"peak V {peak:.3g} at {tr['peak_at_s']:.2f} s, settles to {settled:.3g} "
-                                           f"(x{peak / settled:.2f}); {settle_text}")
+                                           f"(x{peak / settled:.2f}); {settle_text}{step_text}")
     ratio = PAPER_V_SPIKE / PAPER_V_OPTIMUM
     return Claim(fig, f"a start spike to V = {PAPER_V_SPIKE} against {PAPER_V_OPTIMUM} (x{ratio:.1f}), settling after "
                  "2 time steps", verdict, measured)
@@ -85,7 +97,7 @@ def backwards_turn(s: dict) -> list[Claim]:
     claims.append(Claim("8 (t = 12 s)", "in the turn the arms become more engaged (the base cannot slide)",
                         None if b_turn is None or b_straight is None else b_turn <= b_straight - ARMS_ENGAGE,
                         "n/a" if b_turn is None else f"base share {b_turn:.3f} in the turn against "
-                        f"{b_straight:.3f} backing up"))
+                        f"{b_straight:.3f} backing up" + _speed_text(turn)))
     if turn is not None:
         left = _contacts(s, "left", turn["start_s"], turn["end_s"])
         claims.append(Claim("8 (t = 12 s)", "in the turn the left gripper is out of position at a joint limit",

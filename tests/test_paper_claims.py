@@ -9,7 +9,8 @@ from bow_cloth_bringup import paper_claims as pc
 
 def _phase(name, t0, t1, share, V=0.15, reversals=0):
     return {"name": name, "start_s": t0, "end_s": t1, "base_share_of_gripper_motion": share,
-            "base_reversals": reversals, "strain": {"mean": V}}
+            "base_reversals": reversals, "strain": {"mean": V}, "tracking_error": {"position_m": {"max": 0.05}},
+            "base_speed_max": {"v_m_s": 0.6, "omega_rad_s": 0.2}}
 
 
 def _summary(phases, contacts=(), completed=True, stretch=1.8, peak=0.3, settled=0.108, settling=0.05):
