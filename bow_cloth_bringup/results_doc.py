@@ -103,12 +103,39 @@ def _findings(runs: dict) -> list[str]:
     return out
 
 
+def _phase_table(s: dict) -> list[str]:
+    lines = ["| phase | from [s] | to [s] | V mean | V* mean | V/V* mean | V/V* max | tracking err mean [m] | "
+             "base share of gripper motion |", "|---|---|---|---|---|---|---|---|---|"]
+    for ph in s["phases"]:
+        st = ph["strain"]
+        lines.append(f"| {ph['name']} | {ph['start_s']:.1f} | {ph['end_s']:.1f} | {_g(st['mean'])} | "
+                     f"{_g(st['optimum_mean'])} | {_g(st['ratio_to_optimum_mean'])} | "
+                     f"{_g(st['ratio_to_optimum_max'])} | {_g(ph['tracking_error']['position_m']['mean'])} | "
+                     f"{_g(ph['base_share_of_gripper_motion'])} |")
+    return lines
+
+
+def _paper_profile_pictures(results: Path, pictures: Path, p: str, s: dict) -> list[str]:
+    """The paper profile's run of ``p``: its phases, V over time and key frames, copied beside ours."""
+    name = f"{p}_paper"
+    lines = [f"The `paper` profile's run ({s['reason'][:200]}):", ""] + _phase_table(s) + [""]
+    if (results / name / "strain.png").exists():
+        shutil.copy(results / name / "strain.png", pictures / f"{name}_strain.png")
+        lines += [f"![strain, paper profile]({pictures.name}/{name}_strain.png)", ""]
+    for old in pictures.glob(f"{name}_keyframe_*.png"):
+        old.unlink()
+    for f in sorted((results / name).glob("keyframe_*.png")):
+        shutil.copy(f, pictures / f"{name}_{f.name}")
+        lines += [f"![{f.stem}, paper profile]({pictures.name}/{name}_{f.name})", ""]
+    return lines
+
+
 def _verdict(c) -> str:
     word = {True: "reproduced", False: "**not reproduced**", None: "not reached"}[c.verdict]
     return f"{word}: {c.measured}"
 
 
-def _claims_section(results: Path, runs: dict) -> list[str]:
+def _claims_section(results: Path, pictures: Path, runs: dict) -> list[str]:
     """Every observation the paper makes, with its figure, against the paper's controller (``--controller paper``)
     and ours, one line each."""
     out = ["## The paper's controller beside ours, claim by claim", "",
@@ -135,6 +162,8 @@ def _claims_section(results: Path, runs: dict) -> list[str]:
                 out.append(f"Joint-limit contacts, {label}: {listed or 'none'}"
                            f"{' (and more)' if len(contacts) > 12 else ''}.")
         out.append("")
+        if paper is not None:
+            out += _paper_profile_pictures(results, pictures, p, paper)
     out += ["The paper gives no gains; both profiles use K_t = 3 /s (`docs/control.md`). The `paper` profile's "
             "backwards turn at half and twice that:", "",
             "| K_t [1/s] | completed | V/V* mean | V/V* max | tracking err mean [m] | base share turn / backing up | "
@@ -212,14 +241,7 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
         if s.get("task_controller_stopped"):
             ts = s["task_controller_stopped"]
             lines += [f"The task controller stopped the robot at t = {ts['t_s']:.1f} s: {ts['why']}", ""]
-        lines += ["| phase | from [s] | to [s] | V mean | V* mean | V/V* mean | V/V* max | tracking err mean [m] | "
-                  "base share of gripper motion |", "|---|---|---|---|---|---|---|---|---|"]
-        for ph in s["phases"]:
-            st = ph["strain"]
-            lines.append(f"| {ph['name']} | {ph['start_s']:.1f} | {ph['end_s']:.1f} | {_g(st['mean'])} | "
-                         f"{_g(st['optimum_mean'])} | {_g(st['ratio_to_optimum_mean'])} | "
-                         f"{_g(st['ratio_to_optimum_max'])} | {_g(ph['tracking_error']['position_m']['mean'])} | "
-                         f"{_g(ph['base_share_of_gripper_motion'])} |")
+        lines += _phase_table(s)
         fig = {"backwards_turn": ("7a", "9", "8"), "forward_park": ("7b", "11", "10"),
                "rotate_in_place": ("-", "-", "12")}[p]
         lines += ["", f"V over time (as the paper's fig. {fig[1]}) and the paths from above (fig. {fig[0]}):", "",
@@ -237,7 +259,7 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
         lines += [f"Latency image -> desired frame {_g(lat.get('image_to_desired_frame_median'))} s median, image -> "
                   f"base command {_g(lat.get('image_to_base_command_median'))} s median "
                   f"(p95 {_g(lat.get('image_to_base_command_p95'))} s).", ""]
-    lines += _claims_section(results, runs)
+    lines += _claims_section(results, pictures, runs)
     lines += _findings(runs)
     base = runs.get("backwards_turn")
     noff, gt = _load(results, "backwards_turn_no_ff"), _load(results, "backwards_turn_gt")
