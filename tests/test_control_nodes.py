@@ -59,8 +59,11 @@ class Target(Node):
 @pytest.fixture
 def graph(ros_context):
     ex = LeanExecutor(context=ros_context)
+    # lock-stepped, as in the main job: on a loaded machine (two test workers on two cores) the sim waits for the
+    # QP's command at each tick instead of running ahead of the controllers and ageing their inputs
     sim = FakeBow(context=ros_context, parameter_overrides=[
-        Parameter("real_time_factor", value=1.0), Parameter("cloth", value=False), Parameter("camera_rate", value=0.0)])
+        Parameter("real_time_factor", value=1.0), Parameter("cloth", value=False), Parameter("camera_rate", value=0.0),
+        Parameter("lock_step", value=True)])
     task = TaskControllerNode(context=ros_context, parameter_overrides=SIM)
     qp = WholeBodyQpNode(context=ros_context, parameter_overrides=SIM)
     target = Target(ros_context)
