@@ -67,6 +67,7 @@ class Ending:
 
     completed: bool
     reason: str
+    held_from: float | None = None  # [s] sim time: the run ended because the robot held still from then on
 
 
 def run(config: RunConfig) -> dict:
@@ -133,7 +134,7 @@ def watch(graph: RunningGraph, plan: Plan) -> Ending:
             held = monitor.holding_since
             if held and t >= held[0] + config.max_hold:
                 return Ending(False, f"the robot held still for {config.max_hold:g} s from t = {held[0]:.1f} s "
-                                     f"because its inputs were not trustworthy ({held[1]})")
+                                     f"because its inputs were not trustworthy ({held[1]})", held[0])
             if monitor.sheet_failure:
                 t_s, why = monitor.sheet_failure
                 return Ending(False, f"the sheet's simulation failed at t = {t_s:.1f} s: {why}")
@@ -198,6 +199,7 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
         "qp_failures": int(qp.get("qp_failures", -1)) if qp else None,
         "qp_relaxed": int(qp.get("qp_relaxed", 0)) if qp else None,
         "task_controller_stopped": None if not task_stopped else {"t_s": task_stopped[0], "why": task_stopped[1]},
+        "held_from_s": ending.held_from,
         **figures,
         "cpu_share": stopped.cpu,
         "memory_mb": stopped.memory,

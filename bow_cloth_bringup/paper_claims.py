@@ -31,8 +31,14 @@ class Claim:
     measured: str  # the figure the verdict rests on
 
 
+# a phase whose motion is judged must have run this long before the run's final hold began (the robot stood)
+MIN_MOTION = 1.0  # [s]
+
+
 def _phases(s: dict, name: str) -> list[dict]:
-    return [p for p in s["phases"] if p["name"] == name]
+    """The run's phases called ``name`` in which the robot moved for at least MIN_MOTION before a final hold."""
+    held = s.get("held_from_s")
+    return [p for p in s["phases"] if p["name"] == name and (held is None or held - p["start_s"] >= MIN_MOTION)]
 
 
 def _contacts(s: dict, side: str, t0: float, t1: float, joints: tuple = ()) -> list[dict]:
@@ -111,7 +117,9 @@ def backwards_turn(s: dict) -> list[Claim]:
                                else "n/a") + " (back up / turn / back up)"))
     else:
         claims.append(Claim("8 (t = 12 s)", "in the turn the left gripper is out of position at a joint limit",
-                            None, "the run did not reach the turn"))
+                            None, _not_reached(s)))
+        claims.append(Claim("9", "V rises in the faster turn and falls back once the person slows (t = 16 s)",
+                            None, _not_reached(s)))
     return claims
 
 
@@ -126,17 +134,18 @@ def forward_park(s: dict) -> list[Claim]:
         claims.append(Claim("10a", "in the first rotation the arms turn until a joint limit, then the base moves with "
                             "the arms locked", bool(at), _contact_text(at) + f"; base share {_fmt(_share(rotate))}"))
     else:
-        claims.append(Claim("10a", "in the first rotation the arms turn until a joint limit", None, "n/a"))
+        claims.append(Claim("10a", "in the first rotation the arms turn until a joint limit, then the base moves "
+                            "with the arms locked", None, _not_reached(s)))
     claims.append(Claim("10b", "backing up (here: driving forward), the base dominates and the arms relax",
                         None if _share(forward) is None else _share(forward) >= BASE_LEADS,
-                        "the run did not get there" if forward is None else f"base share {_fmt(_share(forward))}"))
+                        _not_reached(s) if forward is None else f"base share {_fmt(_share(forward))}"))
     if back is not None:
         shoulder = _contacts(s, "right", back["start_s"], back["end_s"], ("right_s0", "right_s1"))
         claims.append(Claim("10c", "in the final rotation the arms turn until the right shoulder's joint limit",
                             bool(shoulder), _contact_text(shoulder)))
     else:
         claims.append(Claim("10c", "in the final rotation the arms turn until the right shoulder's joint limit",
-                            None, "the run did not get there"))
+                            None, _not_reached(s)))
     return claims
 
 
@@ -147,14 +156,22 @@ def rotate_in_place(s: dict) -> list[Claim]:
     claims = [Claim("12", "the robot ultimately fails", failed,
                     f"{'completed' if s['completed'] else s['reason'][:160]}; max stretch "
                     f"{s['strain'].get('max_stretch') or float('nan'):.2f}")]
-    if rotate is not None:
-        claims.append(Claim("12", "it tries with its arms first",
-                            None if _share(rotate) is None else _share(rotate) < 0.5,
-                            f"base share {_fmt(_share(rotate))} over the rotation"))
-        claims.append(Claim("12", "then zig-zags in the no-slip direction",
-                            rotate.get("base_reversals", 0) >= ZIGZAG_REVERSALS,
-                            f"{rotate.get('base_reversals', 'n/a')} reversals of the base's driving direction"))
-    return claims
+    if rotate is None:
+        return claims + [Claim("12", text, None, _not_reached(s)) for text in (ARMS_FIRST, ZIGZAG)]
+    return claims + [
+        Claim("12", ARMS_FIRST, None if _share(rotate) is None else _share(rotate) < 0.5,
+              f"base share {_fmt(_share(rotate))} over the rotation"),
+        Claim("12", ZIGZAG, rotate.get("base_reversals", 0) >= ZIGZAG_REVERSALS,
+              f"{rotate.get('base_reversals', 'n/a')} reversals of the base's driving direction")]
+
+
+ARMS_FIRST = "it tries with its arms first"
+ZIGZAG = "then zig-zags in the no-slip direction"
+
+
+def _not_reached(s: dict) -> str:
+    held = s.get("held_from_s")
+    return "the run did not get there" if held is None else f"the robot held still from t = {held:.1f} s"
 
 
 JUDGES = {"backwards_turn": backwards_turn, "forward_park": forward_park, "rotate_in_place": rotate_in_place}

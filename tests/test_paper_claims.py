@@ -77,3 +77,16 @@ def test_forward_park_names_the_right_shoulder():
     v = _verdicts("forward_park", _summary(phases, contacts))
     assert [k for k, x in v.items() if x is False] == [
         "in the final rotation the arms turn until the right shoulder's joint limit"]
+
+
+def test_a_phase_the_robot_stood_through_is_not_judged():
+    """A run that ended on a hold (the robot stood, its input untrustworthy) says nothing about the motion of a
+    phase that began less than MIN_MOTION before the hold."""
+    s = _summary([_phase("settle", 0, 3, 0.5), _phase("rotate", 3, 4.6, 0.0003, reversals=0)], completed=False)
+    s["held_from_s"] = 3.0 + pc.MIN_MOTION / 2
+    v = {c.paper: (c.verdict, c.measured) for c in pc.judge("rotate_in_place", s)}
+    assert v["the robot ultimately fails"][0] is True
+    assert v[pc.ARMS_FIRST] == (None, f"the robot held still from t = {3.0 + pc.MIN_MOTION / 2:.1f} s")
+    assert v[pc.ZIGZAG][0] is None
+    s["held_from_s"] = 3.0 + pc.MIN_MOTION  # moved long enough: judged
+    assert [c.verdict for c in pc.judge("rotate_in_place", s)] == [True, True, False]
