@@ -31,18 +31,15 @@ class Claim:
     measured: str  # the figure the verdict rests on
 
 
-# a phase whose motion is judged must have run this long before the run's final hold began (the robot stood)
-MIN_MOTION = 1.0  # [s]
-
-
 def _phases(s: dict, name: str) -> list[dict]:
-    """The run's phases called ``name`` in which the robot moved for at least MIN_MOTION before a final hold."""
+    """The run's phases called ``name`` that ended before a final hold began: the one a hold cut short (the robot
+    stood, its inputs untrustworthy, until the run ended) says nothing of the motion the paper describes."""
     held = s.get("held_from_s")
-    return [p for p in s["phases"] if p["name"] == name and (held is None or held - p["start_s"] >= MIN_MOTION)]
+    return [p for p in s["phases"] if p["name"] == name and (held is None or p["end_s"] <= held)]
 
 
 def _contacts(s: dict, side: str, t0: float, t1: float, joints: tuple = ()) -> list[dict]:
-    """The run's joint-limit contacts of ``side`` ("left"/"right") arm overlapping [t0, t1] (sim time)."""
+    """The run's joint-limit contacts of ``side`` ("left", "right"; "" both) arm overlapping [t0, t1] (sim time)."""
     return [c for c in s.get("joint_limit_contacts", []) if c["joint"].startswith(side)
             and c["to_s"] >= t0 and c["from_s"] <= t1 and (not joints or c["joint"] in joints)]
 
@@ -85,93 +82,95 @@ def _transient(s: dict, fig: str) -> Claim:
                  "2 time steps", verdict, measured)
 
 
+def _ended(s: dict) -> str:
+    reason = s["reason"].split("; then")[0]
+    return "completed" if s["completed"] else f"ended: {reason[:200]}"
+
+
 def _completes(s: dict, fig: str) -> Claim:
-    torn = (s["strain"].get("max_stretch") or 0.0) >= TORN_STRETCH
-    return Claim(fig, "the path completes with the sheet held", bool(s["completed"] and not torn),
-                 f"{'completed' if s['completed'] else 'ended: ' + s['reason'][:160]}; max stretch "
-                 f"{s['strain'].get('max_stretch') or float('nan'):.2f}")
-
-
-def backwards_turn(s: dict) -> list[Claim]:
-    claims = [_completes(s, "7a, 9"), _transient(s, "9")]
-    straight = (_phases(s, "back up") or [None])[0]
-    turn = (_phases(s, "turn") or [None])[0]
-    b_straight, b_turn = _share(straight), _share(turn)
-    claims.append(Claim("8 (t = 5 s)", "on the straight the base matches the person; the arms stay static",
-                        None if b_straight is None else b_straight >= BASE_LEADS,
-                        "n/a" if b_straight is None else f"base share {b_straight:.3f} backing up"))
-    claims.append(Claim("8 (t = 12 s)", "in the turn the arms become more engaged (the base cannot slide)",
-                        None if b_turn is None or b_straight is None else b_turn <= b_straight - ARMS_ENGAGE,
-                        "n/a" if b_turn is None else f"base share {b_turn:.3f} in the turn against "
-                        f"{b_straight:.3f} backing up" + _speed_text(turn)))
-    if turn is not None:
-        left = _contacts(s, "left", turn["start_s"], turn["end_s"])
-        claims.append(Claim("8 (t = 12 s)", "in the turn the left gripper is out of position at a joint limit",
-                            bool(left), _contact_text(left)))
-        claims.append(Claim("9", "V rises in the faster turn and falls back once the person slows (t = 16 s)",
-                            None if len(_phases(s, "back up")) < 2 else
-                            turn["strain"]["mean"] > straight["strain"]["mean"]
-                            and _phases(s, "back up")[1]["strain"]["mean"] < turn["strain"]["mean"],
-                            f"V mean {straight['strain']['mean']:.3g} / {turn['strain']['mean']:.3g} / "
-                            + (f"{_phases(s, 'back up')[1]['strain']['mean']:.3g}" if len(_phases(s, 'back up')) > 1
-                               else "n/a") + " (back up / turn / back up)"))
-    else:
-        claims.append(Claim("8 (t = 12 s)", "in the turn the left gripper is out of position at a joint limit",
-                            None, _not_reached(s)))
-        claims.append(Claim("9", "V rises in the faster turn and falls back once the person slows (t = 16 s)",
-                            None, _not_reached(s)))
-    return claims
-
-
-def forward_park(s: dict) -> list[Claim]:
-    claims = [_completes(s, "7b, 11"), _transient(s, "11")]
-    rotate = (_phases(s, "rotate") or [None])[0]
-    back = (_phases(s, "rotate back") or [None])[0]
-    forward = (_phases(s, "forward") or [None])[0]
-    if rotate is not None:
-        at = _contacts(s, "left", rotate["start_s"], rotate["end_s"]) + \
-            _contacts(s, "right", rotate["start_s"], rotate["end_s"])
-        claims.append(Claim("10a", "in the first rotation the arms turn until a joint limit, then the base moves with "
-                            "the arms locked", bool(at), _contact_text(at) + f"; base share {_fmt(_share(rotate))}"))
-    else:
-        claims.append(Claim("10a", "in the first rotation the arms turn until a joint limit, then the base moves "
-                            "with the arms locked", None, _not_reached(s)))
-    claims.append(Claim("10b", "backing up (here: driving forward), the base dominates and the arms relax",
-                        None if _share(forward) is None else _share(forward) >= BASE_LEADS,
-                        _not_reached(s) if forward is None else f"base share {_fmt(_share(forward))}"))
-    if back is not None:
-        shoulder = _contacts(s, "right", back["start_s"], back["end_s"], ("right_s0", "right_s1"))
-        claims.append(Claim("10c", "in the final rotation the arms turn until the right shoulder's joint limit",
-                            bool(shoulder), _contact_text(shoulder)))
-    else:
-        claims.append(Claim("10c", "in the final rotation the arms turn until the right shoulder's joint limit",
-                            None, _not_reached(s)))
-    return claims
-
-
-def rotate_in_place(s: dict) -> list[Claim]:
-    rotate = (_phases(s, "rotate") or [None])[0]
-    torn = (s["strain"].get("max_stretch") or 0.0) >= TORN_STRETCH
-    failed = not s["completed"] or torn
-    claims = [Claim("12", "the robot ultimately fails", failed,
-                    f"{'completed' if s['completed'] else s['reason'][:160]}; max stretch "
-                    f"{s['strain'].get('max_stretch') or float('nan'):.2f}")]
-    if rotate is None:
-        return claims + [Claim("12", text, None, _not_reached(s)) for text in (ARMS_FIRST, ZIGZAG)]
-    return claims + [
-        Claim("12", ARMS_FIRST, None if _share(rotate) is None else _share(rotate) < 0.5,
-              f"base share {_fmt(_share(rotate))} over the rotation"),
-        Claim("12", ZIGZAG, rotate.get("base_reversals", 0) >= ZIGZAG_REVERSALS,
-              f"{rotate.get('base_reversals', 'n/a')} reversals of the base's driving direction")]
-
-
-ARMS_FIRST = "it tries with its arms first"
-ZIGZAG = "then zig-zags in the no-slip direction"
+    stretch = s["strain"].get("max_stretch")
+    torn = (stretch or 0.0) >= TORN_STRETCH
+    return Claim(fig, COMPLETES, bool(s["completed"] and not torn), f"{_ended(s)}; max stretch {_fmt(stretch)}")
 
 
 def _not_reached(s: dict) -> str:
     held = s.get("held_from_s")
     return "the run did not get there" if held is None else f"the robot held still from t = {held:.1f} s"
+
+
+def _mean_V(p: dict | None) -> float | None:
+    return None if p is None else p["strain"]["mean"]
+
+
+COMPLETES = "the path completes with the sheet held"
+STRAIGHT = "on the straight the base matches the person; the arms stay static"
+TURN_ARMS = "in the turn the arms become more engaged (the base cannot slide)"
+TURN_LIMIT = "in the turn the left gripper is out of position at a joint limit"
+TURN_V = "V rises in the faster turn and falls back once the person slows (t = 16 s)"
+FIRST_ROTATION = "in the first rotation the arms turn until a joint limit, then the base moves with the arms locked"
+DRIVING = "backing up (here: driving forward), the base dominates and the arms relax"
+FINAL_ROTATION = "in the final rotation the arms turn until the right shoulder's joint limit"
+FAILS = "the robot ultimately fails"
+ARMS_FIRST = "it tries with its arms first"
+ZIGZAG = "then zig-zags in the no-slip direction"
+
+
+def backwards_turn(s: dict) -> list[Claim]:
+    backing = _phases(s, "back up")
+    straight, after = (backing + [None, None])[:2]
+    turn = (_phases(s, "turn") or [None])[0]
+    b_straight, b_turn = _share(straight), _share(turn)
+    claims = [_completes(s, "7a, 9"), _transient(s, "9"),
+              Claim("8 (t = 5 s)", STRAIGHT, None if b_straight is None else b_straight >= BASE_LEADS,
+                    _not_reached(s) if b_straight is None else f"base share {b_straight:.3f} backing up")]
+    if turn is None:
+        return claims + [Claim(fig, text, None, _not_reached(s))
+                         for fig, text in (("8 (t = 12 s)", TURN_ARMS), ("8 (t = 12 s)", TURN_LIMIT), ("9", TURN_V))]
+    left = _contacts(s, "left", turn["start_s"], turn["end_s"])
+    V = [_mean_V(straight), _mean_V(turn), _mean_V(after)]
+    return claims + [
+        Claim("8 (t = 12 s)", TURN_ARMS,
+              None if b_turn is None or b_straight is None else b_turn <= b_straight - ARMS_ENGAGE,
+              f"base share {_fmt(b_turn)} in the turn against {_fmt(b_straight)} backing up" + _speed_text(turn)),
+        Claim("8 (t = 12 s)", TURN_LIMIT, bool(left), _contact_text(left)),
+        Claim("9", TURN_V, None if None in V else V[0] < V[1] > V[2],
+              f"V mean {' / '.join(_fmt(v) for v in V)} (back up / turn / back up)")]
+
+
+def forward_park(s: dict) -> list[Claim]:
+    rotate = (_phases(s, "rotate") or [None])[0]
+    forward = (_phases(s, "forward") or [None])[0]
+    back = (_phases(s, "rotate back") or [None])[0]
+    claims = [_completes(s, "7b, 11"), _transient(s, "11")]
+    if rotate is None:
+        claims.append(Claim("10a", FIRST_ROTATION, None, _not_reached(s)))
+    else:
+        at = _contacts(s, "", rotate["start_s"], rotate["end_s"])
+        claims.append(Claim("10a", FIRST_ROTATION, bool(at),
+                            _contact_text(at) + f"; base share {_fmt(_share(rotate))}"))
+    claims.append(Claim("10b", DRIVING, None if _share(forward) is None else _share(forward) >= BASE_LEADS,
+                        _not_reached(s) if forward is None else f"base share {_fmt(_share(forward))}"))
+    if back is None:
+        claims.append(Claim("10c", FINAL_ROTATION, None, _not_reached(s)))
+    else:
+        shoulder = _contacts(s, "right", back["start_s"], back["end_s"], ("right_s0", "right_s1"))
+        claims.append(Claim("10c", FINAL_ROTATION, bool(shoulder), _contact_text(shoulder)))
+    return claims
+
+
+def rotate_in_place(s: dict) -> list[Claim]:
+    rotate = (_phases(s, "rotate") or [None])[0]
+    stretch = s["strain"].get("max_stretch")
+    failed = not s["completed"] or (stretch or 0.0) >= TORN_STRETCH
+    if rotate is None:  # ended (or stood) before the rotation showed anything: not the paper's failure
+        return [Claim("12", text, None, _not_reached(s) + (f"; {_ended(s)}" if text == FAILS else ""))
+                for text in (FAILS, ARMS_FIRST, ZIGZAG)]
+    reversals = rotate.get("base_reversals")
+    return [Claim("12", FAILS, failed, f"{_ended(s)}; max stretch {_fmt(stretch)}"),
+            Claim("12", ARMS_FIRST, None if _share(rotate) is None else _share(rotate) < 0.5,
+                  f"base share {_fmt(_share(rotate))} over the rotation"),
+            Claim("12", ZIGZAG, None if reversals is None else reversals >= ZIGZAG_REVERSALS,
+                  f"{'n/a' if reversals is None else reversals} reversals of the base's driving direction")]
 
 
 JUDGES = {"backwards_turn": backwards_turn, "forward_park": forward_park, "rotate_in_place": rotate_in_place}

@@ -12,12 +12,10 @@ import shutil
 from pathlib import Path
 
 from bow_cloth_bringup.cotransport import KEYFRAMES, PATH_NAMES, RunConfig, run
-from bow_cloth_bringup.paper_claims import judge
+from bow_cloth_bringup.paper_claims import PAPER_V_OPTIMUM, PAPER_V_SPIKE, judge
 from bow_cloth_control.resources import pose_table_path
 from bow_cloth_planner.table import PoseTable
 
-PAPER_V_OPTIMUM = 0.108  # [m^2] the paper's V at the optimum for its grip (section IV-A)
-PAPER_V_SPIKE = 0.3  # [m^2] the start transient of figs. 9 and 11
 SENSITIVITY_GAINS = (1.5, 6.0)  # [1/s] K_t at half and twice the shipped 3 /s
 COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=False),
                "forward_park_no_ff": dict(path="forward_park", feed_forward=False),
@@ -60,9 +58,15 @@ def _paper_grip_optimum() -> float | None:
         return None
 
 
-def _load(results: Path, name: str):
+def _load(results: Path, name: str, controller: str | None = None):
+    """A run's summary, or None; with ``controller``, None also when the run used another controller profile
+    (``bow-cloth run --all --controller paper`` writes to the same folders as ours)."""
     f = results / name / "summary.json"
-    return json.loads(f.read_text()) if f.exists() else None
+    s = json.loads(f.read_text()) if f.exists() else None
+    if s is not None and controller is not None and s.get("controller", "ours") != controller:
+        print(f"bow-cloth results: {f} is a run of the {s['controller']!r} controller, not {controller!r}: left out")
+        return None
+    return s
 
 
 def _g(x, fmt="{:.3g}"):
@@ -144,16 +148,15 @@ def _claims_section(results: Path, pictures: Path, runs: dict) -> list[str]:
            "profile. Both on the authors' sheet with camera perception; the criteria are in "
            "`bow_cloth_bringup/paper_claims.py`.", ""]
     for p in PATH_NAMES:
-        ours, paper = runs.get(p), _load(results, f"{p}_paper")
+        ours, paper = runs.get(p), _load(results, f"{p}_paper", "paper")
         out += [f"### {p}", "", "| fig. | the paper | `paper` profile | ours |", "|---|---|---|---|"]
         if ours is None and paper is None:
             out += ["| | not run | | |", ""]
             continue
-        judged = [judge(p, s) if s is not None else None for s in (paper, ours)]
-        rows = judged[0] or judged[1]
-        for k, c in enumerate(rows):
-            cells = [_verdict(j[k]) if j is not None and k < len(j) else "not run" for j in judged]
-            out.append(f"| {c.figure} | {c.paper} | {cells[0]} | {cells[1]} |")
+        judged = [{(c.figure, c.paper): c for c in judge(p, s)} if s is not None else {} for s in (paper, ours)]
+        for key in dict.fromkeys([*judged[0], *judged[1]]):  # every claim once, in the judge's order
+            cells = [_verdict(j[key]) if key in j else "not run" for j in judged]
+            out.append(f"| {key[0]} | {key[1]} | {cells[0]} | {cells[1]} |")
         out.append("")
         for label, s in (("`paper`", paper), ("ours", ours)):
             if s is not None and s.get("joint_limit_contacts") is not None:
@@ -173,11 +176,12 @@ def _claims_section(results: Path, pictures: Path, runs: dict) -> list[str]:
         if s is None:
             out.append(f"| {k:g} | not run | | | | | |")
             continue
-        shares = [_g(p["base_share_of_gripper_motion"]) for name in ("turn", "back up")
-                  for p in s["phases"] if p["name"] == name][:2]
+        shares = [next((_g(p["base_share_of_gripper_motion"]) for p in s["phases"] if p["name"] == name), "n/a")
+                  for name in ("turn", "back up")]
+        contacts = s.get("joint_limit_contacts")
         out.append(f"| {k:g} | {s['completed']} | {_g(s['strain']['ratio_to_optimum_mean'])} | "
                    f"{_g(s['strain']['ratio_to_optimum_max'])} | {_g(s['tracking_error']['position_m']['mean'])} | "
-                   f"{' / '.join(shares)} | {len(s.get('joint_limit_contacts', []))} |")
+                   f"{' / '.join(shares)} | {'n/a' if contacts is None else len(contacts)} |")
     out.append("")
     sight = _load(results, "forward_park_paper_sight")
     if sight is not None:
@@ -191,7 +195,7 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
     results, out = Path(results), Path(out)
     pictures = out.parent / "results"
     pictures.mkdir(parents=True, exist_ok=True)
-    runs = {p: _load(results, p) for p in PATH_NAMES}
+    runs = {p: _load(results, p, "ours") for p in PATH_NAMES}
     missing = [p for p, s in runs.items() if s is None]
     if len(missing) == len(runs):
         raise SystemExit(f"bow-cloth results: no summaries under {results}/ (run `bow-cloth run --all` first)")

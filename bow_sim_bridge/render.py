@@ -103,6 +103,7 @@ class AsyncRenderer:
                                       pass_fds=[theirs.fileno()], stdout=subprocess.DEVNULL)
         theirs.close()
         self._conn = Connection(ours.detach())
+        self.busy = False  # close() reads it, also when the start fails
         self._conn.send(config)
         try:
             ready = self._conn.poll(timeout) and self._conn.recv() == "ready"
@@ -111,7 +112,6 @@ class AsyncRenderer:
         if not ready:
             self.close()
             raise RuntimeError(f"the render process did not start (exit code {self._proc.poll()})")
-        self.busy = False
 
     def submit(self, snap: Snapshot) -> None:
         if self.busy:

@@ -63,3 +63,13 @@ def test_base_reversals_count_the_sign_changes_of_driving():
     creep = 0.5 * REVERSAL_SPEED * np.sin(2 * np.pi * t)  # never above REVERSAL_SPEED: standing
     assert base_reversals(creep) == 0
     assert base_reversals(np.full(100, -0.2)) == 0
+
+
+def test_the_contact_threshold_is_the_qps_joint_margin_in_both_profiles():
+    import yaml
+
+    from bow_cloth_control.resources import CONTROLLER_PROFILES, node_config
+
+    for profile in CONTROLLER_PROFILES:
+        p = yaml.safe_load(node_config("wholebody_qp", profile).read_text())["wholebody_qp"]["ros__parameters"]
+        assert p["joint_margin"] == JOINT_MARGIN, profile

@@ -79,14 +79,26 @@ def test_forward_park_names_the_right_shoulder():
         "in the final rotation the arms turn until the right shoulder's joint limit"]
 
 
-def test_a_phase_the_robot_stood_through_is_not_judged():
-    """A run that ended on a hold (the robot stood, its input untrustworthy) says nothing about the motion of a
-    phase that began less than MIN_MOTION before the hold."""
+def test_a_phase_a_final_hold_cut_short_is_not_judged():
+    """A run that ended on a hold (the robot stood, its input untrustworthy) says nothing of the motion of the phase
+    the hold began in; the phases before it are judged."""
     s = _summary([_phase("settle", 0, 3, 0.5), _phase("rotate", 3, 4.6, 0.0003, reversals=0)], completed=False)
-    s["held_from_s"] = 3.0 + pc.MIN_MOTION / 2
+    s["held_from_s"] = 3.5
     v = {c.paper: (c.verdict, c.measured) for c in pc.judge("rotate_in_place", s)}
-    assert v["the robot ultimately fails"][0] is True
-    assert v[pc.ARMS_FIRST] == (None, f"the robot held still from t = {3.0 + pc.MIN_MOTION / 2:.1f} s")
-    assert v[pc.ZIGZAG][0] is None
-    s["held_from_s"] = 3.0 + pc.MIN_MOTION  # moved long enough: judged
+    assert [x for x, _ in v.values()] == [None, None, None]  # not the paper's failure: it never rotated
+    assert v[pc.ARMS_FIRST][1] == "the robot held still from t = 3.5 s"
+    s["held_from_s"] = 4.6  # the rotation ended before the hold: judged
     assert [c.verdict for c in pc.judge("rotate_in_place", s)] == [True, True, False]
+    bt = copy.deepcopy(BT)
+    bt.update(completed=False, held_from_s=12.0)  # held in the turn: the straight still counts
+    v = _verdicts("backwards_turn", bt)
+    assert v[pc.STRAIGHT] is True and v[pc.TURN_ARMS] is None and v[pc.TURN_LIMIT] is None and v[pc.TURN_V] is None
+
+
+def test_every_path_has_the_same_claims_whatever_the_run_reached():
+    """The page lines the two profiles' verdicts up claim by claim."""
+    rip = _summary([_phase("settle", 0, 3, 0.5), _phase("rotate", 3, 19, 0.3)])
+    full = {"backwards_turn": BT, "rotate_in_place": rip}
+    for path, s in full.items():
+        early = _summary(s["phases"][:1], completed=False)
+        assert [(c.figure, c.paper) for c in pc.judge(path, early)] == [(c.figure, c.paper) for c in pc.judge(path, s)]
