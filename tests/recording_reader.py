@@ -62,6 +62,7 @@ class Record:
     arm_cmd: list = field(default_factory=list)  # (log time, values tuple) of every arm command, malformed too
     human_hands: list = field(default_factory=list)  # (log time, left (3), right (3)) of every /human/hands
     desired: list = field(default_factory=list)  # (log time, position (3,)) of /robot/desired_task_frame
+    desired_stamps: list = field(default_factory=list)  # (log time, stamp) of the same messages [s]
     bad_joint_states: list = field(default_factory=list)  # log times of /joint_states not in the robot's layout
     images: list = field(default_factory=list)  # (log time, encoding) of the colour images
     diagnostics: list = field(default_factory=list)  # (log time, status name, {key: value str})
@@ -135,6 +136,7 @@ def _take(rec: Record, rows: dict, topic: str, t: float, m) -> None:
         rec.human_hands.append((t, np.array(_xyz(m.poses[0])), np.array(_xyz(m.poses[1]))))
     elif topic == bow.DESIRED_TASK_FRAME.name:
         rec.desired.append((t, np.array(_xyz(m.pose))))
+        rec.desired_stamps.append((t, _stamp(m)))
     elif topic == bow.COLOR_IMAGE.name:
         rec.images.append((t, m.encoding))
     elif topic == bow.DIAGNOSTICS.name:

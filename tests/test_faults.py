@@ -123,10 +123,12 @@ def _check_counted(rec, spec, row) -> tuple[int, int] | None:
         far = rr.far_desired_frames(rec)
         task = yaml.safe_load((config_dir() / "task_controller.yaml").read_text())["task_controller"]
         p = task["ros__parameters"]
-        # and after the last one until it is too old (target_timeout) or has left the feed-forward window, seen
-        # only at the next camera frame's desired frame
+        # and after the last one until it is too old (target_timeout) or has left the feed-forward window: the
+        # window ends at the newest sample's stamp, so only the first desired frame stamped a window after the last
+        # absurd one drops it, on its arrival (a camera period later, plus the pipeline's latency, measured here)
         camera = yaml.safe_load((config_dir() / "fake_bow.yaml").read_text())["fake_bow"]["ros__parameters"]
-        after = max(p["target_timeout"], p["feed_forward_window"]) + 1.0 / camera["camera_rate"]
+        latency = max(t - stamp for t, stamp in rec.desired_stamps if t > far[-1])
+        after = max(p["target_timeout"], p["feed_forward_window"] + 1.0 / camera["camera_rate"] + latency)
         ticks = math.ceil((far[-1] - far[0] + after) * p["control_rate"]) + 1
         assert len(far) >= 1 and len(far) <= counted <= ticks, (len(far), counted, ticks)
     else:  # one rejection per bad message: the nodes' queues (10 deep for these inputs) keep every one
