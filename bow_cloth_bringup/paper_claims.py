@@ -87,10 +87,13 @@ def _ended(s: dict) -> str:
     return "completed" if s["completed"] else f"ended: {reason[:200]}"
 
 
+def _torn(s: dict) -> bool:
+    return (s["strain"].get("max_stretch") or 0.0) >= TORN_STRETCH
+
+
 def _completes(s: dict, fig: str) -> Claim:
-    stretch = s["strain"].get("max_stretch")
-    torn = (stretch or 0.0) >= TORN_STRETCH
-    return Claim(fig, COMPLETES, bool(s["completed"] and not torn), f"{_ended(s)}; max stretch {_fmt(stretch)}")
+    return Claim(fig, COMPLETES, bool(s["completed"] and not _torn(s)),
+                 f"{_ended(s)}; max stretch {_fmt(s['strain'].get('max_stretch'))}")
 
 
 def _not_reached(s: dict) -> str:
@@ -161,7 +164,7 @@ def forward_park(s: dict) -> list[Claim]:
 def rotate_in_place(s: dict) -> list[Claim]:
     rotate = (_phases(s, "rotate") or [None])[0]
     stretch = s["strain"].get("max_stretch")
-    failed = not s["completed"] or (stretch or 0.0) >= TORN_STRETCH
+    failed = not s["completed"] or _torn(s)
     if rotate is None:  # ended (or stood) before the rotation showed anything: not the paper's failure
         return [Claim("12", text, None, _not_reached(s) + (f"; {_ended(s)}" if text == FAILS else ""))
                 for text in (FAILS, ARMS_FIRST, ZIGZAG)]
