@@ -44,10 +44,13 @@ def _contacts(s: dict, side: str, t0: float, t1: float, joints: tuple = ()) -> l
             and c["to_s"] >= t0 and c["from_s"] <= t1 and (not joints or c["joint"] in joints)]
 
 
+def contact_list(contacts: list[dict]) -> str:
+    """Joint-limit contacts (``summary["joint_limit_contacts"]``) as "joint from-to s; ..."."""
+    return "; ".join(f"{c['joint']} {c['from_s']:.1f}-{c['to_s']:.1f} s" for c in contacts)
+
+
 def _contact_text(contacts: list[dict]) -> str:
-    if not contacts:
-        return "no joint at its limit"
-    return "; ".join(f"{c['joint']} {c['from_s']:.1f}-{c['to_s']:.1f} s" for c in contacts[:4])
+    return contact_list(contacts[:4]) if contacts else "no joint at its limit"
 
 
 def _share(p: dict | None) -> float | None:

@@ -12,7 +12,7 @@ import shutil
 from pathlib import Path
 
 from bow_cloth_bringup.cotransport import KEYFRAMES, PATH_NAMES, RunConfig, run
-from bow_cloth_bringup.paper_claims import PAPER_V_OPTIMUM, PAPER_V_SPIKE, judge
+from bow_cloth_bringup.paper_claims import PAPER_V_OPTIMUM, PAPER_V_SPIKE, contact_list, judge
 from bow_cloth_control.resources import pose_table_path
 from bow_cloth_planner.table import PoseTable
 
@@ -126,11 +126,17 @@ def _paper_profile_pictures(results: Path, pictures: Path, p: str, s: dict) -> l
     if (results / name / "strain.png").exists():
         shutil.copy(results / name / "strain.png", pictures / f"{name}_strain.png")
         lines += [f"![strain, paper profile]({pictures.name}/{name}_strain.png)", ""]
+    return lines + _keyframes(results, pictures, name, ", paper profile")
+
+
+def _keyframes(results: Path, pictures: Path, name: str, label: str = "") -> list[str]:
+    """Copy run ``name``'s key frames beside the page (its earlier ones removed: not this run's); their lines."""
     for old in pictures.glob(f"{name}_keyframe_*.png"):
         old.unlink()
+    lines = []
     for f in sorted((results / name).glob("keyframe_*.png")):
         shutil.copy(f, pictures / f"{name}_{f.name}")
-        lines += [f"![{f.stem}, paper profile]({pictures.name}/{name}_{f.name})", ""]
+        lines += [f"![{f.stem}{label}]({pictures.name}/{name}_{f.name})", ""]
     return lines
 
 
@@ -161,7 +167,7 @@ def _claims_section(results: Path, pictures: Path, runs: dict) -> list[str]:
         for label, s in (("`paper`", paper), ("ours", ours)):
             if s is not None and s.get("joint_limit_contacts") is not None:
                 contacts = s["joint_limit_contacts"]
-                listed = "; ".join(f"{c['joint']} {c['from_s']:.1f}-{c['to_s']:.1f} s" for c in contacts[:12])
+                listed = contact_list(contacts[:12])
                 out.append(f"Joint-limit contacts, {label}: {listed or 'none'}"
                            f"{' (and more)' if len(contacts) > 12 else ''}.")
         out.append("")
@@ -250,15 +256,10 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
                "rotate_in_place": ("-", "-", "12")}[p]
         lines += ["", f"V over time (as the paper's fig. {fig[1]}) and the paths from above (fig. {fig[0]}):", "",
                   f"![strain]({pictures.name}/{p}_strain.png)", "", f"![paths]({pictures.name}/{p}_paths.png)", ""]
-        for old in pictures.glob(f"{p}_keyframe_*.png"):  # an earlier run's key frames are not this run's
-            old.unlink()
-        frames = sorted((results / p).glob("keyframe_*.png"))
+        frames = _keyframes(results, pictures, p)
         if frames:
             lines += [f"Key frames at the paper's times (fig. {fig[2]}), path time "
-                      f"{', '.join(f'{t:g}' for t in KEYFRAMES[p])} s:", ""]
-            for f in frames:
-                shutil.copy(f, pictures / f"{p}_{f.name}")
-                lines += [f"![{f.stem}]({pictures.name}/{p}_{f.name})", ""]
+                      f"{', '.join(f'{t:g}' for t in KEYFRAMES[p])} s:", ""] + frames
         lat = s.get("latency_s", {})
         lines += [f"Latency image -> desired frame {_g(lat.get('image_to_desired_frame_median'))} s median, image -> "
                   f"base command {_g(lat.get('image_to_base_command_median'))} s median "
