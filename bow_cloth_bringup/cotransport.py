@@ -50,7 +50,7 @@ class Plan:
     """A run, prepared: the configuration as the nodes get it and what the watch and the summary need."""
 
     config: RunConfig  # with the person's path file this run wrote, if any
-    path: PersonPath
+    path: PersonPath  # as the person walks it: cut at the run's duration
     fault: FaultSpec | None
     out: Path
     end_time: float  # [s] sim time at which the path (plus tail) is done
@@ -101,6 +101,7 @@ def prepare(config: RunConfig) -> Plan:
         cut = out / f"{path.name}_first_{path_time:g}s.yaml"
         cut.write_text(yaml.safe_dump(path_to_yaml(path, path_time), sort_keys=False))
         config = dataclasses.replace(config, person_path=str(cut))
+        path = load_path(str(cut))  # the phases are the ones walked, then "after"
     times = config.keyframes if config.keyframes is not None else KEYFRAMES.get(config.path, ())
     keyframes = [config.start_delay + t for t in times if t <= path_time]
     return Plan(config, path, spec, out, config.start_delay + path_time + config.tail, keyframes)

@@ -478,6 +478,8 @@ class RunningGraph:
                and not (self.processes and self.processes.dead(["fake_bow"]))):
             time.sleep(0.02)
         wall = time.monotonic() - self.wall0
+        # the recording ends with the rest: a fake BOW process slow to exit runs free, unpaced, meanwhile
+        self.monitor.recorder.close()
         if self.processes is not None:
             self.processes.stop(["fake_bow"])
         if self.nodes:
