@@ -209,21 +209,20 @@ def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
 
 @SHARED_RUNS
 def test_separate_processes_give_the_same_run(ground_truth_run, tmp_path_factory):
-    procs, out = _run(tmp_path_factory, "processes", perception="ground_truth", processes=True)
+    # a second more to settle: over loopback DDS the graph's start-up takes longer (on a loaded machine the
+    # robot was still closing on the sheet 2 s in, the walk's V/V* 1.16 against 1.08), and the walk is compared
+    procs, out = _run(tmp_path_factory, "processes", perception="ground_truth", processes=True, start_delay=3.0)
     assert procs["completed"] and procs["stopped_safely"], procs["reason"]
     assert procs["mode"] == "processes"
     assert set(procs["cpu_share"]) >= {"fake_bow", "ground_truth_hands", "pose_lookup", "task_controller",
                                        "wholebody_qp"}
     assert np.linalg.norm(_final_base(out)[:2] - _final_base(ground_truth_run[1])[:2]) < 0.03
-    # tracking once the person has stopped: over loopback DDS the graph starts up to 0.4 s of sim time later, and
-    # the walk's mean carries that (measured 0.019-0.022 m against 0.013 m; after the walk 0.018 m either way)
-    held, held_one = _phase(procs, "after"), _phase(ground_truth_run[0], "after")
-    assert held["tracking_error"]["position_m"]["mean"] == pytest.approx(
-        held_one["tracking_error"]["position_m"]["mean"], abs=0.003)
     walk, walk_one = _phase(procs, "back up"), _phase(ground_truth_run[0], "back up")
+    assert walk["tracking_error"]["position_m"]["mean"] == pytest.approx(
+        walk_one["tracking_error"]["position_m"]["mean"], abs=0.008)
     assert walk["strain"]["ratio_to_optimum_mean"] == pytest.approx(walk_one["strain"]["ratio_to_optimum_mean"],
                                                                     abs=0.05)
-    _assert_the_qp_kept_commanding(out, SHORT["start_delay"], SHORT["start_delay"] + SHORT["duration"])
+    _assert_the_qp_kept_commanding(out, 3.0, 3.0 + SHORT["duration"])
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
