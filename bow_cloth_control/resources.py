@@ -23,6 +23,9 @@ OWNERS = {
     "pose_lookup.yaml": "bow_cloth_planner",
     "pose_lookup.json": "bow_cloth_planner",
     "fake_bow.yaml": "bow_sim_bridge",
+    "baxter_arms.yaml": "bow_robot_bridge",
+    "kinect.yaml": "bow_robot_bridge",
+    "commanded_odom.yaml": "bow_robot_bridge",
     "foxglove_layout.json": "bow_cloth_bringup",
 }
 

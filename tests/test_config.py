@@ -13,11 +13,15 @@ from bow_cloth_control.task_controller_node import TaskControllerNode
 from bow_cloth_control.wholebody_qp_node import WholeBodyQpNode
 from bow_cloth_perception.hand_extraction_node import HandExtraction
 from bow_cloth_planner.lookup_node import PoseLookup
+from bow_robot_bridge.arms_node import ArmsBridge
+from bow_robot_bridge.commanded_odom_node import CommandedOdom
+from bow_robot_bridge.kinect_node import KinectBridge
 from bow_sim_bridge.fake_bow_node import FakeBow
 
 # node name in a YAML file -> the node class that reads it
 NODES = {"fake_bow": FakeBow, "hand_extraction": HandExtraction, "task_controller": TaskControllerNode,
-         "wholebody_qp": WholeBodyQpNode, "pose_lookup": PoseLookup}
+         "wholebody_qp": WholeBodyQpNode, "pose_lookup": PoseLookup, "baxter_arms": ArmsBridge, "kinect": KinectBridge,
+         "commanded_odom": CommandedOdom}
 FILES = sorted(config_dir().glob("*.yaml"))  # every node's own: its declared defaults (the "ours" profile)
 PROFILE_FILES = sorted(config_dir().glob("*/*.yaml"))  # another controller profile's (config/paper/)
 
@@ -50,7 +54,10 @@ def test_yaml_loads_into_its_node(path: Path, ros_domain):
                                          ("bow_cloth_perception.hand_extraction_node", "hand_extraction"),
                                          ("bow_cloth_control.task_controller_node", "task_controller"),
                                          ("bow_cloth_control.wholebody_qp_node", "wholebody_qp"),
-                                         ("bow_cloth_planner.lookup_node", "pose_lookup")])
+                                         ("bow_cloth_planner.lookup_node", "pose_lookup"),
+                                         ("bow_robot_bridge.arms_node", "baxter_arms"),
+                                         ("bow_robot_bridge.kinect_node", "kinect"),
+                                         ("bow_robot_bridge.commanded_odom_node", "commanded_odom")])
 def test_yaml_covers_every_parameter(module, node):
     import importlib
     schema = importlib.import_module(module).SCHEMA

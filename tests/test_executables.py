@@ -26,12 +26,14 @@ from bow_cloth_control.executor import LeanExecutor
 
 pytestmark = pytest.mark.slow
 
-PACKAGES = ("bow_cloth_perception", "bow_cloth_planner", "bow_cloth_control", "bow_sim_bridge")
+PACKAGES = ("bow_cloth_perception", "bow_cloth_planner", "bow_cloth_control", "bow_sim_bridge", "bow_robot_bridge")
 # package -> {node executable: node name}
 EXECUTABLES = {"bow_sim_bridge": {"fake_bow": "fake_bow", "ground_truth_hands": "ground_truth_hands"},
                "bow_cloth_perception": {"hand_extraction": "hand_extraction"},
                "bow_cloth_control": {"task_controller": "task_controller", "wholebody_qp": "wholebody_qp"},
-               "bow_cloth_planner": {"pose_lookup": "pose_lookup"}}
+               "bow_cloth_planner": {"pose_lookup": "pose_lookup"},
+               # against no robot: they start, say the hosts are out of reach, and stop cleanly on a signal
+               "bow_robot_bridge": {"arms": "baxter_arms", "kinect": "kinect", "commanded_odom": "commanded_odom"}}
 
 
 def stop(proc: subprocess.Popen, sig=signal.SIGTERM) -> str:

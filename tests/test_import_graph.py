@@ -10,11 +10,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("bow_cloth_control", "bow_cloth_perception", "bow_cloth_planner", "bow_sim_bridge", "bow_cloth_bringup")
+PACKAGES = ("bow_cloth_control", "bow_cloth_perception", "bow_cloth_planner", "bow_sim_bridge", "bow_robot_bridge",
+            "bow_cloth_bringup")
 ALLOWED = {  # package -> the packages it may import
     "bow_cloth_control": set(),
     "bow_cloth_perception": {"bow_cloth_control"},
     "bow_sim_bridge": {"bow_cloth_control"},
+    "bow_robot_bridge": {"bow_cloth_control"},  # the real robot's side needs nothing of the simulator's
     "bow_cloth_planner": {"bow_cloth_control", "bow_sim_bridge"},
     "bow_cloth_bringup": set(PACKAGES) - {"bow_cloth_bringup"},
 }
