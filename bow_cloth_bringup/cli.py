@@ -3,6 +3,7 @@
     bow-cloth run [PATH] [--all] [--out DIR]   the co-transport run: plots, summary and recording
     bow-cloth results                   docs/results.md from the results of `run --all`
     bow-cloth check                     bring-up check against a running robot (fake or real)
+    bow-cloth rehearse                  the robot's graph against stand-ins of the lab's hosts, on the wall clock
     bow-cloth bringup                   the robot alone through a scripted drive, turn and arm motion
     bow-cloth bench NAME                a benchmark; its last line is one JSON object of figures
     bow-cloth build-lookup              the optimal relative pose table of eq. 4
@@ -127,6 +128,18 @@ def _check(args: argparse.Namespace) -> int:
     return 0 if _module("bringup_check").check(timeout=args.timeout, domain_id=args.domain_id) else 1
 
 
+def _rehearse(args: argparse.Namespace) -> int:
+    rehearsal = _module("rehearsal")
+    summary = rehearsal.rehearse(rehearsal.RehearsalConfig(out=args.out, duration=args.duration, kill=args.kill,
+                                                           domain_id=args.domain_id))
+    print(json.dumps(summary, sort_keys=True))
+    ok = (summary["control_deadline_misses"] == 0 and not summary["nodes_died"] and summary["arm_commands_nonzero"] > 0
+          and (not args.kill or (summary["arm_zero_after_kill_s"] is not None
+                                 and summary["arm_zero_after_kill_s"] <= rehearsal.ZERO_WITHIN
+                                 and (summary["base_zero_after_kill_s"] or 0.0) <= rehearsal.ZERO_WITHIN)))
+    return 0 if ok else 1
+
+
 def _bench(args: argparse.Namespace) -> int:
     kwargs = {} if args.seconds is None else {"seconds": args.seconds}
     figures = _module("bench").load(args.name)(**kwargs)
@@ -220,6 +233,18 @@ def parser() -> argparse.ArgumentParser:
     check.add_argument("--timeout", type=float, default=5.0, help="seconds to listen (default 5)")
     check.add_argument("--domain-id", type=int, default=None)
     check.set_defaults(func=_check)
+
+    rehearse = sub.add_parser("rehearse", help="the robot's graph against stand-ins of the lab's hosts, on the wall "
+                              "clock", description="Every node of the physical BOW's graph (bridge and controllers) "
+                              "in its own process against stand-ins of the lab's Robot Raconteur hosts; then one "
+                              "stand-in is killed. Exit 0 with no deadline miss and every command zero within "
+                              "0.2 s of the kill. docs/real_robot.md.")
+    rehearse.add_argument("--duration", type=_positive, default=60.0, help="seconds of tracking (default 60)")
+    rehearse.add_argument("--kill", default="arms", choices=["arms", "peripherals", "kinect", ""],
+                          help="the stand-in killed at the end (default arms; '' none)")
+    rehearse.add_argument("--out", default="results/rehearsal")
+    rehearse.add_argument("--domain-id", type=int, default=None)
+    rehearse.set_defaults(func=_rehearse)
 
     bench = sub.add_parser("bench", help="run a benchmark; prints its figures as JSON on the last line",
                            description="Benchmarks: " + "; ".join(f"{k}: {v[2]}" for k, v in BENCHMARKS.items()))

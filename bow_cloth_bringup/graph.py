@@ -46,7 +46,10 @@ EXECUTABLES = {"fake_bow": ("bow_sim_bridge", "fake_bow"),
                "ground_truth_hands": ("bow_sim_bridge", "ground_truth_hands"),
                "pose_lookup": ("bow_cloth_planner", "pose_lookup"),
                "task_controller": ("bow_cloth_control", "task_controller"),
-               "wholebody_qp": ("bow_cloth_control", "wholebody_qp")}
+               "wholebody_qp": ("bow_cloth_control", "wholebody_qp"),
+               # the physical BOW's side (bow-cloth rehearse runs it against stand-ins of the lab's hosts)
+               "baxter_arms": ("bow_robot_bridge", "arms"), "kinect": ("bow_robot_bridge", "kinect"),
+               "commanded_odom": ("bow_robot_bridge", "commanded_odom")}
 NODE_CLASSES = {"fake_bow": FakeBow, "hand_extraction": HandExtraction, "ground_truth_hands": GroundTruthHands,
                 "pose_lookup": PoseLookup, "task_controller": TaskControllerNode, "wholebody_qp": WholeBodyQpNode}
 

@@ -12,6 +12,7 @@
   <exec_depend>bow_cloth_perception</exec_depend>
   <exec_depend>bow_cloth_planner</exec_depend>
   <exec_depend>bow_sim_bridge</exec_depend>
+  <exec_depend>bow_robot_bridge</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -1,0 +1,248 @@
+"""``bow-cloth rehearse``: the graph as it will run on the physical BOW, against stand-ins of the lab's hosts.
+
+Every node runs in its own process on the wall clock (``use_sim_time:=false``), as on the robot: the bridge
+(:mod:`bow_robot_bridge`: arms and head, Kinect, commanded odometry) and the controller side (hand extraction,
+pose lookup, task controller, whole-body QP with ``cmd_vel_stamped:=false``, the wheelchair's Twist). In place
+of the lab's hosts, the stand-ins of :mod:`bow_robot_bridge.standins`: kinematic arms starting in the carry pose, a
+head, and a Kinect serving the co-transport's start as the head's Kinect sees it (:mod:`kinect_scene`: the
+person holding the sheet with the robot, standing still).
+
+The rehearsal runs ``duration`` seconds once the task controller is tracking, then kills one stand-in (SIGKILL,
+as a host crashes) and measures how long until every command the graph sends (the 14 arm velocities and the
+base's twist) is zero. ``summary.json`` and the last printed line (JSON) hold the figures: the control loops'
+deadline misses and worst lateness, what reached the stand-in arms, the camera's rate, the time to zero.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Twist
+from rclpy.context import Context
+from rclpy.node import Node
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Float64MultiArray
+
+from bow_cloth_bringup.cotransport import control_deadlines
+from bow_cloth_bringup.graph import ProcessGraph, Spinner, _cpu_of
+from bow_cloth_bringup.kinect_scene import record_scene
+from bow_cloth_bringup.run_config import RunConfig
+from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
+from bow_robot_bridge.standins import url
+from bow_sim_bridge.fake_bow_node import CARRY_ARMS
+
+NODES = ["baxter_arms", "kinect", "commanded_odom", "hand_extraction", "pose_lookup", "task_controller",
+         "wholebody_qp"]
+STANDINS = ("arms", "peripherals", "kinect")
+START_TIMEOUT = 90.0  # [s] for the graph to start and the task controller to track (numba kernels load per node)
+AFTER_KILL = 2.0  # [s] watched after the kill
+ZERO_WITHIN = 0.2  # [s] every command zero this soon after a host dies
+# the lab's hosts run on computers of their own, not the robot's: here the stand-ins share its cores, and yield them
+NICE = 10
+
+
+@dataclass
+class RehearsalConfig:
+    out: str = "results/rehearsal"
+    duration: float = 60.0  # [s] of wall time with the task controller tracking
+    kill: str = "arms"  # the stand-in killed at the end: arms, peripherals, kinect, or "" (none)
+    domain_id: int | None = None
+    quiet: bool = False
+
+    def __post_init__(self):
+        if self.kill not in STANDINS + ("",):
+            raise ValueError(f"kill must be one of {', '.join(STANDINS)} or empty, not {self.kill!r}")
+        if not self.duration > 0:
+            raise ValueError(f"duration must be > 0, not {self.duration}")
+
+
+class _StandIn:
+    def __init__(self, kind: str, args: list[str], env: dict, log: Path):
+        self.kind = kind
+        self._log = open(log, "w")
+        self.proc = subprocess.Popen([sys.executable, "-m", "bow_robot_bridge.standins", kind, "--port", "0", *args],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._log, text=True,
+                                     env=env, preexec_fn=lambda: os.nice(NICE))
+        line = self.proc.stdout.readline().split()
+        if line[:1] != ["ready"]:
+            self.proc.kill()
+            raise RuntimeError(f"the {kind} stand-in did not start (see {log})")
+        self.url = url(kind, int(line[1]))
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                self.proc.stdin.write("quit\n")
+                self.proc.stdin.flush()
+                self.proc.wait(timeout=5)
+            except (OSError, subprocess.TimeoutExpired):
+                self.proc.kill()
+        self._log.close()
+
+
+class _Watch:
+    """What the graph sends and says, with the wall-clock arrival times [s, monotonic]."""
+
+    def __init__(self, context: Context):
+        self.node = Node("rehearsal_watch", context=context)
+        self.lock = threading.Lock()
+        self.arm: list[tuple[float, np.ndarray]] = []
+        self.base: list[tuple[float, float, float]] = []
+        self.joints: list[tuple[float, np.ndarray]] = []
+        self.images = 0
+        self.status: dict[str, tuple] = {}
+
+        def sub(topic, kind, cb):
+            self.node.create_subscription(kind, topic.relative, cb, ros_io.qos(topic))
+
+        def on_arm(m):
+            with self.lock:
+                self.arm.append((time.monotonic(), np.asarray(m.data, dtype=float)))
+
+        def on_base(m):
+            with self.lock:
+                self.base.append((time.monotonic(), m.linear.x, m.angular.z))
+
+        def on_joints(m):
+            with self.lock:
+                self.joints.append((time.monotonic(), np.asarray(m.position[:bow.N_ARM_JOINTS], dtype=float)))
+
+        def on_image(_):
+            self.images += 1
+
+        def on_diag(m):
+            for s in m.status:
+                level = s.level[0] if isinstance(s.level, bytes) else int(s.level)
+                self.status[s.name] = (level, s.message, {kv.key: kv.value for kv in s.values})
+
+        sub(bow.ARM_VELOCITY_COMMAND, Float64MultiArray, on_arm)
+        sub(bow.CMD_VEL, Twist, on_base)
+        sub(bow.JOINT_STATES, JointState, on_joints)
+        sub(bow.COLOR_IMAGE, Image, on_image)
+        sub(bow.DIAGNOSTICS, ros_io.msg_class(bow.DIAGNOSTICS), on_diag)
+
+    def mode(self) -> str:
+        task = next((v for k, v in self.status.items() if k.startswith("task_controller")), None)
+        return task[2].get("mode", "") if task else ""
+
+
+def _zero_after(times_values, t_kill: float) -> tuple[float | None, int]:
+    """(seconds from the kill to the last nonzero command, or to the first command after it if all were zero;
+    None if nothing came after the kill), the number of commands after the kill."""
+    after = [(t, v) for t, v in times_values if t >= t_kill]
+    if not after:
+        return None, 0
+    nonzero = [t for t, v in after if np.any(np.asarray(v) != 0.0)]
+    return (max(nonzero) if nonzero else after[0][0]) - t_kill, len(after)
+
+
+def _misses_since(start: dict, end: dict) -> dict:
+    """The deadline misses between two :func:`control_deadlines` readings; the worst lateness is the whole run's
+    (the nodes report only their maximum)."""
+    if end["control_deadline_misses"] is None:
+        return end
+    return dict(end, control_deadline_misses=end["control_deadline_misses"] - (start["control_deadline_misses"] or 0),
+                control_deadline_misses_start_up=start["control_deadline_misses"])
+
+
+def rehearse(config: RehearsalConfig) -> dict:
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    say = (lambda *a: None) if config.quiet else (lambda *a: print(*a, flush=True))
+    scene, calibration = record_scene(out)
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    if config.domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(config.domain_id)
+    standins, graph, ctx, spinner = {}, None, None, None
+    try:
+        standins["arms"] = _StandIn("arms", ["--q0", *map(str, CARRY_ARMS)], env, out / "standin_arms.log")
+        standins["peripherals"] = _StandIn("peripherals", [], env, out / "standin_peripherals.log")
+        standins["kinect"] = _StandIn("kinect", ["--scene", str(scene), "--scene-calibration", str(calibration)],
+                                      env, out / "standin_kinect.log")
+        run = RunConfig(out=str(out), real_time=True, domain_id=config.domain_id, overrides={
+            "baxter_arms": {"baxter_url": standins["arms"].url, "peripherals_url": standins["peripherals"].url},
+            "kinect": {"kinect_url": standins["kinect"].url, "calibration_dir": str(calibration)},
+            "wholebody_qp": {"cmd_vel_stamped": False}})
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=config.domain_id)
+        watch = _Watch(ctx)
+        spinner = Spinner(ctx, "lean", [watch.node])
+        graph = ProcessGraph(NODES, run, env, out)
+        say(f"rehearsal: stand-ins at {', '.join(s.url for s in standins.values())}; waiting for the graph")
+        deadline = time.monotonic() + START_TIMEOUT
+        while watch.mode() != "tracking" and time.monotonic() < deadline and not graph.dead():
+            time.sleep(0.1)
+        if watch.mode() != "tracking":
+            raise RuntimeError(f"the task controller did not track within {START_TIMEOUT:g} s (mode "
+                               f"{watch.mode() or 'unknown'}; dead: {graph.dead() or 'none'}; logs in {out})")
+        t0 = time.monotonic()
+        at_start = control_deadlines(dict(watch.status))  # the misses of the start-up (kernels loading) are not counted
+        pids = {**{n: p.pid for n, p in graph.procs.items()},
+                **{f"standin_{k}": s.proc.pid for k, s in standins.items()}, "rehearsal": os.getpid()}
+        cpu0 = {n: _cpu_of([pid]) for n, pid in pids.items()}
+        with watch.lock:
+            q_start = watch.joints[-1][1] if watch.joints else None
+            images0 = watch.images
+        say(f"rehearsal: tracking; running {config.duration:g} s")
+        while time.monotonic() - t0 < config.duration and not graph.dead():
+            time.sleep(0.2)
+        statuses = dict(watch.status)
+        wall = time.monotonic() - t0
+        cpu = {n: round((_cpu_of([pid]) - cpu0[n]) / wall, 3) for n, pid in pids.items()
+               if cpu0[n] is not None and _cpu_of([pid]) is not None}
+        with watch.lock:
+            arm_run = [v for t, v in watch.arm if t >= t0]
+            q_end = watch.joints[-1][1] if watch.joints else None
+            images = watch.images - images0
+        t_kill = time.monotonic()
+        if config.kill:
+            standins[config.kill].proc.kill()
+            say(f"rehearsal: killed the {config.kill} stand-in")
+        time.sleep(AFTER_KILL)
+        with watch.lock:
+            arm_zero, arm_after = _zero_after(watch.arm, t_kill)
+            base_zero, base_after = _zero_after([(t, (v, w)) for t, v, w in watch.base], t_kill)
+        dead = graph.dead()
+        summary = {
+            "duration_s": config.duration,
+            "nodes_died": dead,
+            **_misses_since(at_start, control_deadlines(statuses)),
+            "arm_commands": len(arm_run),
+            "arm_commands_nonzero": int(sum(np.any(v != 0.0) for v in arm_run)),
+            "arm_command_max_rad_s": float(max((np.max(np.abs(v)) for v in arm_run), default=0.0)),
+            "arm_joint_travel_rad": (float(np.max(np.abs(q_end - q_start))) if q_start is not None
+                                     and q_end is not None else None),
+            "camera_rate_hz": round(images / config.duration, 2),
+            "cpu_share": dict(cpu, total=round(sum(cpu.values()), 3)),  # [core-s per s] during the window
+            "task_controller": {k: v for k, v in next((s[2] for n, s in statuses.items()
+                                                       if n.startswith("task_controller")), {}).items()
+                                if k in ("mode", "position_error_m", "orientation_error_deg", "width_error_m")},
+            "killed": config.kill,
+            "arm_zero_after_kill_s": None if arm_zero is None else round(arm_zero, 4),
+            "base_zero_after_kill_s": None if base_zero is None else round(base_zero, 4),
+            "commands_after_kill": {"arm": arm_after, "base": base_after},
+        }
+    finally:
+        if graph is not None:
+            graph.stop()
+        if spinner is not None:
+            spinner.stop()
+        if ctx is not None:
+            rclpy.try_shutdown(context=ctx)
+        for s in standins.values():
+            s.close()
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    say(f"rehearsal: {summary['control_deadline_misses']} deadline misses (worst lateness "
+        f"{summary['control_worst_lateness_ms']} ms), {summary['arm_commands_nonzero']} moving arm commands, camera "
+        f"{summary['camera_rate_hz']} Hz; after the {config.kill or 'no'} kill every arm command zero in "
+        f"{summary['arm_zero_after_kill_s']} s, the base's in {summary['base_zero_after_kill_s']} s")
+    return summary

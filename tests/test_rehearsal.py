@@ -1,0 +1,26 @@
+"""The physical BOW's graph against stand-ins of the lab's hosts (``bow-cloth rehearse``), shortened."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from bow_cloth_bringup.rehearsal import RehearsalConfig, rehearse
+
+pytestmark = pytest.mark.slow
+
+
+def test_the_graph_commands_the_standin_arms_and_stops_when_a_host_dies(ros_domain, tmp_path):
+    s = rehearse(RehearsalConfig(out=str(tmp_path), duration=5.0, kill="arms", domain_id=ros_domain, quiet=True))
+    assert json.loads((tmp_path / "summary.json").read_text()) == s
+    assert not s["nodes_died"]
+    # the QP's commands reached the stand-in's arms: they moved, as /joint_states (from the host) shows
+    assert s["arm_commands"] > 200 and s["arm_commands_nonzero"] > 200
+    assert s["arm_joint_travel_rad"] > 0.01
+    assert s["task_controller"]["mode"] == "tracking"
+    assert s["camera_rate_hz"] > 5.0  # the Kinect stand-in's frames, through the bridge, into hand extraction
+    # the arms' host died: the graph went on publishing, and every command was zero (the 0.2-s figure is the
+    # rehearsal's; here only that it happened, well within a second)
+    assert s["commands_after_kill"]["arm"] > 10 and s["commands_after_kill"]["base"] > 10
+    assert s["arm_zero_after_kill_s"] < 1.0 and s["base_zero_after_kill_s"] < 1.0
+    assert s["control_deadline_misses"] is not None and s["control_worst_lateness_ms"] is not None
