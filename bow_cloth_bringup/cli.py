@@ -133,10 +133,9 @@ def _rehearse(args: argparse.Namespace) -> int:
     summary = rehearsal.rehearse(rehearsal.RehearsalConfig(out=args.out, duration=args.duration, kill=args.kill,
                                                            domain_id=args.domain_id))
     print(json.dumps(summary, sort_keys=True))
+    zeroed = [summary[k] for k in ("arm_zero_after_kill_s", "base_zero_after_kill_s")]
     ok = (summary["control_deadline_misses"] == 0 and not summary["nodes_died"] and summary["arm_commands_nonzero"] > 0
-          and (not args.kill or (summary["arm_zero_after_kill_s"] is not None
-                                 and summary["arm_zero_after_kill_s"] <= rehearsal.ZERO_WITHIN
-                                 and (summary["base_zero_after_kill_s"] or 0.0) <= rehearsal.ZERO_WITHIN)))
+          and (not args.kill or all(z is not None and z <= rehearsal.ZERO_WITHIN for z in zeroed)))
     return 0 if ok else 1
 
 

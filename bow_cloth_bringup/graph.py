@@ -304,10 +304,10 @@ def cpu_share(cpu0: float, wall: float, graph: ProcessGraph | None) -> dict:
     share = {"this_process": round((t.user + t.system - cpu0) / wall, 3)}
     procs = {name: p.pid for name, p in graph.procs.items()} if graph is not None else {}
     if not procs:
-        share["this_process_children"] = _round(_cpu_of(_children(os.getpid())), wall)
+        share["this_process_children"] = _round(cpu_of(_children(os.getpid())), wall)
     for name, pid in procs.items():
-        share[name] = _round(_cpu_of([pid]), wall)
-        share[f"{name}_children"] = _round(_cpu_of(_children(pid)), wall)
+        share[name] = _round(cpu_of([pid]), wall)
+        share[f"{name}_children"] = _round(cpu_of(_children(pid)), wall)
     return {k: v for k, v in share.items() if v is not None and not (k.endswith("_children") and v == 0.0)}
 
 
@@ -319,7 +319,7 @@ def _children(pid: int) -> list[int]:
         return []
 
 
-def _cpu_of(pids: list[int]) -> float | None:
+def cpu_of(pids: list[int]) -> float | None:
     """CPU seconds (user + system) the processes ``pids`` have used, None if none could be read."""
     total, seen = 0.0, False
     for pid in pids:

@@ -32,7 +32,7 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_bringup.cotransport import control_deadlines
-from bow_cloth_bringup.graph import ProcessGraph, Spinner, _cpu_of
+from bow_cloth_bringup.graph import ProcessGraph, Spinner, cpu_of
 from bow_cloth_bringup.kinect_scene import record_scene
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import interface as bow
@@ -122,7 +122,8 @@ class _Watch:
         def on_diag(m):
             for s in m.status:
                 level = s.level[0] if isinstance(s.level, bytes) else int(s.level)
-                self.status[s.name] = (level, s.message, {kv.key: kv.value for kv in s.values})
+                with self.lock:
+                    self.status[s.name] = (level, s.message, {kv.key: kv.value for kv in s.values})
 
         sub(bow.ARM_VELOCITY_COMMAND, Float64MultiArray, on_arm)
         sub(bow.CMD_VEL, Twist, on_base)
@@ -130,19 +131,25 @@ class _Watch:
         sub(bow.COLOR_IMAGE, Image, on_image)
         sub(bow.DIAGNOSTICS, ros_io.msg_class(bow.DIAGNOSTICS), on_diag)
 
+    def statuses(self) -> dict:
+        with self.lock:
+            return dict(self.status)
+
     def mode(self) -> str:
-        task = next((v for k, v in self.status.items() if k.startswith("task_controller")), None)
+        task = next((v for k, v in self.statuses().items() if k.startswith("task_controller")), None)
         return task[2].get("mode", "") if task else ""
 
 
 def _zero_after(times_values, t_kill: float) -> tuple[float | None, int]:
-    """(seconds from the kill to the last nonzero command, or to the first command after it if all were zero;
-    None if nothing came after the kill), the number of commands after the kill."""
-    after = [(t, v) for t, v in times_values if t >= t_kill]
-    if not after:
-        return None, 0
-    nonzero = [t for t, v in after if np.any(np.asarray(v) != 0.0)]
-    return (max(nonzero) if nonzero else after[0][0]) - t_kill, len(after)
+    """(seconds from the kill to the first command of the all-zero run that ends the record, or None if the last
+    command is not zero or nothing came after the kill; the number of commands after the kill)."""
+    after = [(t, np.asarray(v)) for t, v in times_values if t >= t_kill]
+    if not after or np.any(after[-1][1] != 0.0):
+        return None, len(after)
+    k = len(after) - 1
+    while k > 0 and not np.any(after[k - 1][1] != 0.0):
+        k -= 1
+    return after[k][0] - t_kill, len(after)
 
 
 def _misses_since(start: dict, end: dict) -> dict:
@@ -171,7 +178,10 @@ def rehearse(config: RehearsalConfig) -> dict:
         run = RunConfig(out=str(out), real_time=True, domain_id=config.domain_id, overrides={
             "baxter_arms": {"baxter_url": standins["arms"].url, "peripherals_url": standins["peripherals"].url},
             "kinect": {"kinect_url": standins["kinect"].url, "calibration_dir": str(calibration)},
-            "wholebody_qp": {"cmd_vel_stamped": False}})
+            # the base held: the recorded scene stands still in the camera wherever the base drives, so hands seen
+            # from a moving base move with it and the QP would chase them (52 m in 60 s, seen once)
+            "wholebody_qp": {"cmd_vel_stamped": False, "base_max_linear_velocity": 0.0,
+                             "base_max_angular_velocity": 0.0}})
         ctx = Context()
         rclpy.init(context=ctx, domain_id=config.domain_id)
         watch = _Watch(ctx)
@@ -185,20 +195,20 @@ def rehearse(config: RehearsalConfig) -> dict:
             raise RuntimeError(f"the task controller did not track within {START_TIMEOUT:g} s (mode "
                                f"{watch.mode() or 'unknown'}; dead: {graph.dead() or 'none'}; logs in {out})")
         t0 = time.monotonic()
-        at_start = control_deadlines(dict(watch.status))  # the misses of the start-up (kernels loading) are not counted
+        at_start = control_deadlines(watch.statuses())  # the misses of the start-up (kernels loading) are not counted
         pids = {**{n: p.pid for n, p in graph.procs.items()},
                 **{f"standin_{k}": s.proc.pid for k, s in standins.items()}, "rehearsal": os.getpid()}
-        cpu0 = {n: _cpu_of([pid]) for n, pid in pids.items()}
+        cpu0 = {n: cpu_of([pid]) for n, pid in pids.items()}
         with watch.lock:
             q_start = watch.joints[-1][1] if watch.joints else None
             images0 = watch.images
         say(f"rehearsal: tracking; running {config.duration:g} s")
         while time.monotonic() - t0 < config.duration and not graph.dead():
             time.sleep(0.2)
-        statuses = dict(watch.status)
+        statuses = watch.statuses()
         wall = time.monotonic() - t0
-        cpu = {n: round((_cpu_of([pid]) - cpu0[n]) / wall, 3) for n, pid in pids.items()
-               if cpu0[n] is not None and _cpu_of([pid]) is not None}
+        cpu = {n: round((cpu_of([pid]) - cpu0[n]) / wall, 3) for n, pid in pids.items()
+               if cpu0[n] is not None and cpu_of([pid]) is not None}
         with watch.lock:
             arm_run = [v for t, v in watch.arm if t >= t0]
             q_end = watch.joints[-1][1] if watch.joints else None
@@ -226,6 +236,9 @@ def rehearse(config: RehearsalConfig) -> dict:
             "task_controller": {k: v for k, v in next((s[2] for n, s in statuses.items()
                                                        if n.startswith("task_controller")), {}).items()
                                 if k in ("mode", "position_error_m", "orientation_error_deg", "width_error_m")},
+            "base_pose_end": {k: v for k, v in next((s[2] for n, s in statuses.items()
+                                                     if n.startswith("commanded_odom")), {}).items()
+                              if k in ("x", "y", "theta")},
             "killed": config.kill,
             "arm_zero_after_kill_s": None if arm_zero is None else round(arm_zero, 4),
             "base_zero_after_kill_s": None if base_zero is None else round(base_zero, 4),

@@ -65,6 +65,8 @@ HEAD_READ_EVERY = 5  # ticks: the head pan is read at 20 Hz of the 100, so it is
 class ArmsBridge(Node):
     """The node; its I/O thread starts with it and stops in :meth:`destroy_node`."""
 
+    link_class = ServiceLink  # how it reaches a host (the tests put hosts that misbehave behind it)
+
     def __init__(self, *, context=None, node_name: str = "baxter_arms", **kwargs):
         kwargs.setdefault("parameter_overrides", [Parameter("use_sim_time", value=False)])
         super().__init__(node_name, context=context, **kwargs)
@@ -74,6 +76,13 @@ class ArmsBridge(Node):
             raise ParameterError("use_sim_time must be false: the physical robot has no /clock")
         if p.reconnect_min > p.reconnect_max:
             raise ParameterError(f"parameter 'reconnect_min' = {p.reconnect_min} is above reconnect_max")
+        if 2.0 / p.rate > p.command_timeout:  # a tick must come twice within the timeout, or stale commands linger
+            raise ParameterError(f"parameter 'rate' = {p.rate:g} Hz: at least 2 / command_timeout "
+                                 f"({2.0 / p.command_timeout:g} Hz)")
+        if HEAD_READ_EVERY / p.rate >= p.state_max_age:  # the head's pan alone would make every state stale
+            raise ParameterError(f"parameter 'rate' = {p.rate:g} Hz: the head is read every {HEAD_READ_EVERY} ticks, "
+                                 f"so at least {HEAD_READ_EVERY / p.state_max_age:g} Hz for state_max_age "
+                                 f"{p.state_max_age:g} s")
         self.urdf_file = str(p.urdf_path or urdf_path())
         try:
             self.limits = joint_limits(self.urdf_file)
@@ -83,9 +92,9 @@ class ArmsBridge(Node):
         ensure_client_node(p.request_timeout)
         log = self.get_logger()
         backoff = (p.reconnect_min, p.reconnect_max)
-        self.baxter = ServiceLink(p.baxter_url, (robdef.BAXTER_JOINT,), "Baxter joint", log.warning, backoff,
+        self.baxter = self.link_class(p.baxter_url, (robdef.BAXTER_JOINT,), "Baxter joint", log.warning, backoff,
                                   on_connect=self._on_baxter_connect)
-        self.peripherals = ServiceLink(p.peripherals_url, (robdef.BAXTER_PERIPHERALS,), "Baxter peripherals",
+        self.peripherals = self.link_class(p.peripherals_url, (robdef.BAXTER_PERIPHERALS,), "Baxter peripherals",
                                        log.warning, backoff, on_connect=self._on_peripherals_connect)
         self._lock = threading.Lock()
         self._head_target: float | None = None  # the newest accepted pan target
@@ -161,6 +170,7 @@ class ArmsBridge(Node):
                 self._tick()
             except Exception as err:  # noqa: BLE001 - the loop must go on sending zero, whatever one tick met
                 self.gate.disarm()
+                self._send_arms(np.zeros(bow.N_ARM_JOINTS))  # this tick's command, which may not have gone out
                 self.get_logger().error(f"arms bridge tick failed: {type(err).__name__}: {err}",
                                         throttle_duration_sec=1.0)
             self._tick_time = 0.9 * self._tick_time + 0.1 * (time.monotonic() - start)
@@ -177,7 +187,7 @@ class ArmsBridge(Node):
         elif not fresh:
             self.gate.disarm()
         self._fresh = fresh
-        u, _ = self.gate.command(time.monotonic())
+        u = self.gate.command(time.monotonic())
         self._send_arms(u)
         self._send_head()
         if not self.peripherals.connected:  # reconnecting last: however long it takes, the arms have had their zero
@@ -193,7 +203,7 @@ class ArmsBridge(Node):
             q = np.asarray(arms.joint_positions, dtype=float)
             qd = np.asarray(arms.joint_velocities, dtype=float)
         except Exception as err:  # noqa: BLE001 - RR raises its own types
-            self.baxter.lost(err)
+            self._lose_arms(arms, err)
             return False
         pan, pan_age = self._head_pan(head, t0)
         if pan is None:
@@ -239,7 +249,17 @@ class ArmsBridge(Node):
             arms.setJointCommand("left", u[:7])
             arms.setJointCommand("right", u[7:])
         except Exception as err:  # noqa: BLE001
-            self.baxter.lost(err)
+            self._lose_arms(arms, err)
+
+    def _lose_arms(self, arms, err: Exception) -> None:
+        """A call to the arms' host failed: one last zero through the same connection (the host keeps the last
+        command it got, and a call that timed out may be the only one lost), then the link is remade."""
+        for limb in ("left", "right"):
+            try:
+                arms.setJointCommand(limb, np.zeros(7))
+            except Exception:  # noqa: BLE001 - the host is gone; nothing more can be sent to it
+                break
+        self.baxter.lost(err)
 
     def _send_head(self) -> None:
         """The newest pan target, once per target and connection (the host holds it)."""
@@ -261,9 +281,12 @@ class ArmsBridge(Node):
     def destroy_node(self) -> None:
         """Stop the I/O thread; then zero the arms and return them to position mode, holding where they are."""
         self._stop.set()
-        self._thread.join(timeout=2.0 + self.params.request_timeout * 4)
-        arms = self.baxter.client()
-        if arms is not None:
+        self._thread.join(timeout=2.0 + self.params.request_timeout * 8)
+        arms = self.baxter.current
+        if self._thread.is_alive():  # stuck in a call: its next command could land after the mode switch
+            self.get_logger().error("the arms bridge's I/O thread did not stop: the arms are left in velocity mode "
+                                    "(the host's last command may still be in force: stop it, or press the e-stop)")
+        elif arms is not None:
             try:
                 arms.setJointCommand("left", np.zeros(7))
                 arms.setJointCommand("right", np.zeros(7))

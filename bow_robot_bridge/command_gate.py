@@ -60,15 +60,15 @@ class CommandGate:
         with self._lock:
             self._armed_at = math.inf
 
-    def command(self, now: float) -> tuple[np.ndarray, bool]:
-        """(the 14 velocities to send at ``now``, whether they are the controller's): zero unless a valid command
-        arrived within ``timeout`` and after the gate was armed."""
+    def command(self, now: float) -> np.ndarray:
+        """The 14 velocities to send at ``now``: zero unless a valid command arrived within ``timeout`` and after
+        the gate was armed."""
         with self._lock:
             fresh = self._t >= self._armed_at and now - self._t <= self.timeout
             if self._was_fresh and not fresh and now - self._t > self.timeout:
                 self.timeouts += 1
             self._was_fresh = fresh
-            return (self._u.copy(), True) if fresh else (np.zeros_like(self._u), False)
+            return self._u.copy() if fresh else np.zeros_like(self._u)
 
 
 def _check(data, limit: np.ndarray) -> np.ndarray:

@@ -33,9 +33,9 @@ SCHEMA = [
     Param("cmd_vel_stamped", False, "take /cmd_vel as TwistStamped; false: Twist, as the wheelchair takes it"),
     Param("command_timeout", 0.5, "a command older than this counts as zero (the chair is assumed stopped)", "s",
           0.01, 10.0),
-    Param("base_max_linear_velocity", 1.0, "|v| of a command above this is rejected (and counts as zero)", "m/s",
+    Param("base_max_linear_velocity", 1.0, "the chair's own |v| limit: a faster command is integrated at it", "m/s",
           0.0, 5.0),
-    Param("base_max_angular_velocity", 1.0, "|omega| of a command above this is rejected (and counts as zero)",
+    Param("base_max_angular_velocity", 1.0, "the chair's own |omega| limit: a faster command is integrated at it",
           "rad/s", 0.0, 10.0),
     Param("initial_pose", [0.0, 0.0, 0.0], "x, y, theta of base_link in odom at start", "m, m, rad", length=3),
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
@@ -65,7 +65,7 @@ class CommandedOdom(Node):
         self._command = (0.0, 0.0)
         self._received = -math.inf  # [s, monotonic]
         self._last = time.monotonic()
-        self.counts = {"accepted": 0, "rejected": 0, "timeouts": 0}
+        self.counts = {"accepted": 0, "rejected": 0, "clamped": 0, "timeouts": 0}
         self._was_fresh = False
         self.last_rejection = ""
         self.pub_odom = self.create_publisher(Odometry, bow.ODOM.relative, ros_io.qos(bow.ODOM))
@@ -82,16 +82,21 @@ class CommandedOdom(Node):
         p = self.params
         try:
             v, omega = ros_io.base_velocity_from_twist(twist)
-            if abs(v) > p.base_max_linear_velocity or abs(omega) > p.base_max_angular_velocity:
-                raise ros_io.RejectedInput(f"(v, omega) = ({v:.3f}, {omega:.3f}) above the limits "
-                                           f"({p.base_max_linear_velocity}, {p.base_max_angular_velocity})")
         except ros_io.RejectedInput as err:
             self.counts["rejected"] += 1
             self.last_rejection = str(err)
             self._received = -math.inf
+            # what the chair does with it is its driver's affair (unknown here): the estimate assumes it stops
             self.get_logger().warning(f"rejected base command: {err}; integrating zero", throttle_duration_sec=1.0)
             return
-        self._command, self._received = (v, omega), time.monotonic()
+        # the relay hands the chair whatever it is sent, and the chair drives at most at its own limits
+        vc = max(-p.base_max_linear_velocity, min(p.base_max_linear_velocity, v))
+        wc = max(-p.base_max_angular_velocity, min(p.base_max_angular_velocity, omega))
+        if (vc, wc) != (v, omega):
+            self.counts["clamped"] += 1
+            self.get_logger().warning(f"base command ({v:.3f}, {omega:.3f}) beyond the chair's limits: integrated "
+                                      f"at ({vc:.3f}, {wc:.3f})", throttle_duration_sec=1.0)
+        self._command, self._received = (vc, wc), time.monotonic()
         self.counts["accepted"] += 1
 
     def _tick(self) -> None:

@@ -36,17 +36,19 @@ from bow_robot_bridge.registration import (
     nominal_calibration,
     output_camera,
 )
-from bow_robot_bridge.service_link import ServiceLink, ensure_client_node
+from bow_robot_bridge.service_link import RRN, ServiceLink, ensure_client_node
 
 SCHEMA = [
     Param("kinect_url", "tcp://localhost:8888/sensors.kinect2/Kinect", "URL of the lab's Kinect v2 host"),
-    Param("calibration_dir", "", "folder with iai_kinect2's calib_color.yaml, calib_depth.yaml, calib_pose.yaml; "
-          "empty: a Kinect v2's nominal values (uncalibrated)"),
+    Param("calibration_dir", "", "folder with iai_kinect2's calib_color.yaml, calib_ir.yaml, calib_pose.yaml (and "
+          "calib_depth.yaml); empty: a Kinect v2's nominal values (uncalibrated)"),
     Param("rate", 15.0, "rate the host is polled at (the hand extraction's camera rate)", "Hz", 0.5, 30.0),
     Param("decimation", 4, "publish every n-th pixel of the colour camera (4: 480 x 270 from 1080p)", "", 1, 16),
     Param("crop", [0.0, 0.0, 0.0, 0.0], "x0, y0, width, height of the published image in the decimated one; "
           "width 0: no crop", "px", 0.0, 4096.0, length=4),
-    Param("color_order", "bgra", "channel order of the host's colour data", choices=("bgra", "rgba", "bgr", "rgb")),
+    Param("color_order", "bgra", "channel order of the host's colour data (the Kinect SDK's: bgra)",
+          choices=("bgra", "rgba", "bgr", "rgb")),
+    Param("mirrored", True, "the host's images are mirrored left-right (the Kinect SDK's are): flip them back"),
     Param("depth_min", 0.5, "nearer depth is -inf (REP-118)", "m", 0.0, 100.0),
     Param("depth_max", 4.5, "farther depth is +inf (REP-118)", "m", 0.01, 100.0),
     Param("max_image_age", 0.2, "a colour and depth pair that took longer to fetch is not published", "s",
@@ -61,7 +63,18 @@ SCHEMA = [
 KinectParams = params_dataclass("KinectParams", SCHEMA)
 
 
+def _enable_colour_and_depth(client) -> None:
+    s = RRN.NewStructure("sensors.kinect2.KinectMultiSource")
+    s.Color, s.Depth, s.Infrared, s.Body, s.BodyIndex, s.LongExposureInfrared = 1, 1, 0, 0, 0, 0
+    client.EnableSensors(s)
+
+
 class KinectBridge(Node):
+    """The node; its I/O thread (polling the host, registering, publishing) starts with it and stops in
+    :meth:`destroy_node`."""
+
+    link_class = ServiceLink  # how it reaches the host (the tests put hosts that misbehave behind it)
+
     def __init__(self, *, context=None, node_name: str = "kinect", **kwargs):
         kwargs.setdefault("parameter_overrides", [Parameter("use_sim_time", value=False)])
         super().__init__(node_name, context=context, **kwargs)
@@ -82,13 +95,12 @@ class KinectBridge(Node):
             full = output_camera(self.calib, p.decimation).size
             if crop[0] + crop[2] > full[0] or crop[1] + crop[3] > full[1]:
                 raise ParameterError(f"parameter 'crop' = {list(crop)} leaves the {full[0]} x {full[1]} image")
-        self.undistort = ColorUndistortion(self.calib.color, self.camera)
+        self.undistort = ColorUndistortion(self.calib.color, self.camera, mirrored=p.mirrored)
         self.register = Registration(self.calib, self.camera)
         registration.warm_up()
         ensure_client_node(p.request_timeout)
-        self.link = ServiceLink(p.kinect_url, (robdef.KINECT2,), "Kinect", self.get_logger().warning,
-                                (p.reconnect_min, p.reconnect_max),
-                                on_connect=lambda c: c.EnableSensors(robdef.KINECT_COLOR | robdef.KINECT_DEPTH))
+        self.link = self.link_class(p.kinect_url, (robdef.KINECT2,), "Kinect", self.get_logger().warning,
+                                (p.reconnect_min, p.reconnect_max), on_connect=_enable_colour_and_depth)
         self.counts = {"published": 0, "stale": 0, "repeated_frames": 0, "bad_frames": 0}
         self.last_problem = ""
         self._last_depth: bytes | None = None
@@ -150,30 +162,32 @@ class KinectBridge(Node):
         self.get_logger().warning(f"Kinect frame not published: {why}", throttle_duration_sec=2.0)
 
     def _arrays(self, color, depth) -> tuple[np.ndarray, np.ndarray]:
-        """(colour (H, W, channels) uint8 in the host's order, depth (h, w) uint16 [mm]); ValueError if the
-        sizes are not the calibration's or the data does not fill them."""
+        """(colour (H, W, channels) uint8 in the host's order and mirroring, depth (h, w) uint16 [mm] un-mirrored);
+        ValueError if the sizes are not the calibration's or the data does not fill them."""
         cw, ch = self.calib.color.size
         dw, dh = self.calib.depth.size
-        hc, hd = color.header, depth.header
-        if (hc.width, hc.height) != (cw, ch) or (hd.width, hd.height) != (dw, dh):
-            raise ValueError(f"images {hc.width} x {hc.height} and {hd.width} x {hd.height}; the calibration is "
-                             f"for {cw} x {ch} and {dw} x {dh}")
+        if (color.width, color.height) != (cw, ch) or (depth.width, depth.height) != (dw, dh):
+            raise ValueError(f"images {color.width} x {color.height} and {depth.width} x {depth.height}; the "
+                             f"calibration is for {cw} x {ch} and {dw} x {dh}")
         order = self.params.color_order
         n = len(order)
         data = np.asarray(color.data, dtype=np.uint8)
-        if hc.channels != n or data.size != cw * ch * n:
-            raise ValueError(f"colour: {hc.channels} channels, {data.size} bytes; expected {order} of "
+        if color.channels != n or data.size != cw * ch * n:
+            raise ValueError(f"colour: {color.channels} channels, {data.size} bytes; expected {order} of "
                              f"{cw} x {ch}")
         d = np.asarray(depth.data, dtype=np.uint16)
         if d.size != dw * dh:
             raise ValueError(f"depth: {d.size} values, expected {dw} x {dh}")
-        return data.reshape(ch, cw, n), d.reshape(dh, dw)
+        img, d = data.reshape(ch, cw, n), d.reshape(dh, dw)
+        if self.params.mirrored:  # the colour's flip is in its remap; the depth's is a 0.2-MB copy
+            d = np.ascontiguousarray(d[:, ::-1])
+        return img, d
 
     def _publish(self, raw: np.ndarray, depth_mm: np.ndarray, stamp) -> None:
         p = self.params
         order = p.color_order  # the channels picked after the remap: on the small image, not the 1080p one
         color = np.ascontiguousarray(self.undistort(raw)[:, :, [order.index(ch) for ch in "rgb"]])
-        metres = depth_mm.astype(np.float64) / 1000.0
+        metres = (depth_mm.astype(np.float64) + self.calib.depth_shift_mm) / 1000.0
         metres[depth_mm == 0] = np.nan  # the Kinect's "no return"
         z = self.register(metres)
         z[z < p.depth_min] = -math.inf

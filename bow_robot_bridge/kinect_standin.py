@@ -1,7 +1,8 @@
 """A stand-in of the lab's Kinect v2 host (``sensors.kinect2``, object ``Kinect``) with a known calibration.
 
-It serves, as a Kinect v2 takes them, a colour image (1920 x 1080, 4 channels B G R A) and a depth image
-(512 x 424, uint16 millimetres along the depth camera's axis, 0 where there is no return) of a scene whose
+It serves, as the Kinect SDK delivers them (mirrored left-right), a colour image (1920 x 1080, 4 channels B G R A)
+and a depth image (512 x 424, uint16 millimetres along the depth camera's axis, 0 where there is no return) of a
+scene whose
 geometry is known exactly: a plane 1.5 m ahead, tilted, textured with a checkerboard, and a coloured disc on it.
 The depth camera sits 5.2 cm beside the colour camera, both with lens distortion, as a Kinect v2's do; each
 depth frame carries new sensor noise (a real one never repeats a frame exactly).
@@ -99,38 +100,30 @@ class KinectStandIn:
 
     def __init__(self, scene: PlaneScene | RecordedScene | None = None):
         self.scene = scene or PlaneScene(nominal_calibration())
-        self._color = self.scene.color_bgra()
+        self._color_mirrored = np.ascontiguousarray(self.scene.color_bgra()[:, ::-1])
         self._rng = np.random.default_rng(1)
         self._lock = threading.Lock()
         self.enabled = 0
 
-    def _header(self, size, channels: int, itemsize: int):
-        h = RRN.NewStructure("sensors.kinect2.ImageHeader")
-        h.width, h.height, h.channels = size[0], size[1], channels
-        h.step = size[0] * channels * itemsize
-        return h
-
     def EnableSensors(self, s):
-        self.enabled = int(s)
+        self.enabled = {f: int(getattr(s, f)) for f in ("Color", "Depth", "Infrared", "Body", "BodyIndex",
+                                                         "LongExposureInfrared")}
+        return 1
 
-    def getColorImageHeader(self):
-        return self._header(self.scene.calib.color.size, 4, 1)
-
-    def getDepthImageHeader(self):
-        return self._header(self.scene.calib.depth.size, 1, 2)
-
-    def getCurrentColorImage(self):
-        im = RRN.NewStructure("sensors.kinect2.Image")
-        im.header = self.getColorImageHeader()
-        im.data = self._color.ravel()
+    def _image(self, kind: str, size, channels: int, data: np.ndarray):
+        im = RRN.NewStructure(f"sensors.kinect2.{kind}")
+        im.width, im.height, im.channels = size[0], size[1], channels
+        im.data = data.ravel()
         return im
+
+    # served mirrored left-right, as the Kinect SDK delivers them
+    def getCurrentColorImage(self):
+        return self._image("Image", self.scene.calib.color.size, 4, self._color_mirrored)
 
     def getCurrentDepthImage(self):
-        im = RRN.NewStructure("sensors.kinect2.DepthImage")
-        im.header = self.getDepthImageHeader()
         with self._lock:
-            im.data = self.scene.depth_mm(self._rng).ravel()
-        return im
+            depth = self.scene.depth_mm(self._rng)
+        return self._image("DepthImage", self.scene.calib.depth.size, 1, np.ascontiguousarray(depth[:, ::-1]))
 
     def host_down(self) -> None:
         pass

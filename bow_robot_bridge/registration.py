@@ -7,9 +7,10 @@ image; where several land on one pixel the nearest wins, and pixels no depth lan
 return).
 
 The calibration files are those iai_kinect2's ``kinect2_calibration`` writes (OpenCV FileStorage YAML):
-``calib_color.yaml`` and ``calib_depth.yaml`` with ``cameraMatrix`` (3 x 3) and ``distortionCoefficients``
-(1 x 5, OpenCV's k1 k2 p1 p2 k3), ``calib_pose.yaml`` with ``rotation`` (3 x 3) and ``translation`` (3 x 1, m)
-taking a point from the depth camera's frame into the colour camera's: p_c = R p_d + t.
+``calib_color.yaml`` and ``calib_ir.yaml`` (the depth camera is the IR camera) with ``cameraMatrix`` (3 x 3) and
+``distortionCoefficients`` (1 x 5, OpenCV's k1 k2 p1 p2 k3), ``calib_pose.yaml`` with ``rotation`` (3 x 3) and
+``translation`` (3 x 1, m) taking a point from the depth camera's frame into the colour camera's:
+p_c = R p_d + t, and ``calib_depth.yaml`` with ``depthShift`` [mm], added to every raw depth (optional: 0).
 """
 from __future__ import annotations
 
@@ -48,39 +49,49 @@ class KinectCalibration:
     depth: Intrinsics
     R: np.ndarray  # (3, 3) depth frame -> colour frame
     t: np.ndarray  # (3,) [m]
+    depth_shift_mm: float = 0.0  # added to every raw depth value
 
     @classmethod
     def load(cls, folder: str | Path, color_size=(1920, 1080), depth_size=(512, 424)) -> "KinectCalibration":
-        """The three files of ``folder``; a missing file or matrix is a ``ValueError`` naming it."""
+        """The files of ``folder``; a missing file (``calib_depth.yaml`` aside) or matrix is a ``ValueError``
+        naming it."""
         folder = Path(folder)
         color = _read(folder / "calib_color.yaml", ("cameraMatrix", "distortionCoefficients"))
-        depth = _read(folder / "calib_depth.yaml", ("cameraMatrix", "distortionCoefficients"))
+        depth = _read(folder / "calib_ir.yaml", ("cameraMatrix", "distortionCoefficients"))
         pose = _read(folder / "calib_pose.yaml", ("rotation", "translation"))
         R, t = pose["rotation"].reshape(3, 3), pose["translation"].reshape(3)
         if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
             raise ValueError(f"{folder / 'calib_pose.yaml'}: rotation is not a rotation matrix")
+        shift = 0.0
+        if (folder / "calib_depth.yaml").is_file():
+            fs = cv2.FileStorage(str(folder / "calib_depth.yaml"), cv2.FILE_STORAGE_READ)
+            node = fs.getNode("depthShift")
+            shift = 0.0 if node.empty() else float(node.real())
+            fs.release()
         return cls(Intrinsics(color["cameraMatrix"].reshape(3, 3), _dist(color), tuple(color_size)),
-                   Intrinsics(depth["cameraMatrix"].reshape(3, 3), _dist(depth), tuple(depth_size)), R, t)
+                   Intrinsics(depth["cameraMatrix"].reshape(3, 3), _dist(depth), tuple(depth_size)), R, t, shift)
 
     def save(self, folder: str | Path) -> None:
-        """Write the three files as iai_kinect2 does (the stand-ins' known calibration)."""
+        """Write the four files as iai_kinect2 does (the stand-ins' known calibration)."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         for name, values in (("calib_color.yaml", {"cameraMatrix": self.color.K,
                                                     "distortionCoefficients": self.color.dist.reshape(1, 5)}),
-                             ("calib_depth.yaml", {"cameraMatrix": self.depth.K,
-                                                    "distortionCoefficients": self.depth.dist.reshape(1, 5)}),
-                             ("calib_pose.yaml", {"rotation": self.R, "translation": self.t.reshape(3, 1)})):
+                             ("calib_ir.yaml", {"cameraMatrix": self.depth.K,
+                                                 "distortionCoefficients": self.depth.dist.reshape(1, 5)}),
+                             ("calib_pose.yaml", {"rotation": self.R, "translation": self.t.reshape(3, 1)}),
+                             ("calib_depth.yaml", {"depthShift": self.depth_shift_mm})):
             fs = cv2.FileStorage(str(folder / name), cv2.FILE_STORAGE_WRITE)
             for key, m in values.items():
-                fs.write(key, np.asarray(m, dtype=float))
+                fs.write(key, m if isinstance(m, float) else np.asarray(m, dtype=float))
             fs.release()
 
 
 def output_camera(calib: KinectCalibration, decimation: int = 1,
                   crop: tuple[int, int, int, int] | None = None) -> Intrinsics:
-    """The ideal pinhole camera (no distortion) the bridge publishes: the colour camera's matrix, every
-    ``decimation``-th pixel, cropped to ``crop`` = (x0, y0, w, h) of the decimated image."""
+    """The ideal pinhole camera (no distortion) the bridge publishes: the colour camera's matrix at 1 /
+    ``decimation`` of its resolution (each pixel the centre of a ``decimation``-square block), cropped to
+    ``crop`` = (x0, y0, w, h) of the decimated image."""
     out = replace(calib.color, dist=np.zeros(5)).scaled(1.0 / decimation, crop)
     K = out.K.copy()
     K[:2, 2] += (1.0 / decimation - 1.0) * 0.5  # pixel centres: (i + 0.5) / d - 0.5
@@ -88,11 +99,15 @@ def output_camera(calib: KinectCalibration, decimation: int = 1,
 
 
 class ColorUndistortion:
-    """Raw colour images to the ``output`` camera: undistorted, decimated and cropped in one remap."""
+    """Raw colour images to the ``output`` camera: undistorted, decimated and cropped in one remap; with
+    ``mirrored``, raw images mirrored left-right (the flip folded into the map: no 8-MB copy of each frame)."""
 
-    def __init__(self, color: Intrinsics, output: Intrinsics):
+    def __init__(self, color: Intrinsics, output: Intrinsics, mirrored: bool = False):
         self.output = output
-        self._maps = cv2.initUndistortRectifyMap(color.K, color.dist, None, output.K, output.size, cv2.CV_32FC1)
+        mx, my = cv2.initUndistortRectifyMap(color.K, color.dist, None, output.K, output.size, cv2.CV_32FC1)
+        if mirrored:
+            mx = (color.size[0] - 1) - mx
+        self._maps = (mx, my)
 
     def __call__(self, image: np.ndarray) -> np.ndarray:
         return cv2.remap(image, *self._maps, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
@@ -192,8 +207,11 @@ def _refine(out, depth, R, t, K, w, Kd, dist):
         if u0 < 0 or v0 < 0 or u0 + 1 >= wd or v0 + 1 >= hd:
             continue
         a, b, c, d = depth[v0, u0], depth[v0, u0 + 1], depth[v0 + 1, u0], depth[v0 + 1, u0 + 1]
-        lo, hi = min(min(a, b), min(c, d)), max(max(a, b), max(c, d))
-        if not (lo > 0.0) or not np.isfinite(hi) or hi - lo >= 0.05:
+        # each neighbour checked itself: min and max pass a NaN on only as their first argument
+        if not (np.isfinite(a) and np.isfinite(b) and np.isfinite(c) and np.isfinite(d)
+                and a > 0.0 and b > 0.0 and c > 0.0 and d > 0.0):
+            continue
+        if max(max(a, b), max(c, d)) - min(min(a, b), min(c, d)) >= 0.05:
             continue
         fu, fv = u - u0, v - v0
         measured = (a * (1 - fu) + b * fu) * (1 - fv) + (c * (1 - fu) + d * fu) * fv

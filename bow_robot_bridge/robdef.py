@@ -40,27 +40,31 @@ service sensors.kinect2
 
 option version 0.5
 
-struct ImageHeader
-    field int32 width
-    field int32 height
-    field uint8 channels
-    field int32 step
+struct KinectMultiSource
+    field uint8 Color
+    field uint8 Depth
+    field uint8 Infrared
+    field uint8 Body
+    field uint8 BodyIndex
+    field uint8 LongExposureInfrared
 end struct
 
 struct Image
-    field ImageHeader header
+    field int32 width
+    field int32 height
+    field int32 channels
     field uint8[] data
 end struct
 
 struct DepthImage
-    field ImageHeader header
+    field int32 width
+    field int32 height
+    field int32 channels
     field uint16[] data
 end struct
 
 object Kinect
-function void EnableSensors(uint8 s)
-function ImageHeader getColorImageHeader()
-function ImageHeader getDepthImageHeader()
+function uint8 EnableSensors(KinectMultiSource s)
 function Image getCurrentColorImage()
 function DepthImage getCurrentDepthImage()
 end object
@@ -69,5 +73,3 @@ KINECT2_TYPE = "sensors.kinect2.Kinect"
 
 # setControlMode's modes (the host's); entering velocity mode zeroes the host's command
 POSITION_MODE, VELOCITY_MODE = 0, 1
-# EnableSensors' flags (KinectMultiSource)
-KINECT_COLOR, KINECT_DEPTH = 0x01, 0x02

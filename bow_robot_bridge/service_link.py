@@ -17,19 +17,24 @@ import RobotRaconteur as RR
 RRN = RR.RobotRaconteurNode.s
 _node_lock = threading.Lock()
 _client_setup = None  # the process's Robot Raconteur client node (RobotRaconteurNodeSetup), made once
+_request_timeout = float("inf")  # [s] the one in force
 
 
 def ensure_client_node(request_timeout: float | None = None) -> None:
-    """Start this process's Robot Raconteur client node once; ``request_timeout`` [s] bounds every call (a host
-    that hangs must not hold the bridge's loop for RR's default 15 s)."""
-    global _client_setup
+    """Start this process's Robot Raconteur client node once; ``request_timeout`` [s] bounds every call and
+    connection (a host that hangs must not hold the bridge's loop for RR's default 15 s). The timeout belongs to
+    the process's one node: with several bridge nodes in one process, the smallest asked for holds for all."""
+    global _client_setup, _request_timeout
     with _node_lock:
         if _client_setup is None:
             # TCP only: no local transport, and no listening for nodes announced on the network (URLs name the hosts)
             _client_setup = RR.RobotRaconteurNodeSetup(None, 0, RR.RobotRaconteurNodeSetupFlags_ENABLE_TCP_TRANSPORT)
-        if request_timeout is not None:
-            RRN._SetRequestTimeout(int(round(request_timeout * 1000)))  # [ms] (the property passes a float)
-            _client_setup.tcp_transport._SetDefaultConnectTimeout(int(round(request_timeout * 1000)))  # [ms] (5 s)
+        if request_timeout is not None and request_timeout < _request_timeout:
+            _request_timeout = request_timeout
+            ms = int(round(request_timeout * 1000))
+            # the properties RequestTimeout and DefaultConnectTimeout pass a float where the library takes an int
+            RRN._SetRequestTimeout(ms)
+            _client_setup.tcp_transport._SetDefaultConnectTimeout(ms)
 
 
 def register_service_types(*definitions: str) -> None:
@@ -75,11 +80,13 @@ class ServiceLink:
         now = time.monotonic()
         if now < self._retry_at:
             return None
+        client = None
         try:
             client = RRN.ConnectService(self.url)
             if self._on_connect is not None:
                 self._on_connect(client)
         except Exception as err:  # noqa: BLE001 - RR raises its own exception types for every kind of failure
+            _disconnect(client)  # connected, but its set-up failed: not kept half-made
             self._down(f"cannot reach the {self.what} service at {self.url}: {_reason(err)}")
             return None
         self._client, self.error, self._backoff = client, "", self._backoff_min
@@ -89,9 +96,14 @@ class ServiceLink:
         return client
 
     def lost(self, err: Exception) -> None:
-        """A call on the client raised: drop it and reconnect after the backoff."""
+        """A call on the client raised: drop it; the first reconnection is tried at once (a host that keeps its
+        last command must hear from us again soon), later ones after the backoff."""
+        was_connected = self._client is not None
+        self.error = f"lost the {self.what} service at {self.url}: {_reason(err)}"  # before it reads as down
         client, self._client = self._client, None
-        self._down(f"lost the {self.what} service at {self.url}: {_reason(err)}")
+        self._down(self.error)
+        if was_connected:
+            self._retry_at = time.monotonic()
         _disconnect(client)
 
     def _down(self, why: str) -> None:

@@ -6,7 +6,7 @@ commanded_odom:
     rate: 100.0                 # [Hz] rate of /odom
     cmd_vel_stamped: false      # take /cmd_vel as TwistStamped
     command_timeout: 0.5        # [s] a command older than this counts as zero (the chair is assumed ...
-    base_max_linear_velocity: 1.0  # [m/s] |v| of a command above this is rejected (and counts as zero)
-    base_max_angular_velocity: 1.0  # [rad/s] |omega| of a command above this is rejected (and counts as zero)
+    base_max_linear_velocity: 1.0  # [m/s] the chair's own |v| limit: a faster command is integrated at it
+    base_max_angular_velocity: 1.0  # [rad/s] the chair's own |omega| limit
     initial_pose: [0.0, 0.0, 0.0]  # [m, m, rad] x, y, theta of base_link in odom at start
     diagnostics_period: 1.0     # [s] period of /diagnostics

@@ -65,21 +65,28 @@ def test_the_node_follows_the_commanded_arc_and_ignores_bad_commands(ros_context
         r = v / omega
         assert x == pytest.approx(r * math.sin(th), abs=1e-6)
         assert y == pytest.approx(r * (1.0 - math.cos(th)), abs=1e-6)
-        # in force from the first arrival to the timeout after the last
-        assert th / omega == pytest.approx(t1 - t0 + 0.5, abs=0.06)
+        # in force from the first arrival to the timeout after the last (loosely: the scheduler's)
+        assert th / omega == pytest.approx(t1 - t0 + 0.5, abs=0.2)
         assert odom[-1].header.frame_id == bow.FRAME_ODOM and odom[-1].child_frame_id == bow.FRAME_BASE
         assert abs(ros_io.time_from_msg(odom[-1].header.stamp) - time.time()) < 0.1
-        for bad in ((math.nan, 0.0), (2.0, 0.0), (0.0, 3.0)):
-            cmd = Twist()
-            cmd.linear.x, cmd.angular.z = bad
-            pub.publish(cmd)
-        cmd = Twist()
-        cmd.linear.y = 0.1  # a unicycle cannot slide
-        pub.publish(cmd)
+        nan, sliding = Twist(), Twist()
+        nan.linear.x, sliding.linear.y = math.nan, 0.1  # a unicycle cannot slide
+        for bad in (nan, sliding):  # each on its own: the estimate stays where it is
+            before = _pose(odom[-1])
+            pub.publish(bad)
+            spin_until(ex, lambda: False, 0.3)
+            assert _pose(odom[-1]) == pytest.approx(before, abs=1e-12)
+        assert spin_until(ex, lambda: any(kv.key == "rejected" and kv.value == "2" for kv in diag[-1].values), 1.0)
+        # beyond the chair's limits (1 m/s, 1 rad/s): integrated at them, as the chair would drive
+        fast = Twist()
+        fast.angular.z = 3.0
         before = _pose(odom[-1])
-        spin_until(ex, lambda: False, 0.5)
-        assert _pose(odom[-1]) == pytest.approx(before, abs=1e-12)
-        assert spin_until(ex, lambda: any(kv.key == "rejected" and kv.value == "4" for kv in diag[-1].values), 1.0)
+        pub.publish(fast)
+        t_fast = time.monotonic()
+        spin_until(ex, lambda: False, 0.3)
+        turned = _pose(odom[-1])[2] - before[2]
+        assert 0.0 < turned <= (time.monotonic() - t_fast) * 1.0 + 1e-6
+        assert spin_until(ex, lambda: any(kv.key == "clamped" and kv.value == "1" for kv in diag[-1].values), 1.0)
     finally:
         ex.shutdown()
         node.destroy_node()

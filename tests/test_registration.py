@@ -79,8 +79,12 @@ def test_calibration_files_round_trip(tmp_path):
     for a, b in ((back.color.K, calib.color.K), (back.depth.dist, calib.depth.dist), (back.R, calib.R),
                  (back.t, calib.t)):
         np.testing.assert_allclose(a, b)
-    (tmp_path / "calib_depth.yaml").unlink()
-    with pytest.raises(ValueError, match="calib_depth.yaml"):
+    assert back.depth_shift_mm == 0.0
+    shifted = KinectCalibration(calib.color, calib.depth, calib.R, calib.t, depth_shift_mm=-18.5)
+    shifted.save(tmp_path / "shifted")
+    assert KinectCalibration.load(tmp_path / "shifted").depth_shift_mm == -18.5
+    (tmp_path / "calib_ir.yaml").unlink()  # the depth (IR) camera's intrinsics, as kinect2_calibration names them
+    with pytest.raises(ValueError, match="calib_ir.yaml"):
         KinectCalibration.load(tmp_path)
     fs = cv2.FileStorage(str(tmp_path / "calib_pose.yaml"), cv2.FILE_STORAGE_WRITE)
     fs.write("rotation", 2.0 * np.eye(3))

@@ -119,8 +119,8 @@ def test_the_arms_get_zero_once_the_commands_stop(graph, hosts):
     t_last = time.monotonic()
     assert graph.spin_until(lambda: velocities(host)[0] == 0.0, 1.0)
     stopped_after = time.monotonic() - t_last
-    assert stopped_after < 0.2 + 0.05  # command_timeout plus a tick and a call
-    assert stopped_after > 0.15  # not before the timeout
+    # after command_timeout (0.2 s; the gate's own test pins the timing): not at once, and not left running
+    assert 0.1 < stopped_after < 1.0
     assert graph.spin_until(lambda: graph.values().get("arm_timeouts") == "1", 1.0)
 
 
@@ -130,8 +130,12 @@ def test_a_bad_command_is_never_forwarded_and_zeroes_the_arms(graph, hosts, bad)
     host = host_view(hosts[0])
     graph.command(_u(1, 0.25), 0.4)
     assert velocities(host)[1] == pytest.approx(0.25)
-    graph.command(bad, 0.3)  # the good command would still be in force for 0.2 s: a rejection ends it at once
-    assert np.all(velocities(host) == 0.0)
+    graph.arm_pub.publish(Float64MultiArray(data=[float(x) for x in bad]))
+    t_bad = time.monotonic()
+    # the good command would stay in force 0.2 s more: a rejection ends it at once (a tick and a call)
+    assert graph.spin_until(lambda: np.all(velocities(host) == 0.0), 1.0)
+    assert time.monotonic() - t_bad < 0.15
+    graph.command(bad, 0.3)
     # every one counted (~15 sent; the diagnostics' count may trail the last few)
     assert graph.spin_until(lambda: int(graph.values().get("arm_rejected", "0")) >= 10, 1.0)
     assert graph.values()["last_rejection"]
