@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -37,7 +35,7 @@ from bow_cloth_bringup.kinect_scene import record_scene
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
-from bow_robot_bridge.standins import url
+from bow_robot_bridge.standins import StandInProcess
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
 
 NODES = ["baxter_arms", "kinect", "commanded_odom", "hand_extraction", "pose_lookup", "task_controller",
@@ -63,30 +61,6 @@ class RehearsalConfig:
             raise ValueError(f"kill must be one of {', '.join(STANDINS)} or empty, not {self.kill!r}")
         if not self.duration > 0:
             raise ValueError(f"duration must be > 0, not {self.duration}")
-
-
-class _StandIn:
-    def __init__(self, kind: str, args: list[str], env: dict, log: Path):
-        self.kind = kind
-        self._log = open(log, "w")
-        self.proc = subprocess.Popen([sys.executable, "-m", "bow_robot_bridge.standins", kind, "--port", "0", *args],
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._log, text=True,
-                                     env=env, preexec_fn=lambda: os.nice(NICE))
-        line = self.proc.stdout.readline().split()
-        if line[:1] != ["ready"]:
-            self.proc.kill()
-            raise RuntimeError(f"the {kind} stand-in did not start (see {log})")
-        self.url = url(kind, int(line[1]))
-
-    def close(self) -> None:
-        if self.proc.poll() is None:
-            try:
-                self.proc.stdin.write("quit\n")
-                self.proc.stdin.flush()
-                self.proc.wait(timeout=5)
-            except (OSError, subprocess.TimeoutExpired):
-                self.proc.kill()
-        self._log.close()
 
 
 class _Watch:
@@ -171,10 +145,9 @@ def rehearse(config: RehearsalConfig) -> dict:
         env["ROS_DOMAIN_ID"] = str(config.domain_id)
     standins, graph, ctx, spinner = {}, None, None, None
     try:
-        standins["arms"] = _StandIn("arms", ["--q0", *map(str, CARRY_ARMS)], env, out / "standin_arms.log")
-        standins["peripherals"] = _StandIn("peripherals", [], env, out / "standin_peripherals.log")
-        standins["kinect"] = _StandIn("kinect", ["--scene", str(scene), "--scene-calibration", str(calibration)],
-                                      env, out / "standin_kinect.log")
+        for kind, args in (("arms", ["--q0", *CARRY_ARMS]), ("peripherals", []),
+                           ("kinect", ["--scene", scene, "--scene-calibration", calibration])):
+            standins[kind] = StandInProcess(kind, args, env, out / f"standin_{kind}.log", NICE)
         run = RunConfig(out=str(out), real_time=True, domain_id=config.domain_id, overrides={
             "baxter_arms": {"baxter_url": standins["arms"].url, "peripherals_url": standins["peripherals"].url},
             "kinect": {"kinect_url": standins["kinect"].url, "calibration_dir": str(calibration)},

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import threading
 
-import cv2
 import numpy as np
 import RobotRaconteur as RR
 
-from bow_robot_bridge.registration import KinectCalibration, nominal_calibration
+from bow_robot_bridge.registration import KinectCalibration, nominal_calibration, pixel_rays
 
 RRN = RR.RobotRaconteurNode.s
 
@@ -46,10 +45,7 @@ class PlaneScene:
     def _depth(self) -> np.ndarray:
         c = self.calib
         w, h = c.depth.size
-        u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
-        pix = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
-        r = cv2.undistortPoints(pix, c.depth.K, c.depth.dist).reshape(-1, 2)
-        rays = np.column_stack([r, np.ones(len(r))])
+        rays = pixel_rays(c.depth)
         # n . (R z r + t) = d
         self._depth_m = ((self.d - self.n @ c.t) / ((rays @ c.R.T) @ self.n)).reshape(h, w)
         return self._depth_m
@@ -58,10 +54,7 @@ class PlaneScene:
         """The colour camera's image (1080, 1920, 4) uint8: a 5-cm checkerboard on the plane, and the disc."""
         c = self.calib
         w, h = c.color.size
-        u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
-        pix = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
-        r = cv2.undistortPoints(pix, c.color.K, c.color.dist).reshape(-1, 2)
-        rays = np.column_stack([r, np.ones(len(r))])
+        rays = pixel_rays(c.color)
         p = rays * self.depth_along(rays)[:, None]
         checker = ((np.floor(p[:, 0] / 0.05) + np.floor(p[:, 1] / 0.05)) % 2).astype(np.uint8)
         img = np.where(checker[:, None] == 1, 200, 90).astype(np.uint8).repeat(3, axis=1)

@@ -87,6 +87,15 @@ class KinectCalibration:
             fs.release()
 
 
+def pixel_rays(cam: Intrinsics) -> np.ndarray:
+    """The ray (z = 1, in the camera's frame) of every pixel of ``cam``, row by row: (h * w, 3)."""
+    w, h = cam.size
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    pixels = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
+    xy = cv2.undistortPoints(pixels, cam.K, cam.dist).reshape(-1, 2)
+    return np.column_stack([xy, np.ones(len(xy))])
+
+
 def output_camera(calib: KinectCalibration, decimation: int = 1,
                   crop: tuple[int, int, int, int] | None = None) -> Intrinsics:
     """The ideal pinhole camera (no distortion) the bridge publishes: the colour camera's matrix at 1 /
@@ -131,11 +140,7 @@ class Registration:
 
     def __init__(self, calib: KinectCalibration, output: Intrinsics):
         self.calib, self.output = calib, output
-        w, h = calib.depth.size
-        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        pixels = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
-        rays = cv2.undistortPoints(pixels, calib.depth.K, calib.depth.dist).reshape(-1, 2)
-        self._rays = np.column_stack([rays, np.ones(len(rays))])  # (n, 3): z = 1
+        self._rays = pixel_rays(calib.depth)
 
     def __call__(self, depth_m: np.ndarray, refine: int = 1) -> np.ndarray:
         """Registered depth (h, w) float32 [m] along the output camera's axis; NaN where no depth landed.

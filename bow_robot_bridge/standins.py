@@ -21,9 +21,12 @@ reuse an address in TCP's TIME_WAIT). The first line on stdout is ``ready <port>
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import RobotRaconteur as RR
@@ -159,6 +162,49 @@ def url(kind: str, port: int, host: str = "localhost") -> str:
     """The URL a client reaches stand-in ``kind`` at, in the form the lab's clients use."""
     node, service, _, _ = HOSTS[kind]
     return f"tcp://{host}:{port}/{node}/{service}"
+
+
+class StandInProcess:
+    """One stand-in host started as ``python -m bow_robot_bridge.standins KIND --port 0 ARGS`` (a free port, read
+    from its first line); ``url`` is where a bridge reaches it. ``log``: its stderr; ``nice``: its priority."""
+
+    def __init__(self, kind: str, args=(), env: dict | None = None, log: Path | None = None, nice: int = 0):
+        self.kind = kind
+        self._log = open(log, "w") if log is not None else None
+        self.proc = subprocess.Popen([sys.executable, "-m", "bow_robot_bridge.standins", kind, "--port", "0",
+                                      *map(str, args)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=self._log, text=True, env=env,
+                                     preexec_fn=(lambda: os.nice(nice)) if nice else None)
+        line = self.proc.stdout.readline().split()
+        if line[:1] != ["ready"]:
+            self.proc.kill()
+            raise RuntimeError(f"the {kind} stand-in did not start: {line}" + (f" (see {log})" if log else ""))
+        self.port = int(line[1])
+        self.url = url(kind, self.port)
+
+    def say(self, word: str) -> None:
+        """``down`` (the host dies, its clients lose it) or ``up`` (served again on the same port)."""
+        self.proc.stdin.write(word + "\n")
+        self.proc.stdin.flush()
+        answer = self.proc.stdout.readline().strip()
+        if answer != f"{word} done":
+            raise RuntimeError(f"the {self.kind} stand-in answered {answer!r} to {word!r}")
+
+    def kill(self) -> None:
+        """SIGKILL, as a host crashes."""
+        self.proc.kill()
+        self.proc.wait()
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                self.proc.stdin.write("quit\n")
+                self.proc.stdin.flush()
+                self.proc.wait(timeout=5)
+            except (OSError, subprocess.TimeoutExpired):
+                self.kill()
+        if self._log is not None:
+            self._log.close()
 
 
 def make(kind: str, args: argparse.Namespace):

@@ -43,6 +43,9 @@ SHORT = dict(path="backwards_turn", start_delay=2.0, duration=3.0, tail=0.5, qui
 
 # the tests sharing the module's runs on one xdist worker, so that each run is made once
 SHARED_RUNS = pytest.mark.xdist_group("cotransport_runs")
+# the runs on the wall clock one after the other: beside each other they share the two cores (a real-time run took
+# 17.0 s of wall time for 5.5 s beside the rehearsal's twelve processes)
+WALL_CLOCK = pytest.mark.xdist_group("wall_clock")
 
 
 def _run(tmp_path_factory, name, **kw):
@@ -184,6 +187,7 @@ def test_results_do_not_depend_on_the_real_time_factor(ground_truth_run, tmp_pat
         fast["tracking_error"]["position_m"]["mean"], abs=0.01)
 
 
+@WALL_CLOCK
 def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
     """As against the robot: no /clock in the recording, every stamp the wall clock's, the run's figures on the
     time since the fake BOW's clock origin, and the control loops' deadlines counted."""
