@@ -131,7 +131,7 @@ def _check(args: argparse.Namespace) -> int:
 def _rehearse(args: argparse.Namespace) -> int:
     rehearsal = _module("rehearsal")
     summary = rehearsal.rehearse(rehearsal.RehearsalConfig(out=args.out, duration=args.duration, kill=args.kill,
-                                                           domain_id=args.domain_id))
+                                                           domain_id=args.domain_id, realtime=args.realtime))
     print(json.dumps(summary, sort_keys=True))
     zeroed = [summary[k] for k in ("arm_zero_after_kill_s", "base_zero_after_kill_s")]
     ok = (summary["control_deadline_misses"] == 0 and not summary["nodes_died"] and summary["arm_commands_nonzero"] > 0
@@ -241,6 +241,9 @@ def parser() -> argparse.ArgumentParser:
     rehearse.add_argument("--duration", type=_positive, default=60.0, help="seconds of tracking (default 60)")
     rehearse.add_argument("--kill", default="arms", choices=["arms", "peripherals", "kinect", ""],
                           help="the stand-in killed at the end (default arms; '' none)")
+    rehearse.add_argument("--realtime", action=argparse.BooleanOptionalAction, default=True,
+                          help="the arms bridge, task controller and QP at SCHED_FIFO priority 10, as on a robot "
+                          "computer (default on; without the permission, off, and the summary says so)")
     rehearse.add_argument("--out", default="results/rehearsal")
     rehearse.add_argument("--domain-id", type=int, default=None)
     rehearse.set_defaults(func=_rehearse)

@@ -46,6 +46,8 @@ AFTER_KILL = 2.0  # [s] watched after the kill
 ZERO_WITHIN = 0.2  # [s] every command zero this soon after a host dies
 # the lab's hosts run on computers of their own, not the robot's: here the stand-ins share its cores, and yield them
 NICE = 10
+# the 100 Hz loop and what feeds it, on a robot computer at a real-time priority (chrt -f), above perception
+CONTROL_PATH, RT_PRIORITY = ("baxter_arms", "task_controller", "wholebody_qp"), 10
 
 
 @dataclass
@@ -55,6 +57,7 @@ class RehearsalConfig:
     kill: str = "arms"  # the stand-in killed at the end: arms, peripherals, kinect, or "" (none)
     domain_id: int | None = None
     quiet: bool = False
+    realtime: bool = True  # the control path's threads at SCHED_FIFO (as on a robot computer), if allowed
 
     def __post_init__(self):
         if self.kill not in STANDINS + ("",):
@@ -126,6 +129,16 @@ def _zero_after(times_values, t_kill: float) -> tuple[float | None, int]:
     return after[k][0] - t_kill, len(after)
 
 
+def _fifo(pid: int) -> bool:
+    """Every thread of process ``pid`` at SCHED_FIFO ``RT_PRIORITY``; False if not allowed (no CAP_SYS_NICE)."""
+    try:
+        for tid in os.listdir(f"/proc/{pid}/task"):
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+    except (PermissionError, OSError):
+        return False
+    return True
+
+
 def _misses_since(start: dict, end: dict) -> dict:
     """The deadline misses between two :func:`control_deadlines` readings; the worst lateness is the whole run's
     (the nodes report only their maximum)."""
@@ -167,6 +180,8 @@ def rehearse(config: RehearsalConfig) -> dict:
         if watch.mode() != "tracking":
             raise RuntimeError(f"the task controller did not track within {START_TIMEOUT:g} s (mode "
                                f"{watch.mode() or 'unknown'}; dead: {graph.dead() or 'none'}; logs in {out})")
+        # once they run: the threads they have by then (executor, DDS, the bridge's I/O) are all there
+        realtime = config.realtime and all([_fifo(graph.procs[n].pid) for n in CONTROL_PATH])
         t0 = time.monotonic()
         at_start = control_deadlines(watch.statuses())  # the misses of the start-up (kernels loading) are not counted
         pids = {**{n: p.pid for n, p in graph.procs.items()},
@@ -212,6 +227,7 @@ def rehearse(config: RehearsalConfig) -> dict:
             "base_pose_end": {k: v for k, v in next((s[2] for n, s in statuses.items()
                                                      if n.startswith("commanded_odom")), {}).items()
                               if k in ("x", "y", "theta")},
+            "realtime_priority": realtime,
             "killed": config.kill,
             "arm_zero_after_kill_s": None if arm_zero is None else round(arm_zero, 4),
             "base_zero_after_kill_s": None if base_zero is None else round(base_zero, 4),
