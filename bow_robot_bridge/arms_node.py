@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, String
 
 from bow_cloth_control import interface as bow
@@ -37,6 +36,7 @@ from bow_robot_bridge import robdef
 from bow_robot_bridge.command_gate import CommandGate, RejectedCommand
 from bow_robot_bridge.service_link import ServiceLink, ensure_client_node
 from bow_robot_bridge.urdf_limits import joint_limits
+from bow_robot_bridge.wall_clock import require_wall_clock, wall_clock_kwargs
 
 SCHEMA = [
     Param("baxter_url", "tcp://localhost:1111/BaxterJointServer/Baxter",
@@ -68,12 +68,10 @@ class ArmsBridge(Node):
     link_class = ServiceLink  # how it reaches a host (the tests put hosts that misbehave behind it)
 
     def __init__(self, *, context=None, node_name: str = "baxter_arms", **kwargs):
-        kwargs.setdefault("parameter_overrides", [Parameter("use_sim_time", value=False)])
-        super().__init__(node_name, context=context, **kwargs)
+        super().__init__(node_name, context=context, **wall_clock_kwargs(kwargs))
         p = self.params = ArmsBridgeParams(**declare_all(self, SCHEMA))
         guard_updates(self, SCHEMA)
-        if self.get_parameter("use_sim_time").value:
-            raise ParameterError("use_sim_time must be false: the physical robot has no /clock")
+        require_wall_clock(self)
         if p.reconnect_min > p.reconnect_max:
             raise ParameterError(f"parameter 'reconnect_min' = {p.reconnect_min} is above reconnect_max")
         if 2.0 / p.rate > p.command_timeout:  # a tick must come twice within the timeout, or stale commands linger

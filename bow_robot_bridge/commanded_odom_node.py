@@ -21,12 +21,12 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.node_main import run
-from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates, params_dataclass
+from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
+from bow_robot_bridge.wall_clock import require_wall_clock, wall_clock_kwargs
 
 SCHEMA = [
     Param("rate", 100.0, "rate of /odom", "Hz", 1.0, 1000.0),
@@ -55,12 +55,10 @@ def unicycle_step(pose: tuple[float, float, float], v: float, omega: float, dt: 
 
 class CommandedOdom(Node):
     def __init__(self, *, context=None, node_name: str = "commanded_odom", **kwargs):
-        kwargs.setdefault("parameter_overrides", [Parameter("use_sim_time", value=False)])
-        super().__init__(node_name, context=context, **kwargs)
+        super().__init__(node_name, context=context, **wall_clock_kwargs(kwargs))
         p = self.params = CommandedOdomParams(**declare_all(self, SCHEMA))
         guard_updates(self, SCHEMA)
-        if self.get_parameter("use_sim_time").value:
-            raise ParameterError("use_sim_time must be false: the physical robot has no /clock")
+        require_wall_clock(self)
         self.pose = tuple(p.initial_pose)
         self._command = (0.0, 0.0)
         self._received = -math.inf  # [s, monotonic]

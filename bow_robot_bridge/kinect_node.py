@@ -22,7 +22,6 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
@@ -37,6 +36,7 @@ from bow_robot_bridge.registration import (
     output_camera,
 )
 from bow_robot_bridge.service_link import RRN, ServiceLink, ensure_client_node
+from bow_robot_bridge.wall_clock import require_wall_clock, wall_clock_kwargs
 
 SCHEMA = [
     Param("kinect_url", "tcp://localhost:8888/sensors.kinect2/Kinect", "URL of the lab's Kinect v2 host"),
@@ -76,12 +76,10 @@ class KinectBridge(Node):
     link_class = ServiceLink  # how it reaches the host (the tests put hosts that misbehave behind it)
 
     def __init__(self, *, context=None, node_name: str = "kinect", **kwargs):
-        kwargs.setdefault("parameter_overrides", [Parameter("use_sim_time", value=False)])
-        super().__init__(node_name, context=context, **kwargs)
+        super().__init__(node_name, context=context, **wall_clock_kwargs(kwargs))
         p = self.params = KinectParams(**declare_all(self, SCHEMA))
         guard_updates(self, SCHEMA)
-        if self.get_parameter("use_sim_time").value:
-            raise ParameterError("use_sim_time must be false: the physical robot has no /clock")
+        require_wall_clock(self)
         if p.depth_min >= p.depth_max:
             raise ParameterError(f"parameter 'depth_min' = {p.depth_min} must be below depth_max = {p.depth_max}")
         try:

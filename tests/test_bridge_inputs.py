@@ -15,8 +15,10 @@ from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
+from bow_cloth_control.node_params import ParameterError
 from bow_robot_bridge import robdef
 from bow_robot_bridge.arms_node import ArmsBridge
+from bow_robot_bridge.commanded_odom_node import CommandedOdom
 from bow_robot_bridge.kinect_node import KinectBridge
 from bow_robot_bridge.kinect_standin import KinectStandIn
 from bow_robot_bridge.registration import nominal_calibration
@@ -211,3 +213,9 @@ def test_a_failed_read_sends_one_last_zero_through_the_same_connection(ros_conte
         ex.shutdown()
         node.destroy_node()
         probe.destroy_node()
+
+
+@pytest.mark.parametrize("node_class", [ArmsBridge, KinectBridge, CommandedOdom])
+def test_a_bridge_node_on_sim_time_is_refused(ros_context, node_class):
+    with pytest.raises(ParameterError, match="use_sim_time must be false"):
+        node_class(context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)])
