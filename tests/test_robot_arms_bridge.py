@@ -168,7 +168,7 @@ def test_the_bridge_recovers_when_the_host_is_restarted(graph, hosts):
     assert np.all(velocities(host) == 0.0)
     graph.command(_u(2, 0.3), 0.5)
     assert velocities(host)[2] == pytest.approx(0.3)
-    assert int(graph.values()["connects"]) >= 3  # arms twice, head once
+    assert graph.spin_until(lambda: int(graph.values().get("connects", "0")) >= 3, 1.0)  # arms twice, head once
 
 
 def test_an_unreachable_host_is_named_and_nothing_is_published(ros_context, hosts):
@@ -182,7 +182,8 @@ def test_an_unreachable_host_is_named_and_nothing_is_published(ros_context, host
         assert g.level() == DiagnosticStatus.ERROR[0]
         assert dead in g.diag[-1].message
         assert not g.states
-        assert int(g.values()["connect_failures"]) >= 2  # it keeps trying
+        # it keeps trying (every 0.1-0.2 s here)
+        assert g.spin_until(lambda: int(g.values().get("connect_failures", "0")) >= 3, 3.0)
     finally:
         g.close()
 
