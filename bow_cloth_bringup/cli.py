@@ -76,18 +76,29 @@ def _run(args: argparse.Namespace) -> int:
             config = RunConfig(path=p, out=out, real_time_factor=args.real_time_factor, real_time=args.real_time,
                                perception=args.perception,
                                controller=args.controller, feed_forward=False if args.no_feed_forward else None,
-                               processes=args.processes,
+                               predict=False if args.no_predict else None, processes=args.processes,
                                duration=args.duration, domain_id=args.domain_id, fault=args.fault or "",
                                fault_start=args.fault_start, fault_duration=args.fault_duration)
         except ValueError as err:
             print(f"bow-cloth run: {err}", file=sys.stderr)
             return 2
         summary = run(config)
-        expected = summary["completed"] if p != "rotate_in_place" else summary["task_controller_stopped"] is not None \
-            or summary["completed"]
+        # on the rotations in place a safe stop is an expected outcome (docs/control.md, "Rotating in place")
+        stopped_safely = summary["task_controller_stopped"] is not None
+        expected = summary["completed"] or (p.startswith("rotate_in_place") and stopped_safely)
         if not (expected and summary["stopped_safely"]):
             status = 1
     return status
+
+
+def _reach(args: argparse.Namespace) -> int:
+    fig = _module("reach_report").report(args.out, args.write, args.step, args.grid)
+    print(f"steady orbit possible: {fig['steady_orbit_possible']} "
+          f"(shortfall at least {fig['orbit_shortfall_min_m']} m); "
+          f"zig-zag with the edge on target up to {fig['zigzag_turn_deg_s_at_1_1']} deg/s at 1 m/s, 1 rad/s "
+          f"({fig['zigzag_turn_deg_s_at_0.8_0.8']} at 0.8); the path turns at {fig['path_turn_deg_s']} deg/s")
+    print(json.dumps(fig))
+    return 0
 
 
 def _faults(args: argparse.Namespace) -> int:
@@ -170,7 +181,8 @@ def parser() -> argparse.ArgumentParser:
                                      "QP, let the simulated person walk PATH and write summary.json, strain.png, "
                                      "paths.png, key frames and recording.mcap to --out.")
     run.add_argument("path", nargs="?", default="backwards_turn",
-                     help="backwards_turn (default), forward_park, rotate_in_place or a path .yaml file")
+                     help="backwards_turn (default), forward_park, rotate_in_place (the paper's), "
+                          "backwards_turn_tight, rotate_in_place_fast (harder) or a path .yaml file")
     run.add_argument("--all", action="store_true", help="run the three paper paths into --out/<path>")
     run.add_argument("--out", help="results folder (default: results/PATH)")
     run.add_argument("--processes", action="store_true",
@@ -182,6 +194,8 @@ def parser() -> argparse.ArgumentParser:
                      "written: no feed-forward, give-up latch, arm-effort weight, posture target or line-of-sight "
                      "rows; config/paper/)")
     run.add_argument("--no-feed-forward", action="store_true", help="eq. 5 without feed-forward (the rest ours)")
+    run.add_argument("--no-predict", action="store_true", help="without the predictive layer: the base moves by "
+                     "the whole-body QP's reactive law alone (the rest ours)")
     run.add_argument("--duration", type=float, default=None, help="sim seconds of the path to run (default: all)")
     pace = run.add_mutually_exclusive_group()
     pace.add_argument("--real-time-factor", type=_positive, default=None,
@@ -254,6 +268,20 @@ def parser() -> argparse.ArgumentParser:
     bench.add_argument("--seconds", type=float, default=None,
                        help="wall time per measured case (default 4); soak: sim time (default 1800)")
     bench.set_defaults(func=_bench)
+
+    reach = sub.add_parser("reach", help="where both arms hold the sheet's edge; what a person turning in place "
+                           "allows; the boxes the predictive layer plans in",
+                           description="Map the edge poses both grippers can hold (inverse kinematics on the URDF, "
+                           "the QP's joint margin and clearances), draw OUT/reach.png, print the steady-orbit "
+                           "shortfall and the zig-zag estimate (last line JSON); --write stores the boxes the "
+                           "predictive layer plans in. Takes minutes.")
+    reach.add_argument("--out", default="results/reach",
+                       help="folder of reach.png (default results/reach; the docs' picture: docs/results)")
+    reach.add_argument("--grid", default="", metavar="FILE", help="also save the grid there (.npz)")
+    reach.add_argument("--write", default="", metavar="FILE",
+                       help="write the boxes there (the shipped ones: config/edge_reach.json)")
+    reach.add_argument("--step", type=_positive, default=0.05, help="grid step [m] (default 0.05)")
+    reach.set_defaults(func=_reach)
 
     lookup = sub.add_parser("build-lookup", help="optimise eq. 4 over the grid of human configurations",
                             description=build_lookup.DESCRIPTION)

@@ -196,6 +196,8 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
         "perception": config.perception,
         "controller": config.controller,
         "feed_forward": bool(node_parameters("task_controller", config)["feed_forward"]),
+        "predict": bool(node_parameters("task_controller", config)["predict"]),
+        "prediction": figures_of_prediction(stopped.statuses),
         "sheet_held": sheet_held,
         "qp_failures": int(qp.get("qp_failures", -1)) if qp else None,
         "qp_relaxed": int(qp.get("qp_relaxed", 0)) if qp else None,
@@ -232,6 +234,17 @@ def control_deadlines(statuses: dict) -> dict:
             worst = max(worst, float(values["worst_lateness_ms"]))
     return {"control_deadline_misses": misses if seen else None,
             "control_worst_lateness_ms": round(worst, 2) if seen else None}
+
+
+def figures_of_prediction(statuses: dict) -> dict | None:
+    """The predictive layer's counts and median solve time from the task controller's last status (None: off)."""
+    for name, (_, _, values) in statuses.items():
+        if name.startswith("task_controller") and "plans" in values:
+            counts = ("plans", "plan_failures", "plan_refused", "plan_overruns")
+            out = {k: int(values[k]) for k in counts if k in values}
+            out["solve_ms_median"] = float(values.get("predict_solve_ms_median", "nan"))
+            return out
+    return None
 
 
 def result_line(path, summary: dict, out) -> str:

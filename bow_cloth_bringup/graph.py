@@ -80,6 +80,10 @@ def node_parameters(node: str, config: RunConfig) -> dict:
             values["cloth_rate"] = config.cloth_rate
     if node == "task_controller" and config.feed_forward is not None:
         values["feed_forward"] = config.feed_forward
+    if node == "task_controller" and config.predict is not None:
+        values["predict"] = config.predict
+    if node == "wholebody_qp" and config.predict is False:
+        values["weight_base_plan"] = 0.0
     if node in ("task_controller", "wholebody_qp"):
         values["diagnostics_period"] = 0.25  # the monitor reads their counts from /diagnostics
     if node == "fake_bow" and config.fault:

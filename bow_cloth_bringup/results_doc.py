@@ -17,6 +17,7 @@ from bow_cloth_control.resources import pose_table_path
 from bow_cloth_planner.table import PoseTable
 
 SENSITIVITY_GAINS = (1.5, 6.0)  # [1/s] K_t at half and twice the shipped 3 /s
+PREDICT_PATHS = PATH_NAMES + ("backwards_turn_tight", "rotate_in_place_fast")  # the paper's and two harder ones
 COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=False),
                "forward_park_no_ff": dict(path="forward_park", feed_forward=False),
                "rotate_in_place_no_ff": dict(path="rotate_in_place", feed_forward=False),
@@ -32,7 +33,11 @@ COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=
                   for k in SENSITIVITY_GAINS},
                # the smallest change found to let it complete the forward park: the line-of-sight rows
                "forward_park_paper_sight": dict(path="forward_park", controller="paper",
-                                                overrides={"wholebody_qp": {"sight_clearance": 0.10}})}
+                                                overrides={"wholebody_qp": {"sight_clearance": 0.10}}),
+               # the predictive layer on and off, the control alone (ground-truth hands), on the paper's paths and
+               # the harder ones (backwards_turn_gt is the first row's "on")
+               **{f"{p}_gt": dict(path=p, perception="ground_truth") for p in PREDICT_PATHS if p != "backwards_turn"},
+               **{f"{p}_gt_no_predict": dict(path=p, perception="ground_truth", predict=False) for p in PREDICT_PATHS}}
 PAPER = {  # what section IV-B reports, for the table
     "backwards_turn": "completes; initial spike to V = 0.3 vs optimum 0.108; arms engage in the turn (t = 12 s), "
                       "base leads in the straight parts (t = 5 s, 18 s); left gripper out of position at a joint limit",
@@ -275,14 +280,7 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
               "|---|---|---|---|---|---|---|---|"]
     for p in PATH_NAMES:
         pair = (("eq. 5 with feed-forward (ours)", runs.get(p)), ("eq. 5 alone", _load(results, f"{p}_no_ff")))
-        for label, s in pair:
-            if s is None:
-                lines.append(f"| {p} | {label} | not run | | | | | |")
-                continue
-            st = s["strain"]
-            lines.append(f"| {p} | {label} | {s['completed']} | {_g(st['ratio_to_optimum_mean'])} | "
-                         f"{_g(st['ratio_to_optimum_max'])} | {_g(st['max_stretch'])} | "
-                         f"{_g(s['tracking_error']['position_m']['mean'])} | {s['reason'][:100]} |")
+        lines += [_outcome_row(p, label, s) for label, s in pair]
     lines.append("")
     lines += ["## Beyond the paper: feed-forward of the person's velocity", "",
               "The paper names prediction as the next step. Our task controller adds the desired frame's velocity, "
@@ -319,5 +317,31 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
                      f"{_g(s['hand_error_m_rms'] and s['hand_error_m_rms'] * 1e3)} | "
                      f"{he.get('detection_rate_left', 'n/a')} / {he.get('detection_rate_right', 'n/a')} |")
     lines.append("")
+    lines += _prediction_section(results)
     out.write_text("\n".join(lines) + "\n")
     return str(out)
+
+
+def _prediction_section(results: Path) -> list:
+    lines = ["## Beyond the paper: the predictive layer, on the paper's paths and two harder ones", "",
+             "The task controller plans the base over 2 s from the person's predicted twist and the arms' reach "
+             "(`predict`, default on; `bow-cloth run --no-predict` turns it off) and the QP follows the plan "
+             "(`docs/control.md`, \"The predictive layer\"). Ground-truth hands, so that the rows compare the control "
+             "alone. `backwards_turn_tight`: the corner a 90-deg arc of radius 0.5 m at 0.3 m/s; "
+             "`rotate_in_place_fast`: 180 deg at 22.5 deg/s.", "",
+             "| path | prediction | completed | V/V* mean | V/V* max | max stretch | tracking err mean [m] | "
+             "run ended |", "|---|---|---|---|---|---|---|---|"]
+    for p in PREDICT_PATHS:
+        lines += [_outcome_row(p, label, _load(results, name))
+                  for label, name in (("on", f"{p}_gt"), ("off", f"{p}_gt_no_predict"))]
+    return lines + [""]
+
+
+def _outcome_row(path: str, label: str, s: dict | None) -> str:
+    """| path | label | completed | V/V* mean | V/V* max | max stretch | tracking err mean | how it ended |"""
+    if s is None:
+        return f"| {path} | {label} | not run | | | | | |"
+    st = s["strain"]
+    return (f"| {path} | {label} | {s['completed']} | {_g(st['ratio_to_optimum_mean'])} | "
+            f"{_g(st['ratio_to_optimum_max'])} | {_g(st['max_stretch'])} | "
+            f"{_g(s['tracking_error']['position_m']['mean'])} | {s['reason'][:100]} |")

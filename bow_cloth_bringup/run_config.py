@@ -11,7 +11,8 @@ PATH_NAMES = ("backwards_turn", "forward_park", "rotate_in_place")
 # the paper's figure times (path time [s]): fig. 8 (5, 12, 18 s); fig. 10 (a: initial rotation, b: backing
 # up, c: final rotation; the paper gives no times); fig. 12 (the antagonistic rotation, no times given)
 KEYFRAMES = {"backwards_turn": (5.0, 12.0, 18.0), "forward_park": (6.0, 19.0, 34.0),
-             "rotate_in_place": (4.0, 8.0, 12.0)}
+             "rotate_in_place": (4.0, 8.0, 12.0), "backwards_turn_tight": (5.0, 9.0, 14.0),
+             "rotate_in_place_fast": (2.0, 4.0, 6.0)}
 
 
 @dataclass
@@ -25,6 +26,7 @@ class RunConfig:
     perception: str = "camera"  # "camera": hand extraction; "ground_truth": the person's true hands
     controller: str = "ours"  # the controllers' profile: "ours" (config/*.yaml) or "paper" (config/paper/)
     feed_forward: bool | None = None  # eq. 5's feed-forward on or off; None: the profile's
+    predict: bool | None = None  # the predictive layer (the plan the QP follows); None: the profile's
     processes: bool = False  # each node its own `ros2 run` process
     start_delay: float = 3.0  # [s] the sheet settles before the person walks
     duration: float | None = None  # [s] of path time to run; None: the whole path

@@ -67,9 +67,15 @@ class WholeBodyController:
         lo, hi = self.camera.limits
         return float(np.clip(math.atan2(local[1], local[0]), lo + 0.05, hi - 0.05))
 
-    def tick_qp(self, q: np.ndarray, base, grippers, command: TaskCommand, sight: Sight | None = None) -> QpResult:
+    def tick_qp(self, q: np.ndarray, base, grippers, command: TaskCommand, sight: Sight | None = None,
+                base_plan: np.ndarray | None = None, plan_weight: float = 0.0) -> QpResult:
+        """The QP of this tick; with ``base_plan`` (v, omega) the cost also holds plan_weight |u_B - base_plan|^2:
+        the base follows the predictive layer's plan while the arms keep the grippers on their task."""
         problem = build_qp(grippers, q, self.q_nominal, self.T_odom_torso(base), command, self.limits, self.weights,
                            sight)
+        if base_plan is not None and plan_weight > 0.0:
+            problem.H[14:, 14:] += plan_weight * np.eye(2)
+            problem.g[14:] -= plan_weight * np.asarray(base_plan, dtype=float)
         return self.solver.solve(problem)
 
     def tick(self, q: np.ndarray, base, desired: TaskFrame) -> Tick:

@@ -115,6 +115,9 @@ LEFT_GRIPPER_TWIST = Topic("/task_controller/left_gripper_twist", "geometry_msgs
                            "desired left gripper velocity in odom (eqs. 6, 7): linear [m/s], angular [rad/s]")
 RIGHT_GRIPPER_TWIST = Topic("/task_controller/right_gripper_twist", "geometry_msgs/msg/TwistStamped", Qos.COMMAND,
                             "desired right gripper velocity in odom, the same stamp as the left one")
+BASE_PLAN = Topic("/task_controller/base_plan", "geometry_msgs/msg/TwistStamped", Qos.COMMAND,
+                  "the predictive layer's base command for now, in base_link: linear.x = v [m/s], angular.z = "
+                  "omega [rad/s]; the whole-body QP follows it while it is fresh (absent: no plan)")
 
 # --- the simulated world (fake BOW only; evaluation and tests) --------------------------------------
 CLOTH_STRAIN = Topic("/cloth/strain", "geometry_msgs/msg/Vector3Stamped", Qos.STATE,
@@ -134,4 +137,4 @@ GT_HANDS = Topic("/ground_truth/person/hands", "geometry_msgs/msg/PoseArray", Qo
 TOPICS = (CLOCK, ROBOT_DESCRIPTION, JOINT_STATES, ODOM, CMD_VEL, ARM_VELOCITY_COMMAND, HEAD_PAN_COMMAND,
           JOINT_VELOCITY_COMMAND, COLOR_IMAGE, COLOR_INFO, DEPTH_IMAGE, DEPTH_INFO, DIAGNOSTICS,
           HUMAN_HANDS, HUMAN_TASK_FRAME, DESIRED_TASK_FRAME, DESIRED_HANDS, LEFT_GRIPPER_TWIST,
-          RIGHT_GRIPPER_TWIST, CLOTH_STRAIN, CLOTH_POINTS, CLOTH_MARKERS, GT_PERSON_POSE, GT_HANDS)
+          RIGHT_GRIPPER_TWIST, BASE_PLAN, CLOTH_STRAIN, CLOTH_POINTS, CLOTH_MARKERS, GT_PERSON_POSE, GT_HANDS)

@@ -17,6 +17,7 @@ OWNERS = {
     "bow.urdf": "bow_cloth_control",
     "task_controller.yaml": "bow_cloth_control",
     "wholebody_qp.yaml": "bow_cloth_control",
+    "edge_reach.json": "bow_cloth_control",
     "paper/task_controller.yaml": "bow_cloth_control",
     "paper/wholebody_qp.yaml": "bow_cloth_control",
     "hand_extraction.yaml": "bow_cloth_perception",

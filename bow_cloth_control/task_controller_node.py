@@ -30,10 +30,14 @@ from bow_cloth_control import interface as bow
 from bow_cloth_control.control_clock import ClockWatch, TickDeadlines
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.node_main import run
-from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
+from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates, params_dataclass
+from bow_cloth_control.predictive import PlannerSettings, PredictiveLayer, TwistModel, in_base, planar
+from bow_cloth_control.reach import read_reach
+from bow_cloth_control.resources import config_file
 from bow_cloth_control.robot_model import URDF_PARAM, RobotModel
 from bow_cloth_control.robot_state import RobotStateInput, zero_twist_stamped
 from bow_cloth_control.task_controller import TargetPredictor, TaskController, TaskGains
+from bow_cloth_control.task_frame import task_frame
 
 SCHEMA = (
     Param("control_rate", 100.0, "rate of the control loop (sim time)", "Hz", 1.0, 1000.0),
@@ -59,6 +63,22 @@ SCHEMA = (
           "robot (it cannot follow: the person went where the robot cannot reach)", "m", 0.01, 10.0),
     Param("give_up_orientation_error", 45.0, "the same for the task-frame orientation error", "deg", 1.0, 180.0),
     Param("give_up_time", 1.0, "how long the error must stay above its limit (sim time)", "s", 0.0, 60.0),
+    Param("predict", True, "the predictive layer (beyond the paper): plan the base over a horizon from the desired "
+          "frame's predicted motion and the arms' reach, published on /task_controller/base_plan for the QP"),
+    Param("predict_rate", 10.0, "how often the plan is solved", "Hz", 0.5, 100.0),
+    Param("predict_horizon", 2.0, "how far the plan looks ahead", "s", 0.2, 10.0),
+    Param("predict_step", 0.2, "the plan's time step", "s", 0.01, 1.0),
+    Param("predict_window", 1.0, "desired frames this recent fit the person's constant twist", "s", 0.1, 10.0),
+    Param("predict_max_residual", 0.03, "a twist that misses the recent desired frames by more than this (RMS) "
+          "explains nothing: no prediction", "m", 0.001, 1.0),
+    Param("predict_keep_out", 0.8, "the plan keeps base_link this far from the person's hands", "m", 0.0, 5.0),
+    Param("predict_hands_ahead", 0.3, "the person's hands are this far ahead of the desired frame (the pose "
+          "table's distance)", "m", 0.0, 2.0),
+    Param("predict_max_linear", 0.8, "the plan's |v| limit (below the QP's, which keeps room to correct)", "m/s",
+          0.01, 5.0),
+    Param("predict_max_angular", 0.8, "the plan's |omega| limit", "rad/s", 0.01, 10.0),
+    Param("reach_file", "", "the arms' reach (boxes per edge yaw); '' = the shipped config/edge_reach.json "
+          "(`bow-cloth reach --write`)"),
     Param("max_linear_speed", 1.0, "gripper linear speed limit of the output", "m/s", 0.0, 10.0, dynamic=True),
     Param("max_angular_speed", 2.0, "gripper angular speed limit of the output", "rad/s", 0.0, 20.0,
           dynamic=True),
@@ -102,6 +122,8 @@ class TaskControllerNode(Node):
             return self.create_publisher(ros_io.msg_class(t), t.relative, ros_io.qos(t))
         self.pub_left, self.pub_right = pub(bow.LEFT_GRIPPER_TWIST), pub(bow.RIGHT_GRIPPER_TWIST)
         self.pub_diag = pub(bow.DIAGNOSTICS)
+        self.predictive = self._make_predictive() if p.predict else None
+        self.pub_plan = pub(bow.BASE_PLAN) if p.predict else None
         self.deadlines = TickDeadlines(1.0 / p.control_rate)
         self.create_timer(1.0 / p.control_rate, self._tick)
         self.clock_watch = ClockWatch(self)
@@ -112,6 +134,21 @@ class TaskControllerNode(Node):
         self.get_logger().info(f"task controller at {p.control_rate:g} Hz, K_t = ({p.gain_orientation}, "
                                f"{p.gain_position}, {p.gain_width}), K_E = {p.gain_keep_orientation}, "
                                f"feed-forward {'on' if p.feed_forward else 'off'}")
+
+    def _make_predictive(self) -> PredictiveLayer:
+        p = self.params
+        if p.predict_step * 2 > p.predict_horizon:
+            raise ParameterError(f"parameter 'predict_horizon' = {p.predict_horizon}: cannot hold 2 steps of "
+                                 f"predict_step {p.predict_step} s (allowed: at least twice predict_step)")
+        try:
+            reach = read_reach(p.reach_file or config_file("edge_reach.json"))
+        except (ValueError, FileNotFoundError) as err:
+            raise ParameterError(f"parameter 'reach_file' = {p.reach_file!r}: cannot load the reach ({err})") from None
+        settings = PlannerSettings(steps=int(round(p.predict_horizon / p.predict_step)), dt=p.predict_step,
+                                   max_linear=p.predict_max_linear, max_angular=p.predict_max_angular,
+                                   keep_out=p.predict_keep_out)
+        model = TwistModel(p.predict_window, max_residual=p.predict_max_residual)
+        return PredictiveLayer(reach, settings, p.predict_rate, model, p.predict_hands_ahead)
 
     def _reject(self, reason: str) -> None:
         self.counts["rejected"] += 1
@@ -126,6 +163,8 @@ class TaskControllerNode(Node):
     def _reject_desired(self, reason: str) -> None:
         self.desired = None  # never act on an older target once a bad one came
         self.predictor.reset()
+        if self.predictive is not None:
+            self.predictive.reset("a desired frame was rejected")
         self.t_rejected = self._now()
         self._reject(reason)
 
@@ -145,6 +184,8 @@ class TaskControllerNode(Node):
             return self._reject_desired(f"desired task frame rejected: {err}")
         self.t_desired = ros_io.time_from_msg(f.header.stamp)
         self.predictor.add(self.t_desired, self.desired)
+        if self.predictive is not None:
+            self.predictive.add(self.t_desired, self.desired)
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -191,6 +232,7 @@ class TaskControllerNode(Node):
             return self._zero(stamp, f"a desired frame was rejected {now - self.t_rejected:.2f} s ago")
         if self._give_up(now, cmd):
             return self._zero(stamp, self.gave_up, mode="stopped")
+        self._plan(now, stamp, base, p_l, p_r)
         for pub, v, w in ((self.pub_left, cmd.v_left, cmd.omega_left), (self.pub_right, cmd.v_right, cmd.omega_right)):
             msg = zero_twist_stamped(stamp, bow.FRAME_ODOM)
             v, w = clamp_norm(v, p.max_linear_speed), clamp_norm(w, p.max_angular_speed)
@@ -199,6 +241,20 @@ class TaskControllerNode(Node):
             pub.publish(msg)
         self.mode, self.reason, self.last = "tracking", "", cmd
         self._tick_time = 0.9 * self._tick_time + 0.1 * (time.perf_counter() - t0)
+
+    def _plan(self, now: float, stamp, base, p_l: np.ndarray, p_r: np.ndarray) -> None:
+        """Re-plan when due and publish the plan's base command for now (nothing without a usable plan: the QP then
+        moves the base by the reactive law alone)."""
+        if self.predictive is None:
+            return
+        frame = task_frame(p_l, p_r)
+        self.predictive.update(now, base, in_base(base, planar(frame.p, frame.R)))
+        u = self.predictive.base_command(now)
+        if u is None:
+            return
+        msg = zero_twist_stamped(stamp, bow.FRAME_BASE)
+        msg.twist.linear.x, msg.twist.angular.z = float(u[0]), float(u[1])
+        self.pub_plan.publish(msg)
 
     def _give_up(self, now: float, cmd) -> bool:
         """Whether the error has been beyond its limit for give_up_time (latched until it halves)."""
@@ -232,6 +288,8 @@ class TaskControllerNode(Node):
     def _zero(self, stamp, reason: str, mode: str = "holding") -> None:
         for pub in (self.pub_left, self.pub_right):
             pub.publish(zero_twist_stamped(stamp, bow.FRAME_ODOM))
+        if self.predictive is not None:
+            self.predictive.drop(reason)  # a plan made before the hold assumes a motion that did not happen
         self.counts["zero_outputs"] += 1
         if self.mode != mode and mode == "holding":
             self.get_logger().info(f"holding still: {reason}")
@@ -244,6 +302,10 @@ class TaskControllerNode(Node):
         values = dict(self.counts, mode=self.mode, tick_us=f"{self._tick_time * 1e6:.0f}",
                       last_rejection=self.last_rejection, robot_model=self.model.source,
                       robot_description_rejected=self.model.rejected, **self.deadlines.values())
+        if self.predictive is not None:
+            pr = self.predictive
+            values.update(pr.counts, predict="planning" if pr.plan is not None else f"reactive: {pr.reason}",
+                          predict_solve_ms_median=f"{np.median(pr.solve_ms):.2f}" if pr.solve_ms else "nan")
         if self.last is not None:
             values.update(position_error_m=f"{self.last.position_error:.4f}",
                           orientation_error_deg=f"{math.degrees(self.last.orientation_error):.3f}",

@@ -2,7 +2,8 @@
 
 Subscribes to ``/task_controller/{left,right}_gripper_twist`` (paired by stamp), ``/joint_states``,
 ``/odom`` and ``/human/hands`` (the arms keep clear of the camera's sight lines to them,
-``sight_clearance``); on each pair of twists (or, when they stop, at ``control_rate``) solves the QP and publishes
+``sight_clearance``) and, while it is fresh, ``/task_controller/base_plan`` (the base follows it,
+``weight_base_plan``); on each pair of twists (or, when they stop, at ``control_rate``) solves the QP and publishes
 ``/arm_velocity_controller/commands`` (14 values, ARM_JOINTS order), ``/cmd_vel`` (TwistStamped, or Twist
 with ``cmd_vel_stamped:=false``), within the URDF's velocity limits, and, while it tracks, the head pan
 towards the hands on ``/head_position_controller/commands`` (``head_tracking``). Stale or rejected input,
@@ -47,6 +48,8 @@ SCHEMA = (
     Param("weight_internal", 1.0, "lambda_1: internal (null-space) motion, steered to the posture", "", 0.0, 1e3),
     Param("weight_base", 0.1, "lambda_2: base motion", "", 0.0, 1e3),
     Param("weight_arm_effort", 0.04, "lambda_3: arm joint speeds (makes the base lead straight ahead)", "", 0.0, 1e3),
+    Param("weight_base_plan", 1.0, "weight of the base's distance from the predictive layer's plan "
+          "(/task_controller/base_plan, while fresh); 0: the plan is ignored", "", 0.0, 1e3),
     Param("posture_gain", 1.0, "k_p of the null-space posture velocity towards the start pose", "1/s", 0.0, 100.0),
     Param("base_max_linear_velocity", 1.0, "|v| limit", "m/s", 0.0, 5.0),
     Param("base_max_angular_velocity", 1.0, "|omega| limit", "rad/s", 0.0, 10.0),
@@ -87,7 +90,7 @@ class WholeBodyQpNode(Node):
         self._pair = ros_io.StampPair(self._on_twists)
         self.command, self.t_command = None, -math.inf
         self.counts = {"ticks": 0, "zero_commands": 0, "rejected": 0, "wrong_frame": 0, "qp_failures": 0,
-                       "qp_relaxed": 0}
+                       "qp_relaxed": 0, "planned_ticks": 0}
         self.mode, self.reason, self.qp_status = "waiting", "", "none"
         self.last_rejection = ""  # kept apart from `reason`, which the next zero output overwrites
         self.solve_us = self.tick_us = 0.0
@@ -96,6 +99,9 @@ class WholeBodyQpNode(Node):
             return self.create_subscription(ros_io.msg_class(t), t.relative, cb, ros_io.qos(t))
         sub(bow.LEFT_GRIPPER_TWIST, lambda m: self._pair.put(0, m))
         sub(bow.RIGHT_GRIPPER_TWIST, lambda m: self._pair.put(1, m))
+        self.base_plan, self.t_base_plan = None, -math.inf
+        if p.weight_base_plan > 0.0:
+            sub(bow.BASE_PLAN, self._on_base_plan)
         self.hands, self.t_hands = None, -math.inf
         if p.sight_clearance > 0.0 or p.head_tracking:
             sub(bow.HUMAN_HANDS, self._on_hands)
@@ -156,6 +162,21 @@ class WholeBodyQpNode(Node):
         if not self.params.compute_on_twists or now - self.t_command >= 2.0 / self.params.control_rate:
             self._tick()
 
+    def _on_base_plan(self, msg) -> None:
+        try:
+            ros_io.require_frame(msg, bow.FRAME_BASE, "base plan")
+            u = np.array([msg.twist.linear.x, msg.twist.angular.z])
+            if not np.all(np.isfinite(u)):
+                raise ros_io.RejectedInput("base plan holds NaN or inf")
+        except ros_io.RejectedInput as err:
+            self.base_plan = None  # never follow an older plan once a bad one came
+            return self._reject(f"base plan rejected: {err}", wrong_frame=isinstance(err, ros_io.WrongFrame))
+        self.base_plan, self.t_base_plan = u, ros_io.time_from_msg(msg.header.stamp)
+
+    def _fresh_plan(self, now: float):
+        fresh = self.base_plan is not None and now - self.t_base_plan <= self.params.input_timeout
+        return self.base_plan if fresh else None
+
     def _on_hands(self, msg) -> None:
         if len(msg.poses) != 2:
             return self._reject(f"human hands: expected 2 poses, got {len(msg.poses)}")
@@ -208,7 +229,10 @@ class WholeBodyQpNode(Node):
         self._track_head(now, base)  # only while tracking: when the inputs are not trusted, the head holds too
         grippers = c.kin.grippers(q, base)
         try:
-            result = c.tick_qp(q, base, grippers, self.command, self._sight(now, q, base))
+            plan = self._fresh_plan(now)
+            self.counts["planned_ticks"] += plan is not None
+            result = c.tick_qp(q, base, grippers, self.command, self._sight(now, q, base), plan,
+                               self.params.weight_base_plan)
         except QpError as err:
             self.counts["qp_failures"] += 1
             self.qp_status = str(err)

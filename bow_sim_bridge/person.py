@@ -17,6 +17,9 @@ The three paths of the paper, with its speeds and switch times:
 - ``rotate_in_place``: turns on the spot at 11.25 deg/s (the paper's antagonistic case) for 16 s (180 deg;
   the paper gives no duration).
 
+Two harder paths beyond the paper's: ``backwards_turn_tight`` (its corner a 90-deg arc of radius 0.5 m at
+0.3 m/s) and ``rotate_in_place_fast`` (180 deg at 22.5 deg/s).
+
 The paper does not say which way the corner turn goes; ours turns to the person's left (positive turn).
 """
 from __future__ import annotations
@@ -141,6 +144,15 @@ PATHS = {
     "rotate_in_place": PersonPath("rotate_in_place", (
         _seg(0.0, 16.0, turn_deg=11.25, phase="rotate"),
     ), description="turns on the spot at 11.25 deg/s, the paper's antagonistic case (fig. 12)"),
+    # harder antagonistic paths, beyond the paper's
+    "backwards_turn_tight": PersonPath("backwards_turn_tight", (
+        _seg(0.0, 8.0, forward=-0.25, phase="back up"),
+        _seg(8.0, 8.0 + math.pi / 2 / 0.6, forward=-0.3, turn_deg=math.degrees(0.6), phase="turn"),
+        _seg(8.0 + math.pi / 2 / 0.6, 16.0 + math.pi / 2 / 0.6, forward=-0.25, phase="back up"),
+    ), description="the backwards turn with a 90-deg corner of radius 0.5 m at 0.3 m/s"),
+    "rotate_in_place_fast": PersonPath("rotate_in_place_fast", (
+        _seg(0.0, 8.0, turn_deg=22.5, phase="rotate"),
+    ), description="turns on the spot at 22.5 deg/s, twice the paper's rate (180 deg)"),
 }
 
 _SEGMENT_FIELDS = {"until", "forward", "lateral", "turn_deg_s", "phase", "from"}

@@ -10,6 +10,7 @@ wholebody_qp:
     weight_internal: 1.0            # lambda_1, null-space motion steered to the start posture
     weight_base: 0.1                # lambda_2, base motion (the authors' demo value)
     weight_arm_effort: 0.04         # lambda_3, arm joint speeds: the base leads on straight motion
+    weight_base_plan: 1.0           # the base follows the predictive layer's plan while fresh; 0: ignored
     posture_gain: 1.0               # [1/s]
     base_max_linear_velocity: 1.0   # [m/s]
     base_max_angular_velocity: 1.0  # [rad/s]

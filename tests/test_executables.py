@@ -143,6 +143,8 @@ def test_invalid_parameter_exits_with_one_clear_line(ros_domain):
     ("bow_cloth_perception", "hand_extraction", "glove_radius", "-0.01"),
     ("bow_cloth_planner", "pose_lookup", "table_path", "/no/such/table.json"),
     ("bow_cloth_control", "task_controller", "gain_position", "-1.0"),
+    ("bow_cloth_control", "task_controller", "reach_file", "/no/such/reach.json"),
+    ("bow_cloth_control", "task_controller", "predict_horizon", "0.3"),
     ("bow_cloth_control", "wholebody_qp", "control_rate", "0.0"),
 ])
 def test_every_node_rejects_a_bad_parameter_with_one_line(package, executable, param, value, ros_domain):
@@ -170,7 +172,7 @@ def test_console_scripts_exist():
 
 @pytest.mark.parametrize("argv", [["--help"], ["run", "--help"], ["bench", "--help"], ["build-lookup", "--help"],
                                   ["plot-lookup", "--help"], ["results", "--help"], ["check", "--help"],
-                                  ["faults", "--help"], ["bringup", "--help"]])
+                                  ["faults", "--help"], ["bringup", "--help"], ["reach", "--help"]])
 def test_front_door_help(argv):
     proc = subprocess.run([_bin("bow-cloth"), *argv], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr

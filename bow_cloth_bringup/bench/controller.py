@@ -1,6 +1,7 @@
 """Benchmark of one control step (both controller nodes' arithmetic) against a reference step."""
 from __future__ import annotations
 
+import math
 import statistics
 import time
 
@@ -9,6 +10,9 @@ import numpy as np
 
 from bow_cloth_control import reference
 from bow_cloth_control.controller import WholeBodyController
+from bow_cloth_control.predictive import PlannerSettings, PredictiveLayer, TwistModel, in_base, rollout
+from bow_cloth_control.reach import read_reach
+from bow_cloth_control.resources import config_file
 from bow_cloth_control.task_frame import TaskFrame, task_frame
 from bow_cloth_control.wholebody_qp import QpSolver, build_qp
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
@@ -81,7 +85,7 @@ def controller(seconds: float = 4.0) -> dict:
     # loop, the Python step between two solves evicts it)
     replay = QpSolver(c.solver.n_eq, c.solver.n_in)
     hot = [replay.solve(p).solve_time_us * 1e-6 for p in problems]
-    return {"step_us_median": round(med(steps) * 1e6, 1), "qp_us_median": round(med(solves) * 1e6, 1),
+    return {**predictive(), "step_us_median": round(med(steps) * 1e6, 1), "qp_us_median": round(med(solves) * 1e6, 1),
             "qp_us_median_back_to_back": round(med(hot) * 1e6, 1),
             "qp_call_us_median": round(med(adapter) * 1e6, 1),
             "step_us_p99": round(float(np.percentile(steps, 99)) * 1e6, 1),
@@ -89,4 +93,45 @@ def controller(seconds: float = 4.0) -> dict:
             "reference_ratio": round(med(steps) / med(refs), 3),
             "qp_max_error_vs_reference": float(f"{max(errors):.3g}"), "qp_relaxed": c.solver.relaxations,
             "qp_failures": c.solver.failures,
-            "targets": {"step_us_median": "<= 300", "qp_us_median": "<= 60", "overruns_100hz_60s": "0"}}
+            "targets": {"step_us_median": "<= 300", "qp_us_median": "<= 60", "overruns_100hz_60s": "0",
+                        "predict_solve_ms_median": "<= 5", "predict_overruns": "0"}}
+
+
+def predictive(seconds: float = 20.0) -> dict:
+    """The predictive layer at its shipped rate on two scenarios of the kinematic model, the plan's base command
+    driving the base and the edge chasing the desired frame inside the reach boxes: a person turning in place
+    at 11.25 deg/s (the rotate-in-place path) and a frame walking away and turning (as in the step benchmark).
+    Counted per solve: its time, and an overrun when it takes longer than its period."""
+    reach = read_reach(config_file("edge_reach.json"))
+    rate, dt = 10.0, 0.01
+    solve_ms, overruns, failures = [], 0, 0
+    axis, omega, r = np.array([1.755, 0.0]), math.radians(11.25), 0.65
+
+    def turning(t):
+        f = math.pi + omega * t
+        return np.array([axis[0] + r * math.cos(f), axis[1] + r * math.sin(f), f + math.pi])
+
+    def walking(t):
+        return np.array([0.805 + 0.2 * t, 0.3 * math.sin(0.2 * t), 0.1 * math.sin(0.3 * t)])
+
+    for desired in (turning, walking):
+        layer = PredictiveLayer(reach, PlannerSettings(), rate, TwistModel())
+        base, edge = np.zeros(3), reach.carry.copy()
+        for k in range(int(seconds / dt)):
+            t = k * dt
+            if k % 7 == 0:  # the camera's ~15 Hz desired frames
+                d = desired(t)
+                layer.model.add(t, d)
+            before = layer.counts["plans"]
+            layer.update(t, base, edge)
+            if layer.counts["plans"] > before:
+                solve_ms.append(layer.plan.solve_ms)
+            u = layer.base_command(t)
+            base = rollout(base, np.array([u if u is not None else (0.0, 0.0)]), dt)[1]
+            target = in_base(base, desired(t))
+            edge = edge + np.clip(target - edge, -0.01, 0.01) if reach.contains(target) else edge
+        overruns += layer.counts["plan_overruns"]
+        failures += layer.counts["plan_failures"]
+    return {"predict_solve_ms_median": round(statistics.median(solve_ms), 3),
+            "predict_solve_ms_p99": round(float(np.percentile(solve_ms, 99)), 3), "predict_solves": len(solve_ms),
+            "predict_rate_hz": rate, "predict_overruns": int(overruns), "predict_failures": int(failures)}

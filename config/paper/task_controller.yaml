@@ -19,6 +19,17 @@ task_controller:
     give_up_position_error: 0.35    # [m] task-frame error above this for give_up_time -> stop (cannot follow)
     give_up_orientation_error: 45.0 # [deg] the same for orientation
     give_up_time: 1.0               # [s] sim time
+    predict: false                  # the paper's controller has no predictive layer
+    predict_rate: 10.0              # [Hz] plan solves
+    predict_horizon: 2.0            # [s]
+    predict_step: 0.2               # [s]
+    predict_window: 1.0             # [s] desired frames this recent fit the person's constant twist
+    predict_max_residual: 0.03      # [m] RMS miss of that twist above which nothing is predicted
+    predict_keep_out: 0.8           # [m] base_link from the person's hands
+    predict_hands_ahead: 0.3        # [m] the hands ahead of the desired frame (the pose table's distance)
+    predict_max_linear: 0.8         # [m/s] the plan's |v|
+    predict_max_angular: 0.8        # [rad/s] the plan's |omega|
+    reach_file: ''                  # the arms' reach (boxes per edge yaw); '' = the shipped config/edge_reach.json
     max_linear_speed: 1.0           # [m/s] per gripper
     max_angular_speed: 2.0          # [rad/s] per gripper
     diagnostics_period: 1.0         # [s]

@@ -12,6 +12,7 @@ wholebody_qp:
     weight_internal: 1.0            # lambda_1, null-space (internal) motion
     weight_base: 0.1                # lambda_2, base motion (the authors' demo value)
     weight_arm_effort: 0.0          # lambda_3: not in eq. 10
+    weight_base_plan: 0.0           # no predictive layer in the paper
     posture_gain: 0.0               # [1/s] no posture target: lambda_1 penalises internal motion
     base_max_linear_velocity: 1.0   # [m/s]
     base_max_angular_velocity: 1.0  # [rad/s]
