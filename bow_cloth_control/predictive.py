@@ -6,11 +6,12 @@ a pose is (x [m], y [m], yaw [rad]).
 - :class:`TwistModel`: the desired task frame's constant planar twist (body-frame velocity and turn rate),
   fitted by least squares to its recent stamped samples; it predicts arcs, and refuses to when the samples
   do not fit one (a jump, a lost hand).
-- :class:`BasePlanner`: a linear time-varying MPC. Over N steps of dt it chooses the base's (v, omega)
-  and, per step, the edge pose (the robot task frame in base_link, :mod:`bow_cloth_control.reach`) within the
-  arms' reach, so that base (+) edge follows the predicted desired frame. The unicycle is linearised about
-  the previous plan (shifted one solve on), and each solve is a dense QP in proxsuite, warm-started from that
-  plan: one linearise-and-solve pass per call, so successive solves iterate towards the nonlinear optimum.
+- :class:`BasePlanner`: a linear time-varying MPC. Over N steps of dt it chooses the base's (v, omega) and, per
+  step, the edge pose (the robot task frame in base_link) within the arms' reach (:class:`Reach`, boxes per yaw
+  from :mod:`bow_cloth_control.reach`), so that base (+) edge follows the predicted desired frame. The unicycle
+  is linearised about the previous plan (shifted one solve on), and each solve is a dense QP in proxsuite,
+  warm-started from that plan: one linearise-and-solve pass per call, so successive solves iterate towards the
+  nonlinear optimum.
 """
 from __future__ import annotations
 
@@ -203,8 +204,8 @@ class Reach:
 @dataclass(frozen=True)
 class Plan:
     """A solved plan from time ``t`` [s]: inputs (N, 2) (v [m/s], omega [rad/s]) per step of ``dt``, base poses
-    (N + 1, 3) and edge poses (N + 1, 3) (index 0: now), the predicted desired frames (N + 1, 3), and the
-    solve's cost."""
+    (N + 1, 3) and edge poses (N + 1, 3) (index 0: now), the predicted desired frames (N + 1, 3), the solve's
+    time [ms] and proxsuite's iterations."""
 
     t: float
     dt: float

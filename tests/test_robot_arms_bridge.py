@@ -178,9 +178,9 @@ def test_an_unreachable_host_is_named_and_nothing_is_published(ros_context, host
     dead = f"tcp://localhost:{port}/BaxterJointServer/Baxter"
     g = Graph(ros_context, dead, hosts[1].url, diagnostics_period=0.1)
     try:
-        assert g.spin_until(lambda: len(g.diag) > 3, 3.0)
+        # the URL is named once the first attempt has failed (on a loaded machine that can take a few periods)
+        assert g.spin_until(lambda: bool(g.diag) and dead in g.diag[-1].message, 5.0), g.diag[-1:]
         assert g.level() == DiagnosticStatus.ERROR[0]
-        assert dead in g.diag[-1].message
         assert not g.states
         # it keeps trying (every 0.1-0.2 s here)
         assert g.spin_until(lambda: int(g.values().get("connect_failures", "0")) >= 3, 3.0)
