@@ -466,9 +466,13 @@ class PredictiveLayer:
     def add(self, t: float, frame) -> None:
         self.model.add(t, planar(frame.p, frame.R))
 
+    def due(self, now: float) -> bool:
+        """Whether :meth:`update` would re-plan at ``now`` (a period has passed since the last)."""
+        return now >= self.t_next
+
     def update(self, now: float, base, edge) -> None:
-        """Re-plan if a period has passed: base pose (3,) in odom, edge (3,) the grippers' task frame in base_link."""
-        if now < self.t_next:
+        """Re-plan if due: base pose (3,) in odom, edge (3,) the grippers' task frame in base_link."""
+        if not self.due(now):
             return
         self.t_next = now + self.period
         twist = self.model.fit()

@@ -247,8 +247,9 @@ class TaskControllerNode(Node):
         moves the base by the reactive law alone)."""
         if self.predictive is None:
             return
-        frame = task_frame(p_l, p_r)
-        self.predictive.update(now, base, in_base(base, planar(frame.p, frame.R)))
+        if self.predictive.due(now):  # the grippers' edge in base_link only when it is used
+            frame = task_frame(p_l, p_r)
+            self.predictive.update(now, base, in_base(base, planar(frame.p, frame.R)))
         u = self.predictive.base_command(now)
         if u is None:
             return

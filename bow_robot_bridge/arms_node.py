@@ -34,7 +34,7 @@ from bow_cloth_control.node_params import Param, ParameterError, declare_all, gu
 from bow_cloth_control.resources import urdf_path
 from bow_robot_bridge import robdef
 from bow_robot_bridge.command_gate import CommandGate, RejectedCommand
-from bow_robot_bridge.service_link import ServiceLink, ensure_client_node
+from bow_robot_bridge.service_link import ServiceLink, ensure_client_node, link_backoff, link_params
 from bow_robot_bridge.urdf_limits import joint_limits
 from bow_robot_bridge.wall_clock import require_wall_clock, wall_clock_kwargs
 
@@ -48,11 +48,7 @@ SCHEMA = [
     Param("command_timeout", 0.2, "the arms get zero when no valid command is newer than this", "s", 0.01, 5.0),
     Param("state_max_age", 0.1, "a joint state that took longer than this to read is not published (stale)", "s",
           0.005, 1.0),
-    Param("request_timeout", 0.5, "a call a host does not answer within this fails (the link is then remade)", "s",
-          0.05, 15.0),
-    Param("reconnect_min", 0.5, "first wait before reconnecting to a lost host; doubles each failure", "s",
-          0.05, 60.0),
-    Param("reconnect_max", 5.0, "longest wait between reconnection attempts", "s", 0.05, 600.0),
+    *link_params(0.5),
     Param("velocity_limit_scale", 1.0, "commands above this share of the URDF's joint velocity limits are rejected "
           "(lower it for the first runs)", "", 0.01, 1.0),
     Param("urdf_path", "", "URDF with the joint limits; empty: the shipped config/bow.urdf"),
@@ -72,8 +68,7 @@ class ArmsBridge(Node):
         p = self.params = ArmsBridgeParams(**declare_all(self, SCHEMA))
         guard_updates(self, SCHEMA)
         require_wall_clock(self)
-        if p.reconnect_min > p.reconnect_max:
-            raise ParameterError(f"parameter 'reconnect_min' = {p.reconnect_min} is above reconnect_max")
+        backoff = link_backoff(p)
         if 2.0 / p.rate > p.command_timeout:  # a tick must come twice within the timeout, or stale commands linger
             raise ParameterError(f"parameter 'rate' = {p.rate:g} Hz: at least 2 / command_timeout "
                                  f"({2.0 / p.command_timeout:g} Hz)")
@@ -89,7 +84,6 @@ class ArmsBridge(Node):
         self.gate = CommandGate(self.limits.velocity[:bow.N_ARM_JOINTS] * p.velocity_limit_scale, p.command_timeout)
         ensure_client_node(p.request_timeout)
         log = self.get_logger()
-        backoff = (p.reconnect_min, p.reconnect_max)
         self.baxter = self.link_class(p.baxter_url, (robdef.BAXTER_JOINT,), "Baxter joint", log.warning, backoff,
                                   on_connect=self._on_baxter_connect)
         self.peripherals = self.link_class(p.peripherals_url, (robdef.BAXTER_PERIPHERALS,), "Baxter peripherals",

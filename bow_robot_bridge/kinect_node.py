@@ -35,7 +35,7 @@ from bow_robot_bridge.registration import (
     nominal_calibration,
     output_camera,
 )
-from bow_robot_bridge.service_link import RRN, ServiceLink, ensure_client_node
+from bow_robot_bridge.service_link import RRN, ServiceLink, ensure_client_node, link_backoff, link_params
 from bow_robot_bridge.wall_clock import require_wall_clock, wall_clock_kwargs
 
 SCHEMA = [
@@ -53,11 +53,7 @@ SCHEMA = [
     Param("depth_max", 4.5, "farther depth is +inf (REP-118)", "m", 0.01, 100.0),
     Param("max_image_age", 0.2, "a colour and depth pair that took longer to fetch is not published", "s",
           0.01, 5.0),
-    Param("request_timeout", 1.0, "a call the host does not answer within this fails (the link is remade)", "s",
-          0.05, 15.0),
-    Param("reconnect_min", 0.5, "first wait before reconnecting to a lost host; doubles each failure", "s",
-          0.05, 60.0),
-    Param("reconnect_max", 5.0, "longest wait between reconnection attempts", "s", 0.05, 600.0),
+    *link_params(1.0),
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
 ]
 KinectParams = params_dataclass("KinectParams", SCHEMA)
@@ -98,7 +94,7 @@ class KinectBridge(Node):
         registration.warm_up()
         ensure_client_node(p.request_timeout)
         self.link = self.link_class(p.kinect_url, (robdef.KINECT2,), "Kinect", self.get_logger().warning,
-                                (p.reconnect_min, p.reconnect_max), on_connect=_enable_colour_and_depth)
+                                link_backoff(p), on_connect=_enable_colour_and_depth)
         self.counts = {"published": 0, "stale": 0, "repeated_frames": 0, "bad_frames": 0}
         self.last_problem = ""
         self._last_depth: bytes | None = None

@@ -14,10 +14,30 @@ from typing import Callable
 
 import RobotRaconteur as RR
 
+from bow_cloth_control.node_params import Param, ParameterError
+
 RRN = RR.RobotRaconteurNode.s
 _node_lock = threading.Lock()
 _client_setup = None  # the process's Robot Raconteur client node (RobotRaconteurNodeSetup), made once
 _request_timeout = float("inf")  # [s] the one in force
+
+
+def link_params(request_timeout: float) -> tuple:
+    """The connection parameters of a bridge node: ``request_timeout`` (its default [s] per host: a camera frame
+    takes longer than a joint read), ``reconnect_min`` and ``reconnect_max``."""
+    return (Param("request_timeout", request_timeout, "a call the host does not answer within this fails (the link "
+                  "is then remade)", "s", 0.05, 15.0),
+            Param("reconnect_min", 0.5, "first wait before reconnecting to a lost host; doubles each failure", "s",
+                  0.05, 60.0),
+            Param("reconnect_max", 5.0, "longest wait between reconnection attempts", "s", 0.05, 600.0))
+
+
+def link_backoff(params) -> tuple[float, float]:
+    """(reconnect_min, reconnect_max) of a node's parameters; ParameterError if the first is above the second."""
+    if params.reconnect_min > params.reconnect_max:
+        raise ParameterError(f"parameter 'reconnect_min' = {params.reconnect_min}: cannot be above reconnect_max "
+                             f"({params.reconnect_max})")
+    return params.reconnect_min, params.reconnect_max
 
 
 def ensure_client_node(request_timeout: float | None = None) -> None:

@@ -146,6 +146,8 @@ def test_invalid_parameter_exits_with_one_clear_line(ros_domain):
     ("bow_cloth_control", "task_controller", "reach_file", "/no/such/reach.json"),
     ("bow_cloth_control", "task_controller", "predict_horizon", "0.3"),
     ("bow_cloth_control", "wholebody_qp", "control_rate", "0.0"),
+    ("bow_robot_bridge", "arms", "reconnect_min", "10.0"),  # above reconnect_max (5 s)
+    ("bow_robot_bridge", "kinect", "reconnect_min", "10.0"),
 ])
 def test_every_node_rejects_a_bad_parameter_with_one_line(package, executable, param, value, ros_domain):
     """Negative gains, unknown paths, missing files, non-positive rates: exit 2 and one line that names the
