@@ -341,7 +341,8 @@ class BasePlanner:
         lo <= C z <= hi and lb <= z <= ub, for desired frames D (N + 1, 3)."""
         s, N, dt, n, L = self.s, self.s.steps, self.s.dt, self.n, self._L
         iv, iw, ie = 0, N, 2 * N
-        th_bar = rollout(base0, u_bar, dt)[:, 2]  # (N + 1,)
+        nominal = rollout(base0, u_bar, dt)  # (N + 1, 3): the base along the linearisation point
+        th_bar = nominal[:, 2]
         # theta_k (k = 1..N) = theta_0 + dt sum_{j<k} omega_j: Th z + theta_0
         Th = np.zeros((N, n))
         Th[:, iw:iw + N] = dt * L
@@ -405,7 +406,7 @@ class BasePlanner:
         lo[:3] += edge0
         hi[:3] += edge0
         # keep-out, linearised: n_k . (b_k - hands_k) >= keep_out, n_k from the hands to the nominal base
-        b_bar = rollout(base0, u_bar, dt)[1:, :2]
+        b_bar = nominal[1:, :2]
         heading = np.column_stack([np.cos(D[:, 2]), np.sin(D[:, 2])])
         hands = D[:, :2] + hands_ahead * heading
         away = b_bar - hands[1:]
