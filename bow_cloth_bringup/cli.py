@@ -22,6 +22,7 @@ import sys
 from pathlib import Path
 
 from bow_cloth_bringup.bench import BENCHMARKS
+from bow_cloth_bringup.middleware import prepare_environment
 from bow_cloth_control.resources import config_dir, pose_table_path
 from bow_cloth_planner import build_lookup
 
@@ -29,12 +30,6 @@ from bow_cloth_planner import build_lookup
 def _module(name: str):
     """A module of this package, imported when its subcommand runs: they load rclpy, pybullet and numba (~1.5 s)."""
     return importlib.import_module(f"bow_cloth_bringup.{name}")
-
-
-def _prepare_environment() -> None:
-    """DDS on loopback and an ament prefix, as the README exports them, for runs started any other way."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 
 def run_output_dir(path: str, out: str | None, every_path: bool, named) -> str:
@@ -300,7 +295,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    _prepare_environment()
+    prepare_environment()  # before any ROS context: runs started any other way than the README's
     return args.func(args)
 
 

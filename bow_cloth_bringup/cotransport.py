@@ -210,6 +210,8 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
         "recording": recording,
         "table_sheet_mismatch": _table_sheet_mismatch(table, node_parameters("fake_bow", config)),
     }
+    if stopped.restart_wait_s is not None:
+        summary["restart_wait_s"] = stopped.restart_wait_s
     if plan.fault is not None:
         summary["fault"] = evaluate(record, plan.fault, config.start_delay + config.fault_start,
                                     config.fault_duration, summary, kin, stopped.first_bad, stopped.sent)

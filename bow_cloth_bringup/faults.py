@@ -47,7 +47,8 @@ RECOVERY_ERROR = 0.08  # [m]
 RECOVERY_TIME = 2.0  # [s]
 # a killed node's replacement starts (Python, rclpy and numpy imports, the lookup's table, the controllers' compiled
 # kernels: ~5 s of wall time here) while the simulation is held, then needs its first inputs and outputs; its task
-# recovered in 0.5-1.7 s after the fault: 3 s leaves room for a slower start of its inputs
+# recovered in 0.4-1.1 s after the fault (12 restarts beside another fault run; with Fast DDS's default 3-s
+# heartbeat, before config/fastdds.xml, up to 2.8 s): 3 s leaves room for a slower start of its inputs
 NODE_RECOVERY_TIME = 3.0  # [s]
 # a safe command is due this long after the input's own timeout: a control period (0.01 s) and margin for the
 # zero's way down the graph (task controller -> whole-body QP -> robot)

@@ -100,7 +100,28 @@ def _parameters(values: dict):
 
 
 RESTART_WAIT = 30.0  # [s] of wall time a restarted node may take to come up while the simulation is held
-RESTART_SETTLE = 1.0  # [s] of wall time for its subscriptions and publishers to match, once it is built
+RESTART_SETTLE = 1.0  # [s] of wall time for the other nodes to match its endpoints, once this process sees them
+
+
+def endpoint_gids(node: Node, name: str) -> dict[tuple[str, str], set[bytes]]:
+    """{("pub" or "sub", topic): endpoint GIDs} of node ``name`` (namespace ``/``) as ``node``'s graph lists
+    them: a restarted node's endpoints have new GIDs under its old name."""
+    out = {}
+    for kind, by_node, by_topic in (
+            ("pub", node.get_publisher_names_and_types_by_node, node.get_publishers_info_by_topic),
+            ("sub", node.get_subscriber_names_and_types_by_node, node.get_subscriptions_info_by_topic)):
+        try:
+            topics = [t for t, _ in by_node(name, "/")]
+        except RuntimeError:  # rclpy's NodeNameNonExistentError: not (or no longer) in the graph
+            continue
+        for topic in topics:
+            out[(kind, topic)] = {bytes(e.endpoint_gid) for e in by_topic(topic) if e.node_name == name}
+    return out
+
+
+def _replaced(old: dict, new: dict) -> bool:
+    """Whether every endpoint topic of ``old`` has an endpoint in ``new`` that is not one of the old ones."""
+    return all(new.get(key, set()) - gids for key, gids in old.items())
 TF_RATE = 30.0  # [Hz] of sim time: the recording's /tf (a 3-D view's robot), a quarter of the joint states' rate
 
 
@@ -365,6 +386,7 @@ class Stopped:
     first_bad: float | None  # message faults: sim time of the first bad message
     sent: int | None  # message faults: how many were sent
     origin: float = 0.0  # [s] the recording's stamp of sim time 0 (the wall clock's, in real time)
+    restart_wait_s: float | None = None  # node faults: [s] of wall time the simulation was held for the restart
 
 
 class RunningGraph:
@@ -381,6 +403,8 @@ class RunningGraph:
         self.injector: FaultInjector | None = None
         self.spinner: Spinner | None = None
         self.killed: tuple[str, str] | None = None  # node faults: (node, "killed" or "restarted")
+        self._old_endpoints: dict = {}  # the killed node's endpoints (endpoint_gids) before the kill
+        self.restart_wait_s: float | None = None  # wall time the simulation was held for the restart
         self._fake_bow_params: AsyncParameterClient | None = None
         self.memory: dict[str, list] = {}
         self._next_sample = time.monotonic()
@@ -418,16 +442,24 @@ class RunningGraph:
         for ``end - start`` of sim time, whatever the machine."""
         t = self.sim_time
         if self.killed is None and t >= start:
+            self._old_endpoints = endpoint_gids(self.monitor.node, node)
             self.processes.kill(node)
             self.killed = (node, "killed")
         elif self.killed == (node, "killed") and t >= end:
             self._set_fake_bow(paused=True)
+            t0 = time.monotonic()
             self.processes.restart(node)
             self.killed = (node, "restarted")
-            deadline = time.monotonic() + RESTART_WAIT
+            deadline = t0 + RESTART_WAIT
             while not self.processes.has_started(node) and time.monotonic() < deadline:
                 time.sleep(0.05)
-            time.sleep(RESTART_SETTLE)  # it is built: let its subscriptions and publishers match
+            # built is not yet connected: discovery of the new process's endpoints took up to ~3 s of wall time
+            # on a loaded machine, which at an unpaced sim was ~1 s of sim time with the node cut off
+            while not _replaced(self._old_endpoints, endpoint_gids(self.monitor.node, node)) \
+                    and time.monotonic() < deadline:
+                time.sleep(0.05)
+            time.sleep(RESTART_SETTLE)  # the graph lists them here: let the other nodes' ends match them too
+            self.restart_wait_s = round(time.monotonic() - t0, 2)
             self._set_fake_bow(paused=False)
 
     def _set_fake_bow(self, **values) -> None:
@@ -499,7 +531,7 @@ class RunningGraph:
         self._monitor_open = False
         self._destroy_nodes()
         return Stopped(t_stop, statuses, task_stopped, sheet_failure, cpu, wall, self.memory, first_bad, sent,
-                       origin)
+                       origin, self.restart_wait_s)
 
     def _destroy_nodes(self) -> None:
         """The in-process nodes (the fake BOW closes its render process) and the injector, once."""

@@ -1,4 +1,5 @@
-"""Where the shipped configuration lives: the URDF, each node's YAML, the pose table, the Foxglove layout.
+"""Where the shipped configuration lives: the URDF, each node's YAML, the pose table, the Foxglove layout, the
+Fast DDS profile.
 
 Each file belongs to the package that reads it and is installed, as ROS packages install theirs, under
 ``<prefix>/share/<package>/config/`` (found through the ament index, as ``ros2 run`` finds executables). In a
@@ -28,6 +29,7 @@ OWNERS = {
     "kinect.yaml": "bow_robot_bridge",
     "commanded_odom.yaml": "bow_robot_bridge",
     "foxglove_layout.json": "bow_cloth_bringup",
+    "fastdds.xml": "bow_cloth_bringup",
 }
 
 

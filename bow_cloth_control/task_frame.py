@@ -64,3 +64,9 @@ def task_frame(p_left: np.ndarray, p_right: np.ndarray) -> TaskFrame:
     p_left, p_right = np.asarray(p_left, dtype=float), np.asarray(p_right, dtype=float)
     d = (p_left - p_right).tolist()
     return TaskFrame((p_left + p_right) * 0.5, R2q(R), math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))
+
+
+def load_kernels() -> None:
+    """Build one frame now, so that a node's first message does not wait for numba to load the compiled
+    kernels (~0.4 s and ~45 MB of resident memory, once per process)."""
+    task_frame(np.array([1.0, 0.3, 1.0]), np.array([1.0, -0.3, 1.0]))

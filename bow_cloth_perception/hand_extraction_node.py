@@ -34,7 +34,7 @@ from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates
 from bow_cloth_control.robot_model import URDF_PARAM, RobotModel
 from bow_cloth_control.robot_state import planar_odom
-from bow_cloth_control.task_frame import TaskFrameError, task_frame
+from bow_cloth_control.task_frame import TaskFrameError, load_kernels, task_frame
 from bow_cloth_perception.hands import DetectorParams, GloveColour, detect_hands
 from bow_cloth_perception.tracking import HandTrack, TrackerParams
 
@@ -141,6 +141,7 @@ class HandExtraction(Node):
     def __init__(self, *, context=None, node_name: str = "hand_extraction", **kwargs):
         super().__init__(node_name, context=context, **kwargs)
         self.params = HandExtractionParams(**declare_all(self, SCHEMA))
+        load_kernels()  # now, not on the first message
         p = self.params
         for side in ("left", "right"):
             lo, hi = getattr(p, f"{side}_hsv_low"), getattr(p, f"{side}_hsv_high")

@@ -24,6 +24,7 @@ from bow_cloth_control import ros_io
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates, params_dataclass
 from bow_cloth_control.resources import pose_table_path
+from bow_cloth_control.task_frame import load_kernels
 from bow_cloth_planner.table import PoseTable, desired_robot_frame
 
 SCHEMA = (
@@ -52,6 +53,7 @@ class PoseLookup(Node):
     def __init__(self, *, context=None, node_name: str = "pose_lookup", **kwargs):
         super().__init__(node_name, context=context, **kwargs)
         self.params = LookupParams(**declare_all(self, SCHEMA))
+        load_kernels()  # now, not on the first message
         guard_updates(self, SCHEMA)
         path = self.params.table_path or str(pose_table_path())
         try:

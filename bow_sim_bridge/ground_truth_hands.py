@@ -18,7 +18,7 @@ from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
-from bow_cloth_control.task_frame import TaskFrameError, task_frame
+from bow_cloth_control.task_frame import TaskFrameError, load_kernels, task_frame
 
 SCHEMA = (
     Param("rate", 15.0, "output rate, as the camera's (the ground truth comes faster)", "Hz", 0.1, 1000.0),
@@ -30,6 +30,7 @@ class GroundTruthHands(Node):
     def __init__(self, *, context=None, node_name: str = "ground_truth_hands", **kwargs):
         super().__init__(node_name, context=context, **kwargs)
         self.params = GroundTruthParams(**declare_all(self, SCHEMA))
+        load_kernels()  # now, not on the first message
         guard_updates(self, SCHEMA)
         self.t_next = -math.inf
         self.counts = {"published": 0, "rejected": 0}

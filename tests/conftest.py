@@ -1,17 +1,19 @@
 """Shared fixtures: a private ROS context on a ROS domain of its own for every test.
 
-DDS stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, the network rule of these machines),
-and ``domain_coordinator`` hands each test a domain id no other process on this machine holds, so two
-test runs never cross-talk.
+DDS stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, the network rule of these machines) with
+the shipped Fast DDS profile, as ``bow-cloth`` runs it, and ``domain_coordinator`` hands each test a domain
+id no other process on this machine holds, so two test runs never cross-talk.
 """
 from __future__ import annotations
 
 import os
-import sys
 import time
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+
+from bow_cloth_bringup.middleware import prepare_environment  # noqa: E402
+
+prepare_environment()  # before the first ROS context of this process and of every one it starts
 
 import domain_coordinator  # noqa: E402
 import pytest  # noqa: E402

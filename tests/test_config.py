@@ -119,7 +119,7 @@ def test_every_shipped_file_is_installed_under_its_package(monkeypatch):
     shared = tomllib.loads((resources.config_dir().parent / "pyproject.toml").read_text())
     shared = shared["tool"]["hatch"]["build"]["targets"]["wheel"]["shared-data"]
     shipped = {str(p.relative_to(resources.config_dir())) for p in resources.config_dir().rglob("*")
-               if p.suffix in (".yaml", ".json", ".urdf")}
+               if p.suffix in (".yaml", ".json", ".urdf", ".xml")}
     assert shipped == set(resources.OWNERS)
     for name, package in resources.OWNERS.items():
         assert shared[f"config/{name}"] == f"share/{package}/config/{name}"

@@ -1,4 +1,7 @@
 """Eq. 1 against hand-computed cases."""
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -52,3 +55,17 @@ def test_degenerate_hands():
         task_frame(np.array([0, 0, 1.0]), np.array([0, 0, 0.5]))
     with pytest.raises(TaskFrameError):
         task_frame(np.array([np.nan, 0, 1.0]), np.zeros(3))
+
+
+@pytest.mark.parametrize("module, cls", [("bow_cloth_planner.lookup_node", "PoseLookup"),
+                                         ("bow_sim_bridge.ground_truth_hands", "GroundTruthHands"),
+                                         ("bow_cloth_perception.hand_extraction_node", "HandExtraction")])
+def test_frame_nodes_load_the_kernels_before_their_first_message(module, cls):
+    # a fresh process: in this one an earlier test has long loaded them
+    code = (f"import rclpy; from {module} import {cls}; from bow_cloth_control import compiled\n"
+            "assert not compiled.hand_frame.signatures\n"
+            f"rclpy.init(); node = {cls}(); print(len(compiled.hand_frame.signatures)); node.destroy_node()\n"
+            "rclpy.shutdown()")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert int(out.stdout.split()[-1]) >= 1

@@ -52,7 +52,8 @@ def _ms(seconds):
 def soak(seconds: float = 1800.0) -> dict:
     """The whole graph for ``seconds`` of sim time (default 30 min) with the person shuttling back and forth,
     every node its own process, camera images not recorded: each process's resident memory after warm-up
-    (first fifth) and the image -> desired-frame latency in the first and the last fifth of the run.
+    (the first fifth of the run's sim time) and the image -> desired-frame latency in the first and the last
+    fifth of the run.
 
     Targets: memory flat within a few percent after warm-up; no growth in latency.
     """
@@ -68,14 +69,17 @@ def soak(seconds: float = 1800.0) -> dict:
 
 
 def soak_figures(summary: dict, desired: np.ndarray) -> dict:
-    """Memory growth after warm-up per process [%] and latency medians early vs late, from a run."""
+    """Memory growth after warm-up (the first fifth of the sim time) per process [%] and latency medians early
+    vs late, from a run's summary (``memory_mb``: name -> [(sim time [s], resident [MB])])."""
     out = {"sim_time_s": summary["sim_time_s"], "wall_time_s": summary["wall_time_s"],
            "completed": summary["completed"], "reason": summary["reason"]}
     for name, samples in summary["memory_mb"].items():
-        mb = np.array([m for _, m in samples])
-        if len(mb) < 5:
+        t = np.array([s for s, _ in samples])
+        # Warm-up by sim time, not by sample count: the samples start at spawn, a wall time before the run
+        # that varies with how fast the graph comes up.
+        warm = np.array([m for s, m in samples if s >= t[-1] / 5]) if len(t) else np.zeros(0)
+        if len(warm) < 5:
             continue
-        warm = mb[len(mb) // 5:]
         out[f"memory_{name}_mb"] = float(warm[-1])
         out[f"memory_{name}_growth_pct"] = float(100.0 * (warm[-1] - warm[0]) / warm[0])
     if len(desired) >= 10:

@@ -1,0 +1,20 @@
+"""The DDS environment every bow-cloth process runs with: discovery on loopback, the ament prefix, and the
+shipped Fast DDS profile (``config/fastdds.xml``: reliable writers' heartbeat every 0.1 s instead of 3 s)."""
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import MutableMapping
+
+from bow_cloth_control.resources import config_file
+
+PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # the name Fast DDS 2.x (Jazzy's) reads
+
+
+def prepare_environment(env: MutableMapping[str, str] = os.environ) -> None:
+    """Fill in what the README exports, and the Fast DDS profile, where ``env`` does not say otherwise (a
+    user's own profile or discovery range wins). Must run before the process's first ROS context: Fast DDS
+    reads the profile when its first participant is made."""
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    env.setdefault(PROFILE_VARIABLE, str(config_file("fastdds.xml")))
