@@ -9,7 +9,8 @@
   table (so it contains the perception's latency and error as the robot experiences them), and against the
   desired frame the controller actually received;
 - hand-extraction error against ground truth at the camera stamps;
-- share of the grippers' linear motion done by the base vs the arms (|J_base u_base| vs |J_arm u_arm|);
+- share of the grippers' linear motion done by the base vs the arms (|J_base u_base| vs |J_arm u_arm|), and
+  the share of the wanted grippers' planar motion the base alone could not give (what the path asks of the arms);
 - joint-limit margin; end-to-end latency from a camera image to the first base command after it.
 """
 from __future__ import annotations
@@ -178,6 +179,7 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
     track = np.full((n, 8), np.nan)
     base_arm = np.zeros((n, 2))
     grippers = np.full((n, 6), np.nan)
+    wanted = np.full((n, 4), np.nan)  # the grippers the task asks for (ground truth), x and y in odom
     d = a["desired"]
     gt_at_j = _interp_rows(j[:, 0], g[:, 0], g[:, 1:]) if len(g) and n else np.zeros((n, 6))
     for k in range(n):
@@ -195,6 +197,8 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
             try:
                 human = task_frame(gt_at_j[k, :3], gt_at_j[k, 3:])
                 want, _ = desired_robot_frame(human, table)
+                (wl, wr) = want.hands()
+                wanted[k] = wl[0], wl[1], wr[0], wr[1]
                 track[k, :3] = (np.linalg.norm(current.p - want.p), quat_angle(current.quat_wxyz, want.quat_wxyz),
                                 abs(current.w - want.w))
             except ValueError:
@@ -209,6 +213,7 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
                     track[k, 6:] = (np.linalg.norm(got.p - want.p), quat_angle(got.quat_wxyz, want.quat_wxyz))
     series.update(t_robot=j[:, 0] if n else np.zeros(0), tracking=track, grippers=grippers, base=o[:, 1:4],
                   base_arm=base_arm)
+    alone = base_alone(j[:, 0], wanted, o[:, 1:4]) if n else np.zeros((0, 2))
 
     margin = (np.minimum(j[:, 1:15] - limits.lower, limits.upper - j[:, 1:15]) if n else np.zeros((0, 14)))
     out["joint_limit_margin_min_rad"] = float(np.min(margin)) if n else None
@@ -263,6 +268,9 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
                        "max_stretch": _f(np.max(series["max_stretch"][ms])) if V.size else None},
             "tracking_error": _tracking(track[mr]),
             "base_share_of_gripper_motion": _f(ba[0] / ba.sum()) if ba.sum() > 1e-9 else None,
+            # the path's own demand on the arms, whatever the controller: the wanted grippers' planar motion the
+            # base could not have given by itself
+            "base_alone_shortfall": _shortfall(alone[mr]),
             "base_reversals": base_reversals(o[mr, 4]),
             "base_speed_max": ({"v_m_s": _f(np.max(np.abs(o[mr, 4]))), "omega_rad_s": _f(np.max(np.abs(o[mr, 5])))}
                                if np.any(mr) else None),
@@ -326,10 +334,50 @@ def initial_transient(t: np.ndarray, V: np.ndarray, start_delay: float) -> dict:
     return {"peak_V": float(Vs[k]), "peak_at_s": float(ts[k]), "settled_V": settled, "settling_time_s": settling}
 
 
+def base_fit(base: np.ndarray, points: np.ndarray, velocities: np.ndarray) -> tuple[np.ndarray, float]:
+    """The unicycle input u = (v [m/s], omega [rad/s]) that best moves two points rigidly with the base, and what
+    is left: least squares over both points' planar velocities.
+
+    ``base`` (3,): x, y [m], theta [rad] in odom; ``points`` (2, 2) and ``velocities`` (2, 2): each point's x, y [m]
+    and its wanted xdot, ydot [m/s]. Returns (u (2,), |residual| [m/s] over the four components)."""
+    c, s = math.cos(base[2]), math.sin(base[2])
+    d = points - base[:2]
+    A = np.array([[c, -d[0, 1]], [s, d[0, 0]], [c, -d[1, 1]], [s, d[1, 0]]])
+    b = velocities.reshape(4)
+    u = np.linalg.lstsq(A, b, rcond=None)[0]
+    return u, float(np.linalg.norm(A @ u - b))
+
+
+def base_alone(t: np.ndarray, points: np.ndarray, base: np.ndarray, lag: float = 0.1) -> np.ndarray:
+    """How much of two wanted points' planar motion the base alone cannot give, per sample: (n, 2) columns
+    |residual| and |wanted velocity| [m/s] (:func:`base_fit`), NaN where undefined.
+
+    ``t`` (n,) [s]; ``points`` (n, 4): the points' x, y, x, y [m] in odom (the grippers the task asks for);
+    ``base`` (n, 3): the base's pose then. Velocities are forward differences over ``lag`` s (finer ones are
+    the ground truth's own jitter)."""
+    out = np.full((len(t), 2), np.nan)
+    ahead = np.searchsorted(t, t + lag)
+    for k in range(len(t)):
+        k2 = ahead[k]
+        if k2 >= len(t) or not (np.all(np.isfinite(points[k])) and np.all(np.isfinite(points[k2]))):
+            continue
+        wanted = ((points[k2] - points[k]) / (t[k2] - t[k])).reshape(2, 2)
+        _, residual = base_fit(base[k], points[k].reshape(2, 2), wanted)
+        out[k] = residual, np.linalg.norm(wanted)
+    return out
+
+
 def base_reversals(v: np.ndarray) -> int:
     """How often the base's forward speed ``v`` (n,) [m/s] changes sign, counting only |v| > REVERSAL_SPEED."""
     moving = v[np.abs(v) > REVERSAL_SPEED]
     return int(np.count_nonzero(np.diff(np.sign(moving)))) if len(moving) > 1 else 0
+
+
+def _shortfall(alone: np.ndarray) -> float | None:
+    """Summed |residual| over summed |wanted velocity| of :func:`base_alone` rows; None when nothing moved."""
+    ok = np.all(np.isfinite(alone), axis=1)
+    wanted = alone[ok, 1].sum()
+    return _f(alone[ok, 0].sum() / wanted) if wanted > 1e-6 else None
 
 
 def _tracking(track: np.ndarray) -> dict:

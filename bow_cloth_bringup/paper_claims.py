@@ -70,6 +70,17 @@ def _speed_text(p: dict) -> str:
     return f"; the base at most {speed['v_m_s']:.2f} m/s and {speed['omega_rad_s']:.2f} rad/s there"
 
 
+def _shortfall_text(turn: dict, straight: dict | None) -> str:
+    """What the path asks of the arms (metrics' ``base_alone_shortfall``): the grippers ride ~0.8 m ahead of the
+    wheels' axle, and a unicycle moves a point off its axle in any direction, so only the wanted frame's turning
+    against the base's is left to the arms."""
+    a, b = turn.get("base_alone_shortfall"), (straight or {}).get("base_alone_shortfall")
+    if a is None:
+        return ""
+    also = "" if b is None else f" ({100 * b:.1f} % backing up)"
+    return f"; the base alone could give all but {100 * a:.1f} % of the grippers' wanted planar motion there{also}"
+
+
 def _transient(s: dict, fig: str) -> Claim:
     tr = s.get("initial_transient") or {}
     peak, settled, settling = tr.get("peak_V"), tr.get("settled_V"), tr.get("settling_time_s")
@@ -137,7 +148,8 @@ def backwards_turn(s: dict) -> list[Claim]:
     return claims + [
         Claim("8 (t = 12 s)", TURN_ARMS,
               None if b_turn is None or b_straight is None else b_turn <= b_straight - ARMS_ENGAGE,
-              f"base share {_fmt(b_turn)} in the turn against {_fmt(b_straight)} backing up" + _speed_text(turn)),
+              f"base share {_fmt(b_turn)} in the turn against {_fmt(b_straight)} backing up" + _speed_text(turn)
+              + _shortfall_text(turn, straight)),
         Claim("8 (t = 12 s)", TURN_LIMIT, bool(left), _contact_text(left)),
         Claim("9", TURN_V, None if None in V else V[0] < V[1] > V[2],
               f"V mean {' / '.join(_fmt(v) for v in V)} (back up / turn / back up)")]

@@ -1,6 +1,9 @@
 """The run metrics that compare with the paper's claims, on synthetic series whose answers are known by
 construction: joint-limit contacts (which joint, from when to when), the start transient (peak, settling time)
-and the base's reversals (the zig-zag of a unicycle shifting sideways)."""
+and the base's reversals (the zig-zag of a unicycle shifting sideways); what the base alone cannot give, against
+least squares solved by hand."""
+import math
+
 import numpy as np
 import pytest
 
@@ -9,6 +12,8 @@ from bow_cloth_bringup.metrics import (
     JOINT_MARGIN,
     REVERSAL_SPEED,
     SETTLED,
+    base_alone,
+    base_fit,
     base_reversals,
     initial_transient,
     joint_limit_contacts,
@@ -73,3 +78,48 @@ def test_the_contact_threshold_is_the_qps_joint_margin_in_both_profiles():
     for profile in CONTROLLER_PROFILES:
         p = yaml.safe_load(node_config("wholebody_qp", profile).read_text())["wholebody_qp"]["ros__parameters"]
         assert p["joint_margin"] == JOINT_MARGIN, profile
+
+
+def test_base_fit_recovers_a_unicycle_twist_and_nothing_is_left():
+    base = np.array([0.3, -0.2, 0.7])
+    points = np.array([[1.0, 0.4], [1.2, -0.1]])
+    v, w = 0.4, -0.3
+    heading = np.array([np.cos(base[2]), np.sin(base[2])])
+    velocities = np.array([v * heading + w * np.array([-(p[1] - base[1]), p[0] - base[0]]) for p in points])
+    u, residual = base_fit(base, points, velocities)
+    np.testing.assert_allclose(u, [v, w], atol=1e-12)
+    assert residual == pytest.approx(0.0, abs=1e-12)
+
+
+def test_base_fit_leaves_a_frame_spinning_about_its_centre_to_the_arms():
+    # grippers d ahead of the axle, h either side; the frame turns at Omega about its centre: by hand, the least
+    # squares leaves |r|^2 = 2 Omega^2 h^2 d^2 / (h^2 + d^2), with omega = Omega h^2 / (h^2 + d^2) and v = 0
+    d, h, Omega = 0.8, 0.2, 0.5
+    points = np.array([[d, h], [d, -h]])
+    velocities = np.array([[-Omega * h, 0.0], [Omega * h, 0.0]])
+    u, residual = base_fit(np.zeros(3), points, velocities)
+    np.testing.assert_allclose(u, [0.0, Omega * h**2 / (h**2 + d**2)], atol=1e-12)
+    assert residual == pytest.approx(math.sqrt(2 * Omega**2 * h**2 * d**2 / (h**2 + d**2)), rel=1e-12)
+
+
+def test_base_alone_on_points_carried_by_the_base_and_on_the_axle():
+    t = np.arange(0.0, 2.0, 0.01)
+    # a base driving an arc, two points fixed ahead of it: all of their motion is the base's
+    v, w = 0.5, 0.4
+    th = w * t
+    base = np.column_stack([v / w * np.sin(th), v / w * (1 - np.cos(th)), th])
+    def carried(dx, dy):
+        return np.column_stack([base[:, 0] + dx * np.cos(th) - dy * np.sin(th),
+                                base[:, 1] + dx * np.sin(th) + dy * np.cos(th)])
+    points = np.hstack([carried(0.8, 0.2), carried(0.8, -0.2)])
+    rows = base_alone(t, points, base)
+    ok = np.isfinite(rows[:, 0])
+    assert ok.sum() >= len(t) - 11  # the last 0.1 s has no difference ahead
+    assert np.max(rows[ok, 0] / rows[ok, 1]) < 0.02  # a chord over 0.1 s, not the tangent: small, not zero
+    # points on the axle sliding sideways, the base still: none of it is the base's
+    still = np.zeros((len(t), 3))
+    side = np.column_stack([np.zeros_like(t), 0.2 + 0.3 * t, np.zeros_like(t), -0.2 + 0.3 * t])
+    rows = base_alone(t, side, still)
+    ok = np.isfinite(rows[:, 0])
+    np.testing.assert_allclose(rows[ok, 0], rows[ok, 1], rtol=1e-9)
+    np.testing.assert_allclose(rows[ok, 1], 0.3 * math.sqrt(2), rtol=1e-9)

@@ -102,3 +102,12 @@ def test_every_path_has_the_same_claims_whatever_the_run_reached():
     for path, s in full.items():
         early = _summary(s["phases"][:1], completed=False)
         assert [(c.figure, c.paper) for c in pc.judge(path, early)] == [(c.figure, c.paper) for c in pc.judge(path, s)]
+
+
+def test_the_turn_claim_says_what_the_path_asked_of_the_arms():
+    s = copy.deepcopy(BT)
+    s["phases"][1]["base_alone_shortfall"], s["phases"][2]["base_alone_shortfall"] = 0.015, 0.25
+    (turn,) = [c for c in pc.judge("backwards_turn", s) if c.paper == pc.TURN_ARMS]
+    assert "all but 25.0 % of the grippers' wanted planar motion there (1.5 % backing up)" in turn.measured
+    (older,) = [c for c in pc.judge("backwards_turn", BT) if c.paper == pc.TURN_ARMS]  # a summary without it
+    assert "all but" not in older.measured and older.verdict == turn.verdict
