@@ -84,6 +84,9 @@ class Graph:
 @pytest.fixture
 def graph(ros_context, hosts):
     g = Graph(ros_context, hosts[0].url, hosts[1].url, diagnostics_period=0.1)
+    # connected (the host's joints come through) before a test commands: on a loaded machine the first connect
+    # took longer than a test's first 0.4-s command
+    assert g.spin_until(lambda: len(g.states) > 0, 10.0), "the bridge never published the host's joints"
     yield g
     g.close()
 
