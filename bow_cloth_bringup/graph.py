@@ -102,6 +102,8 @@ def _parameters(values: dict):
 RESTART_WAIT = 30.0  # [s] of wall time a restarted node may take to come up while the simulation is held
 RESTART_SETTLE = 1.0  # [s] of wall time for the other nodes to match its endpoints, once this process sees them
 
+TF_RATE = 30.0  # [Hz] of sim time: the recording's /tf (a 3-D view's robot), a quarter of the joint states' rate
+
 
 def endpoint_gids(node: Node, name: str) -> dict[tuple[str, str], set[bytes]]:
     """{("pub" or "sub", topic): endpoint GIDs} of node ``name`` (namespace ``/``) as ``node``'s graph lists
@@ -122,7 +124,6 @@ def endpoint_gids(node: Node, name: str) -> dict[tuple[str, str], set[bytes]]:
 def _replaced(old: dict, new: dict) -> bool:
     """Whether every endpoint topic of ``old`` has an endpoint in ``new`` that is not one of the old ones."""
     return all(new.get(key, set()) - gids for key, gids in old.items())
-TF_RATE = 30.0  # [Hz] of sim time: the recording's /tf (a 3-D view's robot), a quarter of the joint states' rate
 
 
 class Monitor:
@@ -453,8 +454,7 @@ class RunningGraph:
             deadline = t0 + RESTART_WAIT
             while not self.processes.has_started(node) and time.monotonic() < deadline:
                 time.sleep(0.05)
-            # built is not yet connected: discovery of the new process's endpoints took up to ~3 s of wall time
-            # on a loaded machine, which at an unpaced sim was ~1 s of sim time with the node cut off
+            # built is not yet discovered: hold until this process's graph lists the new node's endpoints
             while not _replaced(self._old_endpoints, endpoint_gids(self.monitor.node, node)) \
                     and time.monotonic() < deadline:
                 time.sleep(0.05)

@@ -1,13 +1,16 @@
 """The run's monitor and watch: a sheet the fake BOW reports as diverged ends the run as failed, with the
-fake BOW's own reason (read from its /diagnostics status, as the monitor reads it in a run)."""
+fake BOW's own reason (read from its /diagnostics status, as the monitor reads it in a run); a restarted node's
+endpoints are told from its predecessor's (what a node fault waits for before the simulation goes on)."""
 from types import SimpleNamespace
 
-from conftest import spin_until
+import rclpy
+from conftest import make_context, spin_until
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
+from std_msgs.msg import String
 
 from bow_cloth_bringup.cotransport import prepare, watch
-from bow_cloth_bringup.graph import Monitor
+from bow_cloth_bringup.graph import Monitor, _replaced, endpoint_gids
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
@@ -43,3 +46,32 @@ def test_a_diverged_sheet_ends_the_run_with_the_fake_bows_reason(ros_context, tm
         sender.destroy_node()
         monitor.close()
         ex.shutdown()
+
+
+def test_a_restarted_nodes_endpoints_are_told_from_its_predecessors(ros_domain):
+    # the killed node and its replacement share a name; only the endpoints' GIDs tell them apart (three contexts:
+    # three participants, as three processes)
+    contexts = [make_context(ros_domain) for _ in range(3)]
+    try:
+        observer = Node("observer", context=contexts[0])
+        ex = LeanExecutor(context=contexts[0])
+        ex.add_node(observer)
+
+        def worker(ctx):
+            node = Node("worker", context=ctx)
+            node.create_publisher(String, "out", 1)
+            node.create_subscription(String, "in", lambda m: None, 1)
+            return node
+
+        first = worker(contexts[1])
+        assert spin_until(ex, lambda: {("pub", "/out"), ("sub", "/in")} <= set(endpoint_gids(observer, "worker")), 10.0)
+        old = endpoint_gids(observer, "worker")
+        assert all(len(g) == 1 for g in old.values()) and not _replaced(old, old)
+        assert endpoint_gids(observer, "nobody") == {}
+        first.destroy_node()
+        second = worker(contexts[2])
+        assert spin_until(ex, lambda: _replaced(old, endpoint_gids(observer, "worker")), 10.0)
+        second.destroy_node()
+    finally:
+        for ctx in contexts:
+            rclpy.try_shutdown(context=ctx)
