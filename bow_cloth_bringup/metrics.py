@@ -268,8 +268,8 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
                        "max_stretch": _f(np.max(series["max_stretch"][ms])) if V.size else None},
             "tracking_error": _tracking(track[mr]),
             "base_share_of_gripper_motion": _f(ba[0] / ba.sum()) if ba.sum() > 1e-9 else None,
-            # the path's own demand on the arms, whatever the controller: the wanted grippers' planar motion the
-            # base could not have given by itself
+            # the path's demand on the arms, given where the base is: the wanted grippers' planar motion the base
+            # could not have given by itself
             "base_alone_shortfall": _shortfall(alone[mr]),
             "base_reversals": base_reversals(o[mr, 4]),
             "base_speed_max": ({"v_m_s": _f(np.max(np.abs(o[mr, 4]))), "omega_rad_s": _f(np.max(np.abs(o[mr, 5])))}

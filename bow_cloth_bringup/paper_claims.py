@@ -186,7 +186,7 @@ def rotate_in_place(s: dict) -> list[Claim]:
     reversals = rotate.get("base_reversals")
     return [Claim("12", FAILS, failed, f"{_ended(s)}; max stretch {_fmt(stretch)}"),
             Claim("12", ARMS_FIRST, None if _share(rotate) is None else _share(rotate) < 0.5,
-                  f"base share {_fmt(_share(rotate))} over the rotation"),
+                  f"base share {_fmt(_share(rotate))} over the rotation" + _shortfall_text(rotate, None)),
             Claim("12", ZIGZAG, None if reversals is None else reversals >= ZIGZAG_REVERSALS,
                   f"{'n/a' if reversals is None else reversals} reversals of the base's driving direction")]
 

@@ -158,9 +158,9 @@ def _claims_section(results: Path, pictures: Path, runs: dict) -> list[str]:
            "arm-effort weight, posture target or line-of-sight rows; `docs/control.md`). `ours`: the default "
            "profile. Both on the authors' sheet with camera perception; the criteria are in "
            "`bow_cloth_bringup/paper_claims.py`.", "",
-           "What a path asks of the arms, whatever the controller (fig. 8's lines): the share of the wanted grippers' "
-           "planar motion (from the person's true hands through the table) that the base by itself could not give "
-           "(the least-squares unicycle input v, omega for both grippers' velocities; `metrics.base_alone`). The "
+           "What a path asks of the arms (figs. 8 and 12): the share of the wanted grippers' planar motion (from the "
+           "person's true hands through the table) that the base by itself could not give from where it was (the "
+           "least-squares unicycle input v, omega for both grippers' velocities; `metrics.base_alone`). The "
            "grippers ride ~0.8 m ahead of the wheels' axle, and a unicycle moves a point off its axle in any "
            "direction: that the base cannot slide leaves the arms only the frame's turning against the base's.", ""]
     for p in PATH_NAMES:

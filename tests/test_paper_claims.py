@@ -111,3 +111,12 @@ def test_the_turn_claim_says_what_the_path_asked_of_the_arms():
     assert "all but 25.0 % of the grippers' wanted planar motion there (1.5 % backing up)" in turn.measured
     (older,) = [c for c in pc.judge("backwards_turn", BT) if c.paper == pc.TURN_ARMS]  # a summary without it
     assert "all but" not in older.measured and older.verdict == turn.verdict
+
+
+def test_the_rotation_claim_says_what_the_path_left_to_the_arms():
+    s = _summary([_phase("settle", 0, 3, 0.5), _phase("rotate", 3, 10, 0.3, reversals=pc.ZIGZAG_REVERSALS)],
+                 completed=False)
+    s["phases"][1]["base_alone_shortfall"] = 0.23
+    (arms,) = [c for c in pc.judge("rotate_in_place", s) if c.paper == pc.ARMS_FIRST]
+    assert arms.measured == "base share 0.300 over the rotation; the base alone could give all but 23.0 % of the " \
+                            "grippers' wanted planar motion there"
