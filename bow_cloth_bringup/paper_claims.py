@@ -70,11 +70,11 @@ def _speed_text(p: dict) -> str:
     return f"; the base at most {speed['v_m_s']:.2f} m/s and {speed['omega_rad_s']:.2f} rad/s there"
 
 
-def _shortfall_text(turn: dict, straight: dict | None) -> str:
-    """What the path asks of the arms (metrics' ``base_alone_shortfall``): the grippers ride ~0.8 m ahead of the
-    wheels' axle, and a unicycle moves a point off its axle in any direction, so only the wanted frame's turning
-    against the base's is left to the arms."""
-    a, b = turn.get("base_alone_shortfall"), (straight or {}).get("base_alone_shortfall")
+def _shortfall_text(phase: dict, beside: dict | None) -> str:
+    """What the path asks of the arms in ``phase`` (metrics' ``base_alone_shortfall``), with ``beside``'s in
+    parentheses (backing up): the grippers ride ~0.8 m ahead of the wheels' axle, and a unicycle moves a point off
+    its axle in any direction, so only the wanted frame's turning against the base's is left to the arms."""
+    a, b = phase.get("base_alone_shortfall"), (beside or {}).get("base_alone_shortfall")
     if a is None:
         return ""
     also = "" if b is None else f" ({100 * b:.1f} % backing up)"
