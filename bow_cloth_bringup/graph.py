@@ -122,8 +122,10 @@ def endpoint_gids(node: Node, name: str) -> dict[tuple[str, str], set[bytes]]:
 
 
 def _replaced(old: dict, new: dict) -> bool:
-    """Whether every endpoint topic of ``old`` has an endpoint in ``new`` that is not one of the old ones."""
-    return all(new.get(key, set()) - gids for key, gids in old.items())
+    """Whether every endpoint topic of ``old`` has an endpoint in ``new`` that is not one of the old ones, and
+    none of the old ones is left (a killed process's endpoints stay matched until its DDS lease runs out)."""
+    return all(new.get(key, set()) - gids for key, gids in old.items()) \
+        and not any(new.get(key, set()) & gids for key, gids in old.items())
 
 
 class Monitor:
@@ -454,7 +456,8 @@ class RunningGraph:
             deadline = t0 + RESTART_WAIT
             while not self.processes.has_started(node) and time.monotonic() < deadline:
                 time.sleep(0.05)
-            # built is not yet discovered: hold until this process's graph lists the new node's endpoints
+            # built is not yet discovered: hold until this process's graph lists the new node's endpoints, and
+            # no longer the dead one's (config/fastdds.xml: a 5-s lease)
             while not _replaced(self._old_endpoints, endpoint_gids(self.monitor.node, node)) \
                     and time.monotonic() < deadline:
                 time.sleep(0.05)

@@ -1,5 +1,7 @@
 """The DDS environment every bow-cloth process runs with: discovery on loopback, the ament prefix, and the
-shipped Fast DDS profile (``config/fastdds.xml``: reliable writers' heartbeat every 0.1 s instead of 3 s)."""
+shipped Fast DDS profile: ``config/fastdds.xml`` on one computer (user data over loopback UDP rather than shared
+memory, reliable writers' heartbeat every 0.1 s instead of 3 s, a participant's lease 5 s instead of 20 s), or
+``config/fastdds_network.xml`` (the last two alone) when the discovery range reaches other computers."""
 from __future__ import annotations
 
 import os
@@ -17,4 +19,10 @@ def prepare_environment(env: MutableMapping[str, str] = os.environ) -> None:
     reads the profile when its first participant is made."""
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-    env.setdefault(PROFILE_VARIABLE, str(config_file("fastdds.xml")))
+    env.setdefault(PROFILE_VARIABLE, str(config_file(profile_name(env["ROS_AUTOMATIC_DISCOVERY_RANGE"]))))
+
+
+def profile_name(discovery_range: str) -> str:
+    """The shipped profile for a ``ROS_AUTOMATIC_DISCOVERY_RANGE``: loopback-only user data on one computer; across
+    computers, readers must announce addresses the others can reach."""
+    return "fastdds.xml" if discovery_range == "LOCALHOST" else "fastdds_network.xml"

@@ -30,6 +30,7 @@ OWNERS = {
     "commanded_odom.yaml": "bow_robot_bridge",
     "foxglove_layout.json": "bow_cloth_bringup",
     "fastdds.xml": "bow_cloth_bringup",
+    "fastdds_network.xml": "bow_cloth_bringup",
 }
 
 

@@ -63,14 +63,20 @@ def test_a_restarted_nodes_endpoints_are_told_from_its_predecessors(ros_domain):
             node.create_subscription(String, "in", lambda m: None, 1)
             return node
 
+        def listed():  # the workers' own endpoints (same-named nodes of one process share a /rosout publisher)
+            gids = endpoint_gids(observer, "worker")
+            return {k: gids.get(k, set()) for k in (("pub", "/out"), ("sub", "/in"))}
+
         first = worker(contexts[1])
-        assert spin_until(ex, lambda: {("pub", "/out"), ("sub", "/in")} <= set(endpoint_gids(observer, "worker")), 10.0)
-        old = endpoint_gids(observer, "worker")
+        assert spin_until(ex, lambda: all(listed().values()), 10.0)
+        old = listed()
         assert all(len(g) == 1 for g in old.values()) and not _replaced(old, old)
         assert endpoint_gids(observer, "nobody") == {}
-        first.destroy_node()
         second = worker(contexts[2])
-        assert spin_until(ex, lambda: _replaced(old, endpoint_gids(observer, "worker")), 10.0)
+        assert spin_until(ex, lambda: all(len(g) == 2 for g in listed().values()), 10.0)
+        assert not _replaced(old, listed())  # new ones listed, but the old ones are still there
+        first.destroy_node()
+        assert spin_until(ex, lambda: _replaced(old, listed()), 10.0)
         second.destroy_node()
     finally:
         for ctx in contexts:
