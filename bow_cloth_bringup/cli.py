@@ -6,6 +6,8 @@
     bow-cloth rehearse                  the robot's graph against stand-ins of the lab's hosts, on the wall clock
     bow-cloth bringup                   the robot alone through a scripted drive, turn and arm motion
     bow-cloth bench NAME                a benchmark; its last line is one JSON object of figures
+    bow-cloth reach                     where both arms hold the sheet's edge; a person turning in place
+    bow-cloth transient                 the start spike of figs. 9 and 11 on the sheet alone
     bow-cloth build-lookup              the optimal relative pose table of eq. 4
     bow-cloth plot-lookup               its pictures
 
@@ -53,6 +55,17 @@ def _positive(text: str) -> float:
     return value
 
 
+def _non_negative(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be >= 0, not {text}")
+    return value
+
+
 def _run(args: argparse.Namespace) -> int:
     cotransport, person = _module("cotransport"), importlib.import_module("bow_sim_bridge.person")
     PATH_NAMES, RunConfig, run = cotransport.PATH_NAMES, cotransport.RunConfig, cotransport.run
@@ -92,6 +105,17 @@ def _reach(args: argparse.Namespace) -> int:
           f"(shortfall at least {fig['orbit_shortfall_min_m']} m); "
           f"zig-zag with the edge on target up to {fig['zigzag_turn_deg_s_at_1_1']} deg/s at 1 m/s, 1 rad/s "
           f"({fig['zigzag_turn_deg_s_at_0.8_0.8']} at 0.8); the path turns at {fig['path_turn_deg_s']} deg/s")
+    print(json.dumps(fig))
+    return 0
+
+
+def _transient(args: argparse.Namespace) -> int:
+    fig = _module("transient_report").report(args.out, args.delay, args.gain)
+    for name, f in fig["starts"].items():
+        print(f"{name}: peak V {f['peak_V']} at {f['peak_at_s']} s (x{f['peak_over_V_star']} of V* {fig['V_star']}), "
+              f"settled in {f['settling_time_s']} s" + (f"; diverged: {f['diverged']}" if f["diverged"] else ""))
+    print(f"the paper's x{fig['paper_ratio']}: a straight move into the pose in {fig['ramp_s_for_paper_ratio']} s "
+          f"(the grippers start {fig['start_distance_m']} m from it)")
     print(json.dumps(fig))
     return 0
 
@@ -277,6 +301,20 @@ def parser() -> argparse.ArgumentParser:
                        help="write the boxes there (the shipped ones: config/edge_reach.json)")
     reach.add_argument("--step", type=_positive, default=0.05, help="grid step [m] (default 0.05)")
     reach.set_defaults(func=_reach)
+
+    transient = sub.add_parser("transient", help="the start spike of figs. 9 and 11 on the sheet alone",
+                               description="Simulate the authors' sheet, the person's hands still, while the "
+                               "grippers move from the flat sheet's edge (a run's start) into the table's optimum: "
+                               "a run's timing (the arms from --delay, eq. 5 at K_t), faster and slower ones; draw "
+                               "OUT/start_transient.png and print each peak of V (last line JSON).")
+    transient.add_argument("--out", default="results/transient",
+                           help="folder of start_transient.png (default results/transient; the docs' picture: "
+                           "docs/results)")
+    transient.add_argument("--delay", type=_non_negative, default=0.19,
+                           help="[s] when the arms first move in a run (default 0.19, measured)")
+    transient.add_argument("--gain", type=_positive, default=None,
+                           help="[1/s] K_t of the move (default: the shipped task controller's)")
+    transient.set_defaults(func=_transient)
 
     lookup = sub.add_parser("build-lookup", help="optimise eq. 4 over the grid of human configurations",
                             description=build_lookup.DESCRIPTION)

@@ -223,6 +223,7 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
 
     out["joint_limit_contacts"] = joint_limit_contacts(j[:, 0], margin) if n else []
     out["initial_transient"] = initial_transient(series["t"], series["V"], start_delay)
+    out["initial_transient"]["arms_first_move_s"] = first_arm_motion(j[:, 0], j[:, 15:29]) if n else None
 
     # --- perception error ----------------------------------------------------------------------------
     h = a["hands"]
@@ -332,6 +333,16 @@ def initial_transient(t: np.ndarray, V: np.ndarray, start_delay: float) -> dict:
     else:
         settling = float(ts[k + outside[-1] + 1] - ts[k])
     return {"peak_V": float(Vs[k]), "peak_at_s": float(ts[k]), "settled_V": settled, "settling_time_s": settling}
+
+
+ARM_MOVING = 1e-3  # [rad/s] an arm joint faster than this moves (the fake BOW's joint states at rest: exactly 0)
+
+
+def first_arm_motion(t: np.ndarray, qd: np.ndarray) -> float | None:
+    """[s] the first joint state ``t`` (n,) at which an arm joint's velocity ``qd`` (n, 14) [rad/s] exceeds
+    ARM_MOVING (None: never): when the controllers first moved the grippers from their start."""
+    moving = np.flatnonzero(np.max(np.abs(qd), axis=1) > ARM_MOVING) if len(t) else []
+    return float(t[moving[0]]) if len(moving) else None
 
 
 def base_fit(base: np.ndarray, points: np.ndarray, velocities: np.ndarray) -> tuple[np.ndarray, float]:

@@ -89,8 +89,12 @@ def _transient(s: dict, fig: str) -> Claim:
     settle = (_phases(s, "settle") or [None])[0]
     step = None if settle is None else settle["tracking_error"]["position_m"]["max"]
     step_text = "" if step is None else f"; the grippers start up to {step:.3f} m from the pose the lookup asks for"
+    moved = tr.get("arms_first_move_s")
+    moved_text = "" if moved is None else (f"; the arms first move at {moved:.2f} s (`bow-cloth transient` "
+                                           "simulates such starts on the sheet alone: the paper's ratio needs the "
+                                           "grippers in the pose within ~0.1 s)")
     measured = "n/a" if peak is None else (f"peak V {peak:.3g} at {tr['peak_at_s']:.2f} s, settles to {settled:.3g} "
-                                           f"(x{peak / settled:.2f}); {settle_text}{step_text}")
+                                           f"(x{peak / settled:.2f}); {settle_text}{step_text}{moved_text}")
     ratio = PAPER_V_SPIKE / PAPER_V_OPTIMUM
     return Claim(fig, f"a start spike to V = {PAPER_V_SPIKE} against {PAPER_V_OPTIMUM} (x{ratio:.1f}), settling after "
                  "2 time steps", verdict, measured)

@@ -24,9 +24,11 @@ from std_msgs.msg import Float64MultiArray
 from bow_cloth_bringup.cotransport import RunConfig, run
 from bow_cloth_bringup.metrics import trace_from_recording
 from bow_cloth_bringup.recording import RecordingError, check_recording
+from bow_cloth_bringup.transient_report import task_gain
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.resources import config_dir, urdf_path
+from bow_cloth_planner.start_transient import first_order, hold, simulate
 from bow_cloth_planner.table import PoseTable
 from bow_sim_bridge.cloth import ClothSpec
 
@@ -139,6 +141,22 @@ def test_short_run_follows_the_person_and_holds_the_sheet(camera_run):
                 "strain", "tracking_error", "hand_error_m_rms", "joint_limit_margin_min_rad", "qp_failures", "phases"):
         assert key in s
     assert [p["name"] for p in s["phases"]][:2] == ["settle", "back up"]
+
+
+@SHARED_RUNS
+def test_the_start_spike_is_the_sheets_own_for_when_the_arms_moved(camera_run):
+    # the whole graph's start (the sim's V) against the sheet alone with the grippers moving in at K_t from the
+    # run's first arm motion: the recorded peak where the model puts it (measured 0.1926 against 0.191, both at
+    # 0.367 s); a sheet left to fall before the grippers move peaks far higher
+    s, _ = camera_run
+    tr = s["initial_transient"]
+    table = PoseTable.load(config_dir() / "pose_lookup.json")
+    model = simulate(table, first_order(task_gain()), delay=tr["arms_first_move_s"])
+    peak, at = model.peak
+    assert 0.1 < tr["arms_first_move_s"] < 0.5  # the first image, its hands, the lookup
+    assert tr["peak_V"] == pytest.approx(peak, rel=0.08)
+    assert tr["peak_at_s"] == pytest.approx(at, abs=0.05)
+    assert simulate(table, hold()).peak[0] > 1.4 * tr["peak_V"]
 
 
 @SHARED_RUNS

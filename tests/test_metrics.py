@@ -15,6 +15,7 @@ from bow_cloth_bringup.metrics import (
     base_alone,
     base_fit,
     base_reversals,
+    first_arm_motion,
     initial_transient,
     joint_limit_contacts,
 )
@@ -59,6 +60,18 @@ def test_the_start_transient_peak_and_settling_time():
     ringing = 0.108 + 0.05 * np.sin(2 * np.pi * t)
     assert initial_transient(t, ringing, start_delay=3.0)["settling_time_s"] is None
     assert initial_transient(t, V, start_delay=0.0)["peak_V"] is None  # no settle phase
+
+
+def test_the_arms_first_move_when_a_joint_velocity_leaves_zero():
+    t = np.arange(0.0, 1.0, 1.0 / 120.0)
+    qd = np.zeros((len(t), 14))
+    assert first_arm_motion(t, qd) is None
+    qd[t >= 0.25, 9] = 2e-3  # one joint of the right arm from 0.25 s
+    qd[t >= 0.5, 2] = -0.5
+    assert first_arm_motion(t, qd) == pytest.approx(0.25, abs=0.5 / 120.0)
+    qd[t < 0.25, 4] = 0.5e-3  # below ARM_MOVING: noise, not motion
+    assert first_arm_motion(t, qd) == pytest.approx(0.25, abs=0.5 / 120.0)
+    assert first_arm_motion(t[:0], qd[:0]) is None
 
 
 def test_base_reversals_count_the_sign_changes_of_driving():

@@ -120,3 +120,12 @@ def test_the_rotation_claim_says_what_the_path_left_to_the_arms():
     (arms,) = [c for c in pc.judge("rotate_in_place", s) if c.paper == pc.ARMS_FIRST]
     assert arms.measured == "base share 0.300 over the rotation; the base alone could give all but 23.0 % of the " \
                             "grippers' wanted planar motion there"
+
+
+def test_the_start_spike_line_says_when_the_arms_first_moved():
+    s = copy.deepcopy(BT)
+    (line,) = [c for c in pc.judge("backwards_turn", s) if "start spike" in c.paper]
+    assert "first move" not in line.measured  # a summary from before the metric: nothing said
+    s["initial_transient"]["arms_first_move_s"] = 0.19
+    (line,) = [c for c in pc.judge("backwards_turn", s) if "start spike" in c.paper]
+    assert "the arms first move at 0.19 s" in line.measured and "bow-cloth transient" in line.measured

@@ -1,0 +1,115 @@
+"""The sheet's start transient on the sheet alone: how V rises when the robot's grippers move from the flat
+sheet's edge, where a run starts, into the table's optimal pose, for a chosen timing of that move.
+
+A run starts with the sheet flat and unstrained between the grippers and the person's hands (V = 0); gravity
+then pulls it down while the controllers bring the grippers in. How high V goes on the way depends on when and
+how fast the grippers arrive, which is what :func:`simulate` varies: the grippers hold their start for ``delay``
+seconds, then follow ``approach(t)``, the share [0, 1] of the way from their start to the optimum. Same frame,
+sheet and grasps as the planner's :class:`~bow_cloth_planner.optimal_pose.SheetEvaluator` (the person's level
+frame L at the hands' height, hands still, the paper's grip).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from bow_cloth_planner.optimal_pose import ROT_Z_PI, PlannerSettings, RobotPose, carriers
+from bow_cloth_planner.table import PoseTable
+from bow_sim_bridge.cloth import ClothMesh, ClothSpec
+from bow_sim_bridge.sheet_solver import SheetDiverged, SheetSolver
+
+SETTLED = 0.1  # V within this share of its final value counts as settled (the runs' metric uses the same)
+FINAL_WINDOW = 0.5  # [s] the final value: V's mean over the simulation's last FINAL_WINDOW
+
+
+@dataclass(frozen=True)
+class Transient:
+    """V(t) [m^2] of one start, every sheet step from the first (``t`` [s] from the start, (n,) each)."""
+
+    t: np.ndarray
+    V: np.ndarray
+    V_star: float  # the table's optimum at the grip
+    diverged: str | None = None  # why the sheet diverged, if it did (V then ends there)
+
+    @property
+    def peak(self) -> tuple[float, float]:
+        """(peak V [m^2], when [s])."""
+        k = int(np.argmax(self.V))
+        return float(self.V[k]), float(self.t[k])
+
+    @property
+    def final(self) -> float:
+        """V at the end: its mean over the last FINAL_WINDOW [m^2]."""
+        return float(np.mean(self.V[self.t >= self.t[-1] - FINAL_WINDOW]))
+
+    @property
+    def settling_time(self) -> float:
+        """[s] from the peak until V stays within SETTLED of its final value."""
+        k = int(np.argmax(self.V))
+        outside = np.flatnonzero(np.abs(self.V[k:] - self.final) > SETTLED * self.final)
+        return 0.0 if not len(outside) else float(self.t[min(k + outside[-1] + 1, len(self.t) - 1)] - self.t[k])
+
+
+def first_order(gain: float) -> Callable[[float], float]:
+    """A first-order approach at ``gain`` [1/s], as eq. 5's proportional law without limits: 1 - exp(-gain t)."""
+    return lambda t: 1.0 - math.exp(-gain * t)
+
+
+def ramp(duration: float) -> Callable[[float], float]:
+    """A straight move at constant speed, over ``duration`` [s] (0: a step into the pose at the first step)."""
+    return lambda t: 1.0 if duration <= 0.0 else min(t / duration, 1.0)
+
+
+def hold() -> Callable[[float], float]:
+    """The grippers stay at their start."""
+    return lambda t: 0.0
+
+
+def _between(a: RobotPose, b: RobotPose, x: float) -> RobotPose:
+    return RobotPose(*(u + x * (v - u) for u, v in zip((a.d_x, a.d_z, a.w, a.beta), (b.d_x, b.d_z, b.w, b.beta))))
+
+
+def simulate(table: PoseTable, approach: Callable[[float], float], delay: float = 0.0, duration: float = 3.0,
+             spec: ClothSpec = ClothSpec(), settings: PlannerSettings = PlannerSettings()) -> Transient:
+    """The start with the person's hands still at the paper's grip (w_H the held edge, alpha 0): the sheet flat
+    from the robot's edge (x = span in L, at the hands' height, grippers the held edge apart) to the hands; the
+    grippers wait ``delay`` [s], then move by ``approach(t - delay)`` towards the table's optimum; ``duration``
+    [s] of sheet steps."""
+    if not (math.isfinite(delay) and delay >= 0.0 and math.isfinite(duration) and duration > 0.0):
+        raise ValueError(f"delay must be >= 0 and duration > 0 (finite), got {delay}, {duration}")
+    w_h = spec.edge_held
+    goal, _ = table.lookup(w_h, 0.0)
+    start = RobotPose(spec.span, 0.0, spec.edge_held)
+    T_world_level = np.eye(4)
+    T_world_level[2, 3] = settings.hand_height
+    T_level_sheet = np.eye(4)
+    T_level_sheet[:3, :3], T_level_sheet[:3, 3] = ROT_Z_PI, [spec.span, 0.0, 0.0]
+    solver = SheetSolver(ClothMesh.build(spec), T_world_sheet=T_world_level @ T_level_sheet)
+    for corner, T in carriers(w_h, 0.0, start).items():
+        solver.attach(corner, T_world_level @ T)
+    dt = spec.solver.time_step
+    n = int(round(duration / dt))
+    t, V = np.zeros(n), np.zeros(n)
+    why = None
+    for k in range(n):
+        t[k] = (k + 1) * dt
+        share = 0.0 if t[k] < delay else min(max(approach(t[k] - delay), 0.0), 1.0)
+        for corner, T in carriers(w_h, 0.0, _between(start, goal, share)).items():
+            solver.move(corner, T_world_level @ T)
+        try:
+            solver.step()
+        except SheetDiverged as err:
+            why, t, V = str(err), t[:k], V[:k]
+            break
+        V[k] = solver.strain_all_links().V
+    return Transient(t, V, table.optimum_V(w_h, 0.0), why)
+
+
+def start_distance(table: PoseTable, spec: ClothSpec = ClothSpec()) -> float:
+    """[m] the farther gripper's way from its start to the table's optimum at the paper's grip."""
+    goal, _ = table.lookup(spec.edge_held, 0.0)
+    start = RobotPose(spec.span, 0.0, spec.edge_held)
+    return float(max(np.linalg.norm(a - b) for a, b in zip(start.grippers(), goal.grippers())))
