@@ -40,6 +40,7 @@ pytestmark = pytest.mark.slow
 # V/V* while the person walks: measured 1.06 mean, 1.09-1.12 max with either perception
 STRAIN_MEAN, STRAIN_MAX = 1.2, 1.3
 # as the main job runs: as fast as the graph allows, the simulation waiting for the controllers (lock-step)
+SLOW_RTF = 0.2  # the paced run of the real-time-factor comparison
 SHORT = dict(path="backwards_turn", start_delay=2.0, duration=3.0, tail=0.5, quiet=True, keyframes=(1.0,))
 
 
@@ -192,12 +193,13 @@ def test_ground_truth_perception_gives_the_same_control_metrics(camera_run, grou
 
 @SHARED_RUNS
 def test_results_do_not_depend_on_the_real_time_factor(ground_truth_run, tmp_path_factory):
-    slow, out = _run(tmp_path_factory, "slow", perception="ground_truth", real_time_factor=0.1)
+    # a fifth of real time: well below what the one-process graph makes unpaced (~0.75 here, ~0.5 beside a test)
+    slow, out = _run(tmp_path_factory, "slow", perception="ground_truth", real_time_factor=SLOW_RTF)
     fast = ground_truth_run[0]
     # paced as asked, or as fast as it goes; lock-stepped either way (no pace is demanded of the machine)
-    assert slow["real_time_factor_requested"] == 0.1 and fast["real_time_factor_requested"] is None
+    assert slow["real_time_factor_requested"] == SLOW_RTF and fast["real_time_factor_requested"] is None
     assert slow["lock_step"] and fast["lock_step"] and slow["clock"] == fast["clock"] == "sim"
-    assert slow["real_time_factor"] < 0.12
+    assert slow["real_time_factor"] < 1.1 * SLOW_RTF
     assert np.linalg.norm(_final_base(out)[:2] - _final_base(ground_truth_run[1])[:2]) < 0.02
     assert _phase(slow, "back up")["strain"]["ratio_to_optimum_mean"] == pytest.approx(
         _phase(fast, "back up")["strain"]["ratio_to_optimum_mean"], abs=0.05)
