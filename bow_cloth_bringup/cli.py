@@ -44,6 +44,11 @@ def run_output_dir(path: str, out: str | None, every_path: bool, named) -> str:
     return os.path.join("results", name) if path in named else os.path.join("results", "run", name)
 
 
+# [s] when a run's arms first move (summary.json's initial_transient.arms_first_move_s): the backwards turn as
+# processes with the camera, twice, both 0.19 s (the first image, hand extraction, the lookup)
+RUN_FIRST_MOTION = 0.19
+
+
 def _positive(text: str) -> float:
     """argparse type: a finite number > 0."""
     try:
@@ -113,7 +118,8 @@ def _transient(args: argparse.Namespace) -> int:
     fig = _module("transient_report").report(args.out, args.delay, args.gain)
     for name, f in fig["starts"].items():
         print(f"{name}: peak V {f['peak_V']} at {f['peak_at_s']} s (x{f['peak_over_V_star']} of V* {fig['V_star']}), "
-              f"settled in {f['settling_time_s']} s" + (f"; diverged: {f['diverged']}" if f["diverged"] else ""))
+              + ("not settled" if f["settling_time_s"] is None else f"settled in {f['settling_time_s']} s")
+              + (f"; diverged: {f['diverged']}" if f["diverged"] else ""))
     print(f"the paper's x{fig['paper_ratio']}: a straight move into the pose in {fig['ramp_s_for_paper_ratio']} s "
           f"(the grippers start {fig['start_distance_m']} m from it)")
     print(json.dumps(fig))
@@ -310,8 +316,8 @@ def parser() -> argparse.ArgumentParser:
     transient.add_argument("--out", default="results/transient",
                            help="folder of start_transient.png (default results/transient; the docs' picture: "
                            "docs/results)")
-    transient.add_argument("--delay", type=_non_negative, default=0.19,
-                           help="[s] when the arms first move in a run (default 0.19, measured)")
+    transient.add_argument("--delay", type=_non_negative, default=RUN_FIRST_MOTION,
+                           help=f"[s] when the arms first move in a run (default {RUN_FIRST_MOTION:g}, measured)")
     transient.add_argument("--gain", type=_positive, default=None,
                            help="[1/s] K_t of the move (default: the shipped task controller's)")
     transient.set_defaults(func=_transient)

@@ -123,7 +123,10 @@ def endpoint_gids(node: Node, name: str) -> dict[tuple[str, str], set[bytes]]:
 
 def _replaced(old: dict, new: dict) -> bool:
     """Whether every endpoint topic of ``old`` has an endpoint in ``new`` that is not one of the old ones, and
-    none of the old ones is left (a killed process's endpoints stay matched until its DDS lease runs out)."""
+    none of the old ones is left (a killed process's endpoints stay matched until its DDS lease runs out). With
+    nothing listed before (``old`` empty), whether ``new`` lists anything."""
+    if not old:
+        return any(new.values())
     return all(new.get(key, set()) - gids for key, gids in old.items()) \
         and not any(new.get(key, set()) & gids for key, gids in old.items())
 
@@ -461,6 +464,10 @@ class RunningGraph:
             while not _replaced(self._old_endpoints, endpoint_gids(self.monitor.node, node)) \
                     and time.monotonic() < deadline:
                 time.sleep(0.05)
+            if time.monotonic() >= deadline:
+                self.monitor.node.get_logger().warning(
+                    f"{node} restarted, but the graph did not show it replacing its predecessor within "
+                    f"{RESTART_WAIT:g} s: going on")
             time.sleep(RESTART_SETTLE)  # the graph lists them here: let the other nodes' ends match them too
             self.restart_wait_s = round(time.monotonic() - t0, 2)
             self._set_fake_bow(paused=False)

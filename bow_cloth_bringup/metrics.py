@@ -335,7 +335,9 @@ def initial_transient(t: np.ndarray, V: np.ndarray, start_delay: float) -> dict:
     return {"peak_V": float(Vs[k]), "peak_at_s": float(ts[k]), "settled_V": settled, "settling_time_s": settling}
 
 
-ARM_MOVING = 1e-3  # [rad/s] an arm joint faster than this moves (the fake BOW's joint states at rest: exactly 0)
+# [rad/s] an arm joint faster than this moves: the fake BOW's joint states at rest are exactly 0, a real arm's are
+# not; a first command towards the pose moves the arms far faster (~0.5 rad/s)
+ARM_MOVING = 0.01
 
 
 def first_arm_motion(t: np.ndarray, qd: np.ndarray) -> float | None:

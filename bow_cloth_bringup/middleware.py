@@ -19,10 +19,13 @@ def prepare_environment(env: MutableMapping[str, str] = os.environ) -> None:
     reads the profile when its first participant is made."""
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-    env.setdefault(PROFILE_VARIABLE, str(config_file(profile_name(env["ROS_AUTOMATIC_DISCOVERY_RANGE"]))))
+    name = profile_name(env["ROS_AUTOMATIC_DISCOVERY_RANGE"], env.get("ROS_STATIC_PEERS", ""))
+    env.setdefault(PROFILE_VARIABLE, str(config_file(name)))
 
 
-def profile_name(discovery_range: str) -> str:
-    """The shipped profile for a ``ROS_AUTOMATIC_DISCOVERY_RANGE``: loopback-only user data on one computer; across
-    computers, readers must announce addresses the others can reach."""
-    return "fastdds.xml" if discovery_range == "LOCALHOST" else "fastdds_network.xml"
+def profile_name(discovery_range: str, static_peers: str = "") -> str:
+    """The shipped profile for a ``ROS_AUTOMATIC_DISCOVERY_RANGE`` and ``ROS_STATIC_PEERS``: loopback-only user data
+    where every participant is on this computer; where other computers take part (another range, or static peers,
+    which LOCALHOST also reaches), readers must announce addresses the others can reach."""
+    alone = discovery_range == "LOCALHOST" and not static_peers.strip()
+    return "fastdds.xml" if alone else "fastdds_network.xml"

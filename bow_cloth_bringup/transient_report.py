@@ -15,9 +15,6 @@ from bow_cloth_control.resources import config_file, pose_table_path
 from bow_cloth_planner.start_transient import Transient, first_order, hold, ramp, simulate, start_distance
 from bow_cloth_planner.table import PoseTable
 
-# [s] when a run's arms first move (the first joint state with an arm joint's velocity above 1e-3 rad/s): the
-# backwards turn as processes with the camera, twice, both 0.19 s (the first image, its hands, the lookup)
-RUN_FIRST_MOTION = 0.19
 RAMPS = (0.05, 0.1, 0.2, 0.3)  # [s] straight moves into the pose from the start, for the table
 BISECT_STEPS = 12  # ramp durations tried for the one whose peak is the paper's ratio
 
@@ -55,6 +52,7 @@ def paper_ratio_ramp(table: PoseTable, ratio: float, lo: float = 0.02, hi: float
 
 
 def picture(file: Path, runs: dict[str, Transient], paper_ratio: float) -> None:
+    """V/V* over time for each start (the two fastest left out: off the scale), the paper's ratio as a line."""
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
     for name, tr in runs.items():
         if name.startswith(("a straight move in 0.05", "a step")):
@@ -66,7 +64,7 @@ def picture(file: Path, runs: dict[str, Transient], paper_ratio: float) -> None:
     ax.set_xlim(0.0, 1.5)
     ax.set_xlabel("time from the start [s]")
     ax.set_ylabel("V / V*")
-    ax.set_title("the authors' sheet, hands still: the grippers from the flat sheet's edge into the optimum",
+    ax.set_title("the authors' sheet, the person still: the grippers from the flat sheet's edge into the optimum",
                  fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -74,8 +72,9 @@ def picture(file: Path, runs: dict[str, Transient], paper_ratio: float) -> None:
     plt.close(fig)
 
 
-def report(out: str = "results/transient", delay: float = RUN_FIRST_MOTION, gain: float | None = None) -> dict:
-    """Simulate the starts, draw ``out``/start_transient.png, return the figures."""
+def report(out: str, delay: float, gain: float | None = None) -> dict:
+    """Simulate the starts (a run's: the arms from ``delay`` [s] at ``gain`` [1/s], the shipped K_t if None), draw
+    ``out``/start_transient.png, return the figures."""
     t0 = time.perf_counter()
     table = PoseTable.load(pose_table_path())
     gain = task_gain() if gain is None else gain
@@ -87,9 +86,10 @@ def report(out: str = "results/transient", delay: float = RUN_FIRST_MOTION, gain
     starts = {}
     for name, tr in runs.items():
         peak, at = tr.peak
+        settling = tr.settling_time
         starts[name] = {"peak_V": round(peak, 4), "peak_at_s": round(at, 3),
                         "peak_over_V_star": round(peak / tr.V_star, 2), "final_V": round(tr.final, 4),
-                        "settling_time_s": round(tr.settling_time, 2), "diverged": tr.diverged}
+                        "settling_time_s": None if settling is None else round(settling, 2), "diverged": tr.diverged}
     return {"V_star": round(next(iter(runs.values())).V_star, 4), "start_distance_m": round(start_distance(table), 3),
             "delay_s": delay, "gain_per_s": gain, "paper_ratio": round(paper_ratio, 2),
             "ramp_s_for_paper_ratio": round(paper_ratio_ramp(table, paper_ratio), 3), "starts": starts,

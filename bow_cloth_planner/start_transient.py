@@ -36,21 +36,30 @@ class Transient:
 
     @property
     def peak(self) -> tuple[float, float]:
-        """(peak V [m^2], when [s])."""
+        """(peak V [m^2], when [s]); NaN for a sheet that diverged at its first step."""
+        if not len(self.V):
+            return math.nan, math.nan
         k = int(np.argmax(self.V))
         return float(self.V[k]), float(self.t[k])
 
     @property
     def final(self) -> float:
-        """V at the end: its mean over the last FINAL_WINDOW [m^2]."""
-        return float(np.mean(self.V[self.t >= self.t[-1] - FINAL_WINDOW]))
+        """V at the end: its mean over the last FINAL_WINDOW [m^2] (NaN: no step)."""
+        return float(np.mean(self.V[self.t >= self.t[-1] - FINAL_WINDOW])) if len(self.V) else math.nan
 
     @property
-    def settling_time(self) -> float:
-        """[s] from the peak until V stays within SETTLED of its final value."""
+    def settling_time(self) -> float | None:
+        """[s] from the peak until V stays within SETTLED of its final value (None: outside at the end, or no
+        step), as the runs' ``initial_transient`` counts it."""
+        if not len(self.V):
+            return None
         k = int(np.argmax(self.V))
         outside = np.flatnonzero(np.abs(self.V[k:] - self.final) > SETTLED * self.final)
-        return 0.0 if not len(outside) else float(self.t[min(k + outside[-1] + 1, len(self.t) - 1)] - self.t[k])
+        if not len(outside):
+            return 0.0
+        if k + outside[-1] == len(self.V) - 1:
+            return None
+        return float(self.t[k + outside[-1] + 1] - self.t[k])
 
 
 def first_order(gain: float) -> Callable[[float], float]:
@@ -69,6 +78,7 @@ def hold() -> Callable[[float], float]:
 
 
 def _between(a: RobotPose, b: RobotPose, x: float) -> RobotPose:
+    """The pose a share ``x`` of the way from ``a`` to ``b``, each of d_x, d_z, w, beta linearly."""
     return RobotPose(*(u + x * (v - u) for u, v in zip((a.d_x, a.d_z, a.w, a.beta), (b.d_x, b.d_z, b.w, b.beta))))
 
 

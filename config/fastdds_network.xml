@@ -5,7 +5,9 @@
      - a reliable writer's heartbeat every 0.1 s, not 3 s (a restarted node gets its input at once, not ~2 s late);
      - a participant's lease 5 s (announced every 1 s), not 20 s: a process that died without leaving stays
        matched, and listed in the graph, until its lease runs out.
-     On one computer, prefer config/fastdds.xml (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST): it says why. -->
+     Readers on the same computer still get user data over shared memory here, which a SIGKILLed image reader can
+     jam for the others: on one computer, prefer config/fastdds.xml (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, no
+     ROS_STATIC_PEERS), which says why. -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="bow_cloth_participant" is_default_profile="true">
     <rtps>

@@ -199,7 +199,7 @@ def test_results_do_not_depend_on_the_real_time_factor(ground_truth_run, tmp_pat
     # paced as asked, or as fast as it goes; lock-stepped either way (no pace is demanded of the machine)
     assert slow["real_time_factor_requested"] == SLOW_RTF and fast["real_time_factor_requested"] is None
     assert slow["lock_step"] and fast["lock_step"] and slow["clock"] == fast["clock"] == "sim"
-    assert slow["real_time_factor"] < 1.1 * SLOW_RTF
+    assert 0.8 * SLOW_RTF < slow["real_time_factor"] < 1.1 * SLOW_RTF  # paced, not merely slow
     assert np.linalg.norm(_final_base(out)[:2] - _final_base(ground_truth_run[1])[:2]) < 0.02
     assert _phase(slow, "back up")["strain"]["ratio_to_optimum_mean"] == pytest.approx(
         _phase(fast, "back up")["strain"]["ratio_to_optimum_mean"], abs=0.05)

@@ -72,6 +72,7 @@ def test_a_restarted_nodes_endpoints_are_told_from_its_predecessors(ros_domain):
         old = listed()
         assert all(len(g) == 1 for g in old.values()) and not _replaced(old, old)
         assert endpoint_gids(observer, "nobody") == {}
+        assert not _replaced({}, {}) and _replaced({}, old)  # nothing listed before: any endpoint of the new one
         second = worker(contexts[2])
         assert spin_until(ex, lambda: all(len(g) == 2 for g in listed().values()), 10.0)
         assert not _replaced(old, listed())  # new ones listed, but the old ones are still there

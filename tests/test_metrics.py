@@ -66,10 +66,10 @@ def test_the_arms_first_move_when_a_joint_velocity_leaves_zero():
     t = np.arange(0.0, 1.0, 1.0 / 120.0)
     qd = np.zeros((len(t), 14))
     assert first_arm_motion(t, qd) is None
-    qd[t >= 0.25, 9] = 2e-3  # one joint of the right arm from 0.25 s
+    qd[t >= 0.25, 9] = 0.02  # one joint of the right arm from 0.25 s
     qd[t >= 0.5, 2] = -0.5
     assert first_arm_motion(t, qd) == pytest.approx(0.25, abs=0.5 / 120.0)
-    qd[t < 0.25, 4] = 0.5e-3  # below ARM_MOVING: noise, not motion
+    qd[t < 0.25, 4] = 0.005  # below ARM_MOVING: noise, not motion
     assert first_arm_motion(t, qd) == pytest.approx(0.25, abs=0.5 / 120.0)
     assert first_arm_motion(t[:0], qd[:0]) is None
 

@@ -1,4 +1,5 @@
 """The DDS environment ``bow-cloth`` and the tests run with: the shipped Fast DDS profile, the user's own first."""
+import ast
 import os
 import subprocess
 import sys
@@ -46,6 +47,10 @@ def test_a_users_own_settings_win():
     env = {}
     prepare_environment(env)
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env[PROFILE_VARIABLE].endswith("/fastdds.xml")
+    # static peers are other computers: their readers could not reach loopback-only user data
+    env = {"ROS_STATIC_PEERS": "192.168.0.7"}
+    prepare_environment(env)
+    assert env[PROFILE_VARIABLE].endswith("/fastdds_network.xml")
 
 
 def test_this_test_process_and_its_children_run_with_it():
@@ -104,6 +109,6 @@ def test_no_participant_listens_on_shared_memory(ros_domain):
     # sent to it, so no process opens a shared-memory port to listen on (Fast DDS's /dev/shm/fastrtps_port<N>)
     out = subprocess.run([sys.executable, "-c", SHM_PORTS], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
-    mapped = eval(out.stdout.strip().splitlines()[-1])  # noqa: S307 (our own child's list of paths)
+    mapped = ast.literal_eval(out.stdout.strip().splitlines()[-1])
     assert any("fastrtps_" in m for m in mapped), mapped  # the transport is there: its own segment is mapped
     assert not [m for m in mapped if "fastrtps_port" in m], mapped

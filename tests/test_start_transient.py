@@ -20,8 +20,8 @@ def test_an_approach_ends_at_the_tables_optimum(table):
     # the table's V* came from the planner's optimisation (its own moves, settling and averaging)
     tr = simulate(table, first_order(3.0))
     assert tr.diverged is None
-    assert tr.final == pytest.approx(tr.V_star, rel=0.02)
-    assert tr.V_star == pytest.approx(table.optimum_V(ClothSpec().edge_held, 0.0))
+    assert tr.final == pytest.approx(table.optimum_V(ClothSpec().edge_held, 0.0), rel=0.02)
+    assert tr.settling_time is not None and tr.settling_time < 1.0
 
 
 def test_a_held_sheet_ends_where_the_planners_evaluator_settles_it(table):
