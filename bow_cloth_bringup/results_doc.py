@@ -90,7 +90,9 @@ def _findings(runs: dict) -> list[str]:
                        f"{PAPER_V_OPTIMUM}, settling in 2 time steps): ours peaks at V = {settle['max']:.3g} while "
                        f"the sheet settles from its flat start (mean {settle['mean']:.3g}), and at "
                        f"V = {first['strain']['max']:.3g} (V/V* {first['strain']['ratio_to_optimum_max']:.2f}) when "
-                       f"the person steps off at 0.25 m/s.")
+                       f"the person steps off at 0.25 m/s. The sheet alone (`bow-cloth transient`, "
+                       f"`docs/sheet_and_person.md`) gives the same peak for grippers that start moving when this "
+                       f"run's did; the paper's ratio needs them in the optimal pose within ~0.1 s of the start.")
         straight = [p for p in bt["phases"] if p["name"] == "back up" and p["base_share_of_gripper_motion"]]
         turn = [p for p in bt["phases"] if p["name"] == "turn" and p["base_share_of_gripper_motion"]]
         if straight and turn:
