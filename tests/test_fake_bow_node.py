@@ -147,8 +147,15 @@ def test_constant_command_follows_the_unicycle_model(graph, v, omega):
     t_rest = max(ros_io.time_from_msg(o.header.stamp) for o in p.odom if ros_io.time_from_msg(o.header.stamp) < t0)
     steps = range(1, round((t0 - t_rest) / DT) + 2)
     assert min(math.dist(_xy(_pose(moving[0])), _xy(_unicycle_ode(start, v, omega, k * DT))) for k in steps) < 1e-6
-    # ... and stopped on the timeout: at most the one physics step after the last moving odometry
-    assert math.dist(_xy(_pose(p.odom[-1])), _xy(final)) <= abs(v) * DT + 1e-9
+    # ... and stopped on the timeout, on the same arc: the pose at rest is the ODE's from the last moving odometry
+    # that arrived, a whole number of steps on, no more than lie between it and the first odometry at rest (the
+    # loaded probe may have dropped the last moving ones too; a drift after the stop is millimetres off the arc)
+    t_stop = min(ros_io.time_from_msg(o.header.stamp) for o in p.odom if ros_io.time_from_msg(o.header.stamp) > t1)
+    rest = _pose(p.odom[-1])
+    arc = [final, *(_unicycle_ode(final, v, omega, k * DT) for k in range(1, round((t_stop - t1) / DT) + 1))]
+    k = min(range(len(arc)), key=lambda i: math.dist(_xy(rest), _xy(arc[i])))
+    assert math.dist(_xy(rest), _xy(arc[k])) < 1e-6
+    assert abs(math.remainder(rest.theta - arc[k].theta, 2 * math.pi)) < 1e-6
 
 
 def test_base_velocity_is_clamped(graph):
