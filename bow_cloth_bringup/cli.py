@@ -291,7 +291,8 @@ def parser() -> argparse.ArgumentParser:
                            description="Benchmarks: " + "; ".join(f"{k}: {v[2]}" for k, v in BENCHMARKS.items()))
     bench.add_argument("name", choices=sorted(BENCHMARKS))
     bench.add_argument("--seconds", type=float, default=None,
-                       help="wall time per measured case (default 4); soak: sim time (default 1800)")
+                       help="wall time per measured case (default 4); soak: sim time (default 1800); "
+                       "killed-reader: wall time counted after each kill (default 1.5)")
     bench.set_defaults(func=_bench)
 
     reach = sub.add_parser("reach", help="where both arms hold the sheet's edge; what a person turning in place "

@@ -19,6 +19,8 @@ BENCHMARKS = {
     "planner": ("planner", "planner", "eq. 4: a V evaluation, a cell optimisation, table lookups"),
     "cotransport": ("graph", "cotransport", "the whole graph on the backwards turn, one process and processes"),
     "soak": ("graph", "soak", "the whole graph for 30 min of sim time: memory and latency over the run"),
+    "killed-reader": ("middleware", "killed_reader", "a SIGKILLed image reader, 25 times: do the others still get "
+                      "the images?"),
 }
 
 
