@@ -20,7 +20,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import yaml
 from geometry_msgs.msg import PoseArray, PoseStamped
 from mcap.reader import make_reader
 from rclpy.node import Node
@@ -29,9 +28,9 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Float64MultiArray
 
+from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
-from bow_cloth_control.resources import node_config
 
 # "Recovered" is about the task, not the commands: the distance from the grippers' midpoint to the person's
 # (true) hands' midpoint -- the span the sheet is carried at -- must come back to what it was before the fault.
@@ -232,7 +231,7 @@ def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary:
 
 def base_limits() -> tuple[float, float]:
     """(|v| [m/s], |omega| [rad/s]): the base's speed limits, as the fake BOW's config sets them."""
-    p = yaml.safe_load(node_config("fake_bow").read_text())["fake_bow"]["ros__parameters"]
+    p = shipped_parameters("fake_bow")
     return float(p["base_max_linear_velocity"]), float(p["base_max_angular_velocity"])
 
 

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
-import yaml
 from ament_index_python.packages import get_package_prefix
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
@@ -30,10 +29,10 @@ from rclpy.signals import SignalHandlerOptions
 from bow_cloth_bringup.faults import FAULTS, FaultInjector
 from bow_cloth_bringup.recording import McapRecorder
 from bow_cloth_bringup.run_config import RunConfig
+from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_control import compiled, ros_io
 from bow_cloth_control import interface as bow
 from bow_cloth_control.executor import LeanExecutor
-from bow_cloth_control.resources import node_config
 from bow_cloth_control.task_controller_node import TaskControllerNode
 from bow_cloth_control.wholebody_qp_node import WholeBodyQpNode
 from bow_cloth_perception.hand_extraction_node import HandExtraction
@@ -64,10 +63,9 @@ def node_parameters(node: str, config: RunConfig) -> dict:
     """The node's parameters: its file of the run's controller profile (config/<node>.yaml, or the profile's
     own), then what this run sets, then ``config.overrides``."""
     try:
-        values = yaml.safe_load(node_config(node, config.controller).read_text())[node]["ros__parameters"]
+        values = shipped_parameters(node, config.controller)
     except FileNotFoundError:  # a node without a shipped file (ground_truth_hands): its declared defaults
         values = {}
-    values = dict(values or {})
     if node != "fake_bow":  # in real time every node runs on the wall clock, as against the robot
         values["use_sim_time"] = values.get("use_sim_time", True) and not config.real_time
     if node == "fake_bow":

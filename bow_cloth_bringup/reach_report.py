@@ -9,8 +9,8 @@ from pathlib import Path
 import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
-import yaml
 
+from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.reach import (
     EdgeReach,
@@ -23,7 +23,6 @@ from bow_cloth_control.reach import (
     write_reach,
     zigzag_estimate,
 )
-from bow_cloth_control.resources import config_file
 
 EDGE_WIDTH = 0.2  # [m] the grippers' separation the pose table asks for with the paper's grip (hands 0.4 m apart)
 ORBIT_RADIUS = 0.65  # [m] the edge from the turning person's axis: hands 0.35 m ahead, the table's 0.30 m beyond
@@ -33,8 +32,7 @@ matplotlib.use("Agg")  # figures go to files; never a window
 
 
 def carry_posture() -> np.ndarray:
-    params = yaml.safe_load(config_file("fake_bow.yaml").read_text())["fake_bow"]["ros__parameters"]
-    return np.array(params["initial_arm_positions"], dtype=float)
+    return np.array(shipped_parameters("fake_bow")["initial_arm_positions"], dtype=float)
 
 
 def compute(step: float = 0.05, yaw_step_deg: float = 15.0) -> tuple[EdgeReach, ReachGrid]:

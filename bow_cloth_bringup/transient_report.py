@@ -8,10 +8,10 @@ from pathlib import Path
 
 import matplotlib
 import matplotlib.pyplot as plt
-import yaml
 
 from bow_cloth_bringup.paper_claims import PAPER_V_OPTIMUM, PAPER_V_SPIKE
-from bow_cloth_control.resources import config_file, pose_table_path
+from bow_cloth_bringup.shipped import shipped_parameters
+from bow_cloth_control.resources import pose_table_path
 from bow_cloth_planner.start_transient import Transient, first_order, hold, ramp, simulate, start_distance
 from bow_cloth_planner.table import PoseTable
 
@@ -23,8 +23,7 @@ matplotlib.use("Agg")  # figures go to files; never a window
 
 def task_gain() -> float:
     """K_t [1/s] of the shipped task controller (position)."""
-    params = yaml.safe_load(config_file("task_controller.yaml").read_text())["task_controller"]["ros__parameters"]
-    return float(params["gain_position"])
+    return float(shipped_parameters("task_controller")["gain_position"])
 
 
 def scenarios(table: PoseTable, delay: float, gain: float) -> dict[str, Transient]:
