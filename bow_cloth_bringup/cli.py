@@ -49,26 +49,25 @@ def run_output_dir(path: str, out: str | None, every_path: bool, named) -> str:
 RUN_FIRST_MOTION = 0.19
 
 
-def _positive(text: str) -> float:
-    """argparse type: a finite number > 0."""
+def _finite(text: str, zero_ok: bool) -> float:
+    """A finite number > 0 (>= 0 if ``zero_ok``) from ``text``, or argparse's error."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"must be > 0, not {text}")
+    if not (math.isfinite(value) and (value >= 0 if zero_ok else value > 0)):
+        raise argparse.ArgumentTypeError(f"must be {'>=' if zero_ok else '>'} 0, not {text}")
     return value
+
+
+def _positive(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    return _finite(text, zero_ok=False)
 
 
 def _non_negative(text: str) -> float:
     """argparse type: a finite number >= 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (value >= 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"must be >= 0, not {text}")
-    return value
+    return _finite(text, zero_ok=True)
 
 
 def _run(args: argparse.Namespace) -> int:

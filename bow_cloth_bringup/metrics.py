@@ -26,6 +26,7 @@ from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.quaternions import quat_angle
 from bow_cloth_control.task_frame import TaskFrame, task_frame
+from bow_cloth_planner.start_transient import FINAL_WINDOW, settling_time
 from bow_cloth_planner.table import desired_robot_frame, level_frame
 
 
@@ -295,9 +296,6 @@ CONTACT_GAP = 0.1  # [s] contacts this close together are one
 # the base drives forward or backward when |v| is above this; a change of that sign is a reversal (the zig-zag a
 # unicycle makes to shift sideways in its no-slip direction)
 REVERSAL_SPEED = 0.02  # [m/s]
-# the start transient has settled when V stays within this of its value at the end of the settle phase
-SETTLED = 0.05  # relative
-SETTLE_TAIL = 0.5  # [s]
 
 
 def joint_limit_contacts(t: np.ndarray, margin: np.ndarray) -> list[dict]:
@@ -317,22 +315,16 @@ def joint_limit_contacts(t: np.ndarray, margin: np.ndarray) -> list[dict]:
 
 def initial_transient(t: np.ndarray, V: np.ndarray, start_delay: float) -> dict:
     """The strain's start transient, before the person walks (``t`` < ``start_delay``): its peak V [m^2] and when
-    [s], the value it settles to (V's mean over the settle phase's last SETTLE_TAIL), and the time [s] from the
+    [s], the value it settles to (V's mean over the settle phase's last FINAL_WINDOW), and the time [s] from the
     peak until V stays within SETTLED of that value (None: still outside at the settle phase's end)."""
     m = (t < start_delay) & np.isfinite(V)
     if not np.any(m):
         return {"peak_V": None, "peak_at_s": None, "settled_V": None, "settling_time_s": None}
     ts, Vs = t[m], V[m]
     k = int(np.argmax(Vs))
-    settled = float(np.mean(Vs[ts >= ts[-1] - SETTLE_TAIL]))
-    outside = np.flatnonzero(np.abs(Vs[k:] - settled) > SETTLED * settled)
-    if not len(outside):
-        settling = 0.0
-    elif k + outside[-1] == len(Vs) - 1:
-        settling = None
-    else:
-        settling = float(ts[k + outside[-1] + 1] - ts[k])
-    return {"peak_V": float(Vs[k]), "peak_at_s": float(ts[k]), "settled_V": settled, "settling_time_s": settling}
+    settled = float(np.mean(Vs[ts >= ts[-1] - FINAL_WINDOW]))
+    return {"peak_V": float(Vs[k]), "peak_at_s": float(ts[k]), "settled_V": settled,
+            "settling_time_s": settling_time(ts, Vs, settled)}
 
 
 # [rad/s] an arm joint faster than this moves: the fake BOW's joint states at rest are exactly 0, a real arm's are

@@ -137,6 +137,25 @@ def constraints(w_h: float, alpha: float, robot: RobotPose, s: PlannerSettings) 
 DIVERGED_V = 1e3  # [m^2] V of a pose the sheet diverged in: far above any held sheet's (~0.1-5)
 
 
+def flat_start(spec: ClothSpec) -> RobotPose:
+    """The robot's pose in L where a run starts: the flat sheet's edge, the span from the hands, level."""
+    return RobotPose(spec.span, 0.0, spec.edge_held)
+
+
+def flat_sheet(mesh: ClothMesh, T_world_level: np.ndarray) -> tuple[SheetSolver, dict]:
+    """(a solver of the sheet lying flat from the robot's edge at :func:`flat_start` to the person's hands at the
+    paper's grip, its corners attached; corner -> T_L_carrier of those grasps). ``T_world_level`` (4, 4): L in the
+    solver's world."""
+    spec = mesh.spec
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = ROT_Z_PI, [spec.span, 0.0, 0.0]
+    solver = SheetSolver(mesh, T_world_sheet=T_world_level @ T)
+    grasps = carriers(spec.edge_held, 0.0, flat_start(spec))
+    for corner, Tc in grasps.items():
+        solver.attach(corner, T_world_level @ Tc)
+    return solver, grasps
+
+
 class SheetEvaluator:
     """V(p) at equilibrium for carrier poses, in a :class:`~bow_sim_bridge.sheet_solver.SheetSolver` of its own
     (warm-started, cached).
@@ -158,13 +177,7 @@ class SheetEvaluator:
 
     def _reset(self) -> None:
         """A flat sheet from the robot's edge (x = span in L) to the person's (x = 0), settled."""
-        spec = self.mesh.spec
-        T = np.eye(4)
-        T[:3, :3], T[:3, 3] = ROT_Z_PI, [spec.span, 0.0, 0.0]
-        self.solver = SheetSolver(self.mesh, T_world_sheet=self.T_world_level @ T)
-        self.current = carriers(spec.edge_held, 0.0, RobotPose(spec.span, 0.0, spec.edge_held))
-        for corner, Tc in self.current.items():
-            self.solver.attach(corner, self.T_world_level @ Tc)
+        self.solver, self.current = flat_sheet(self.mesh, self.T_world_level)
         self._step(self.settings.settle_steps)
 
     def _step(self, n: int) -> None:

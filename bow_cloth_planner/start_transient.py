@@ -16,13 +16,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bow_cloth_planner.optimal_pose import ROT_Z_PI, PlannerSettings, RobotPose, carriers
+from bow_cloth_planner.optimal_pose import PlannerSettings, RobotPose, carriers, flat_sheet, flat_start
 from bow_cloth_planner.table import PoseTable
 from bow_sim_bridge.cloth import ClothMesh, ClothSpec
-from bow_sim_bridge.sheet_solver import SheetDiverged, SheetSolver
+from bow_sim_bridge.sheet_solver import SheetDiverged
 
-SETTLED = 0.1  # V within this share of its final value counts as settled (the runs' metric uses the same)
-FINAL_WINDOW = 0.5  # [s] the final value: V's mean over the simulation's last FINAL_WINDOW
+# the start transient has settled when V stays within this share of its final value (a run's summary counts the same)
+SETTLED = 0.05
+FINAL_WINDOW = 0.5  # [s] the final value: V's mean over the last FINAL_WINDOW
+
+
+def settling_time(t: np.ndarray, V: np.ndarray, final: float) -> float | None:
+    """[s] from the peak of ``V`` (n,) at times ``t`` (n,) [s] until V stays within SETTLED of ``final``: 0 when
+    it never leaves that band after the peak, None when it is still outside at the end."""
+    k = int(np.argmax(V))
+    outside = np.flatnonzero(np.abs(V[k:] - final) > SETTLED * final)
+    if not len(outside):
+        return 0.0
+    if k + outside[-1] == len(V) - 1:
+        return None
+    return float(t[k + outside[-1] + 1] - t[k])
 
 
 @dataclass(frozen=True)
@@ -51,15 +64,7 @@ class Transient:
     def settling_time(self) -> float | None:
         """[s] from the peak until V stays within SETTLED of its final value (None: outside at the end, or no
         step), as the runs' ``initial_transient`` counts it."""
-        if not len(self.V):
-            return None
-        k = int(np.argmax(self.V))
-        outside = np.flatnonzero(np.abs(self.V[k:] - self.final) > SETTLED * self.final)
-        if not len(outside):
-            return 0.0
-        if k + outside[-1] == len(self.V) - 1:
-            return None
-        return float(self.t[k + outside[-1] + 1] - self.t[k])
+        return settling_time(self.t, self.V, self.final) if len(self.V) else None
 
 
 def first_order(gain: float) -> Callable[[float], float]:
@@ -92,14 +97,10 @@ def simulate(table: PoseTable, approach: Callable[[float], float], delay: float 
         raise ValueError(f"delay must be >= 0 and duration > 0 (finite), got {delay}, {duration}")
     w_h = spec.edge_held
     goal, _ = table.lookup(w_h, 0.0)
-    start = RobotPose(spec.span, 0.0, spec.edge_held)
+    start = flat_start(spec)
     T_world_level = np.eye(4)
     T_world_level[2, 3] = settings.hand_height
-    T_level_sheet = np.eye(4)
-    T_level_sheet[:3, :3], T_level_sheet[:3, 3] = ROT_Z_PI, [spec.span, 0.0, 0.0]
-    solver = SheetSolver(ClothMesh.build(spec), T_world_sheet=T_world_level @ T_level_sheet)
-    for corner, T in carriers(w_h, 0.0, start).items():
-        solver.attach(corner, T_world_level @ T)
+    solver, _ = flat_sheet(ClothMesh.build(spec), T_world_level)
     dt = spec.solver.time_step
     n = int(round(duration / dt))
     t, V = np.zeros(n), np.zeros(n)
@@ -121,5 +122,4 @@ def simulate(table: PoseTable, approach: Callable[[float], float], delay: float 
 def start_distance(table: PoseTable, spec: ClothSpec = ClothSpec()) -> float:
     """[m] the farther gripper's way from its start to the table's optimum at the paper's grip."""
     goal, _ = table.lookup(spec.edge_held, 0.0)
-    start = RobotPose(spec.span, 0.0, spec.edge_held)
-    return float(max(np.linalg.norm(a - b) for a, b in zip(start.grippers(), goal.grippers())))
+    return float(max(np.linalg.norm(a - b) for a, b in zip(flat_start(spec).grippers(), goal.grippers())))

@@ -11,7 +11,6 @@ from bow_cloth_bringup.metrics import (
     CONTACT_GAP,
     JOINT_MARGIN,
     REVERSAL_SPEED,
-    SETTLED,
     base_alone,
     base_fit,
     base_reversals,
@@ -20,6 +19,7 @@ from bow_cloth_bringup.metrics import (
     joint_limit_contacts,
 )
 from bow_cloth_control import interface as bow
+from bow_cloth_planner.start_transient import SETTLED
 
 T = np.arange(0.0, 10.0, 1.0 / 120.0)  # the joint states' 120 Hz
 

@@ -19,9 +19,11 @@ import threading
 import time
 
 import rclpy
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
+
+from bow_cloth_control import interface as bow
+from bow_cloth_control.ros_io import qos, recorder_qos
 
 WIDTH, HEIGHT = 320, 240
 CAMERA_RATE, CLOCK_RATE = 15.0, 240.0  # [Hz]
@@ -29,19 +31,13 @@ FIRST_IMAGE_WAIT = 8.0  # [s] of wall time a new reader may take for its first i
 DELIVERED = 0.8  # the recorder got fewer images than this share of the camera infos after a kill: stalled
 
 
-def _qos(depth: int) -> QoSProfile:
-    """Our topics' QoS: reliable, volatile, the last ``depth`` samples."""
-    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                      durability=DurabilityPolicy.VOLATILE)
-
-
 def _publisher() -> None:
     rclpy.init()
     node = rclpy.create_node("killed_reader_publisher")
-    color, depth = (node.create_publisher(Image, t, _qos(2)) for t in ("/bench/color", "/bench/depth"))
-    info = node.create_publisher(CameraInfo, "/bench/info", _qos(2))
-    clock, joints = node.create_publisher(Clock, "/bench/clock", _qos(1)), node.create_publisher(
-        JointState, "/bench/joint_states", _qos(10))
+    color, depth = (node.create_publisher(Image, f"/bench{t.name}", qos(t)) for t in (bow.COLOR_IMAGE, bow.DEPTH_IMAGE))
+    info = node.create_publisher(CameraInfo, f"/bench{bow.COLOR_INFO.name}", qos(bow.COLOR_INFO))
+    clock = node.create_publisher(Clock, f"/bench{bow.CLOCK.name}", qos(bow.CLOCK))
+    joints = node.create_publisher(JointState, f"/bench{bow.JOINT_STATES.name}", qos(bow.JOINT_STATES))
     frames = [(color, bytes(WIDTH * HEIGHT * 3), "rgb8", 3), (depth, bytes(WIDTH * HEIGHT * 4), "32FC1", 4)]
     state = JointState(name=[f"j{i}" for i in range(15)], position=[0.0] * 15, velocity=[0.0] * 15)
     ticks = [0]
@@ -76,12 +72,17 @@ def _reader(victim: bool) -> None:
                 time.sleep(work * random.random())
         return take
 
-    images = dict(qos_profile=_qos(2 if victim else 50), raw=not victim)  # the recorder takes bytes, as ours does
-    node.create_subscription(Image, "/bench/color", counter("c", 0.03 if victim else 0.0), **images)
-    node.create_subscription(Image, "/bench/depth", counter("d", 0.03 if victim else 0.0), **images)
-    node.create_subscription(CameraInfo, "/bench/info", counter("i", 0.0), _qos(2))
-    node.create_subscription(Clock, "/bench/clock", counter(None, 0.0), _qos(1))
-    node.create_subscription(JointState, "/bench/joint_states", counter(None, 0.001 if victim else 0.0), _qos(10))
+    # the topics' contract QoS, the recorder's as ours records (deeper, the bytes undecoded)
+    def sub(msg_type, topic, take):
+        profile = qos(topic) if victim else recorder_qos(topic)
+        node.create_subscription(msg_type, f"/bench{topic.name}", take, profile, raw=not victim)
+
+    work = 0.03 if victim else 0.0
+    sub(Image, bow.COLOR_IMAGE, counter("c", work))
+    sub(Image, bow.DEPTH_IMAGE, counter("d", work))
+    sub(CameraInfo, bow.COLOR_INFO, counter("i", 0.0))
+    sub(Clock, bow.CLOCK, counter(None, 0.0))
+    sub(JointState, bow.JOINT_STATES, counter(None, 0.001 if victim else 0.0))
     node.create_timer(0.1, lambda: print(counts["c"], counts["d"], counts["i"], flush=True))
     rclpy.spin(node)
 
