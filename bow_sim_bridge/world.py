@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 import pybullet
-import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
 from bow_cloth_control.interface import ARM_JOINTS, FRAME_CAMERA_OPTICAL, HEAD_JOINT
 from bow_sim_bridge.camera import PinholeCamera, view_matrix_gl
+from bow_sim_bridge.floor import CheckerFloor
 from bow_sim_bridge.unicycle import Pose2D, integrate
 
 
@@ -61,8 +61,9 @@ class BowWorld:
         self._steps = 0
         client.resetSimulation()
         client.setGravity(0.0, 0.0, -9.81)
-        client.setAdditionalSearchPath(pybullet_data.getDataPath())
-        self.floor = client.loadURDF("plane.urdf")
+        # drawn into each frame by ray casting, not by pybullet: nothing touches it, and TinyRenderer spent half a
+        # frame on a textured plane (None: no floor in the images)
+        self.floor: CheckerFloor | None = CheckerFloor()
         try:
             self.robot = client.loadURDF(str(urdf_path), useFixedBase=True)
         except pybullet.error as err:
@@ -162,12 +163,14 @@ class BowWorld:
         return np.array(state[4]), np.array(self.client.getMatrixFromQuaternion(state[5])).reshape(3, 3)
 
     def render(self, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
-        """RGB (H, W, 3) uint8 and metric depth (H, W) float32 from the head camera (TinyRenderer)."""
+        """RGB (H, W, 3) uint8 and metric depth (H, W) float32 from the head camera (TinyRenderer, then the floor)."""
         p, R = self.link_pose(FRAME_CAMERA_OPTICAL)
         _, _, rgba, zbuf, _ = self.client.getCameraImage(
             camera.width, camera.height, viewMatrix=view_matrix_gl(p, R),
             projectionMatrix=camera.projection_matrix_gl(), renderer=pybullet.ER_TINY_RENDERER,
             flags=pybullet.ER_NO_SEGMENTATION_MASK)
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(camera.height, camera.width, 4)[:, :, :3]
+        rgb = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(camera.height, camera.width, 4)[:, :, :3])
         depth = camera.depth_from_zbuffer(np.asarray(zbuf).reshape(camera.height, camera.width))
-        return np.ascontiguousarray(rgb), depth
+        if self.floor is not None:
+            self.floor.draw(camera, p, R, rgb, depth)
+        return rgb, depth

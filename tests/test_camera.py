@@ -1,11 +1,13 @@
 """The head camera renders what its CameraInfo says: known 3-D points land on the expected pixels."""
 import numpy as np
 import pybullet
+import pybullet_data
 import pytest
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control.resources import urdf_path
 from bow_sim_bridge.camera import PinholeCamera
+from bow_sim_bridge.unicycle import Pose2D
 from bow_sim_bridge.world import BowWorld, new_client
 
 NEUTRAL = [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0] * 2
@@ -17,7 +19,7 @@ RADIUS = 0.03
 @pytest.fixture(scope="module")
 def world():
     w = BowWorld(new_client(), urdf_path(), 1 / 240, np.array(NEUTRAL))
-    w.client.resetBasePositionAndOrientation(w.floor, [0, 0, -100], [0, 0, 0, 1])  # empty background
+    w.floor = None  # empty background
     return w
 
 
@@ -72,3 +74,27 @@ def test_depth_from_zbuffer_inverts_the_projection():
     zbuf = 0.5 * (z_ndc + 1.0)
     np.testing.assert_allclose(camera.depth_from_zbuffer(zbuf), z, rtol=1e-6)
     assert f > n
+
+
+def test_the_drawn_floor_is_pybullets_own_plane():
+    """The ray-cast floor against TinyRenderer drawing pybullet_data's plane.urdf (the floor it replaces), the
+    robot hidden, from a turned base and head, with both depth limits inside the view."""
+    camera = PinholeCamera.from_vertical_fov(160, 120, 60.0, depth_min=1.8, depth_max=3.0)
+    w = BowWorld(new_client(), urdf_path(), 1 / 240, np.array(NEUTRAL), Pose2D(0.3, -0.7, 0.4), head_pan=0.5)
+    for link in range(-1, w.client.getNumJoints(w.robot)):
+        w.client.changeVisualShape(w.robot, link, rgbaColor=[0, 0, 0, 0])
+    drawn_rgb, drawn_depth = w.render(camera)
+    w.floor = None
+    w.client.setAdditionalSearchPath(pybullet_data.getDataPath())
+    w.client.loadURDF("plane.urdf")
+    rgb, depth = w.render(camera)
+    for z in (depth, drawn_depth):  # the view holds the floor too near, in range, too far, and beyond the far plane
+        assert np.isneginf(z).any() and np.isfinite(z).any() and np.isposinf(z).any() and np.isnan(z).any()
+    # the texture is sampled at the tiles' edges differently from the exact tile of a pixel's centre
+    differ = np.any(rgb != drawn_rgb, axis=2)
+    assert differ.mean() < 0.01, differ.mean()
+    same_kind = (np.isnan(depth) == np.isnan(drawn_depth)) & (np.isneginf(depth) == np.isneginf(drawn_depth)) \
+        & (np.isposinf(depth) == np.isposinf(drawn_depth))
+    assert same_kind.mean() > 0.995, same_kind.mean()  # pixels on a limit's edge: the z-buffer's rounding
+    both = np.isfinite(depth) & np.isfinite(drawn_depth)
+    np.testing.assert_allclose(drawn_depth[both], depth[both], atol=1e-3)
