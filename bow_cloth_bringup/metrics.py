@@ -245,7 +245,8 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
     tw = a["twist_arrivals"][:, 0] if len(a["twist_arrivals"]) else np.zeros(0)
     if len(d) and len(cmd) and len(tw):
         for ts, ta in d[:, :2]:
-            i = np.searchsorted(tw, ta, side="left")
+            # strictly later: a twist the recorder files at the frame's own (coarse) sim time came before it
+            i = np.searchsorted(tw, ta, side="right")
             if i >= len(tw):
                 continue
             k = np.searchsorted(cmd[:, 0], tw[i], side="left")

@@ -248,7 +248,7 @@ class WholeBodyQpNode(Node):
         self.tick_us = (time.perf_counter() - t0) * 1e6
 
     def _publish(self, now: float, u: np.ndarray) -> None:
-        self.pub_arm.publish(Float64MultiArray(data=[float(x) for x in u[:14]]))
+        # the base first: a lock-stepped simulation goes on when the arm command arrives, and must have both
         if self.params.cmd_vel_stamped:
             msg = TwistStamped()
             msg.header.stamp, msg.header.frame_id = ros_io.time_msg(now), bow.FRAME_BASE
@@ -257,6 +257,7 @@ class WholeBodyQpNode(Node):
             msg = twist = Twist()
         twist.linear.x, twist.angular.z = float(u[14]), float(u[15])
         self.pub_base.publish(msg)
+        self.pub_arm.publish(Float64MultiArray(data=[float(x) for x in u[:14]]))
 
     def _zero(self, now: float, reason: str) -> None:
         self._publish(now, np.zeros(16))

@@ -11,7 +11,9 @@ With ``cloth`` on (the default) the world also holds the sheet between the gripp
 person's gloves (:mod:`~bow_sim_bridge.scene`; stepped by :mod:`~bow_sim_bridge.sheet_solver` at
 ``cloth_rate`` with the ``cloth_*`` settings, the authors' by default): it publishes the sheet's strain, nodes
 and markers and the person's ground truth. A sheet that diverges is no longer published; ``/diagnostics``
-says so (ERROR, ``sheet: diverged``). The camera renders in a process of its own (``camera_process``).
+says so (ERROR, ``sheet: diverged``). The camera renders in a process of its own (``camera_process``); a frame
+goes out ``camera_latency`` after its exposure, and with the lock-step the simulation then waits for the
+perception chain's answer to it (``lock_step_perception``), so camera runs, too, do not depend on the machine.
 
     ros2 run bow_sim_bridge fake_bow --ros-args --params-file config/fake_bow.yaml
 """
@@ -75,9 +77,16 @@ SCHEMA = (
           "control_rate; sim-time timers tick on multiples of their period)", "s", 0.001, 1.0),
     Param("lock_step_wait_wall", 1.0, "wall time the simulation waits for an arm command before it runs on "
           "without them until the next one arrives (ten times as long for the first)", "s", 0.01, 60.0),
+    Param("lock_step_perception", True, "with lock_step, a camera frame waits for the perception chain too: once "
+          "the frame is out the simulation holds until /robot/desired_hands stamped with the frame's exposure "
+          "arrives, so the controllers act on each frame at the same sim time at any machine load"),
+    Param("perception_wait_wall", 0.25, "wall time the simulation waits for the perception chain's answer to a "
+          "frame; after an answer that does not come it waits for none until one comes again", "s", 0.01, 10.0),
     Param("state_rate", 120.0, "rate of /joint_states and /odom; every rate is rounded to a whole number "
           "of physics steps", "Hz", 1.0, 1000.0),
     Param("camera_rate", 15.0, "rate of the head camera images; 0 switches the camera off", "Hz", 0.0, 60.0),
+    Param("camera_latency", 0.0667, "sim time from a frame's exposure to its publication (the camera and its "
+          "driver), at most one camera period; the lock-step waits for a render that takes longer", "s", 0.0, 1.0),
     Param("camera_width", 320, "image width", "px", 16, 1920),
     Param("camera_height", 240, "image height", "px", 16, 1080),
     Param("camera_fov_y", 60.0, "vertical field of view (Kinect v2 depth: 60)", "deg", 10.0, 150.0),
@@ -247,12 +256,24 @@ class FakeBow(Node):
         self.counts = {"arm_accepted": 0, "arm_rejected": 0, "base_accepted": 0, "base_rejected": 0,
                        "arm_timeouts": 0, "base_timeouts": 0, "arm_watchdog_stops": 0, "base_watchdog_stops": 0,
                        "overruns": 0, "head_accepted": 0, "head_rejected": 0, "lock_step_waits": 0,
-                       "lock_step_timeouts": 0}
+                       "lock_step_timeouts": 0, "camera_late": 0, "perception_waits": 0, "perception_timeouts": 0}
         self._head_target = None  # held at head_pan until a head command
         self._was_fresh = {"arm": False, "base": False}
         self._step_time = 0.0  # wall time of the last physics step [s], EMA
-        self._render_time = 0.0
+        self._render_time = 0.0  # wall time from a snapshot to its rendered frame [s], EMA
         self._render_start = 0.0
+        self._frame_due = None  # the physics step at which the frame in flight is published
+        self._rendered = None  # (t, rgb, depth) rendered on the physics thread, until its step is due
+        self._latency_steps = self._every(1.0 / p.camera_latency) if p.camera_latency > 0 else 0
+        camera_every = self._every(p.camera_rate)
+        if camera_every and self._latency_steps > camera_every:
+            raise ParameterError(f"parameter 'camera_latency' = {p.camera_latency:g} s: at most one camera period "
+                                 f"({1.0 / p.camera_rate:g} s at camera_rate {p.camera_rate:g} Hz)")
+        self._await_answers = self._lock_step and p.lock_step_perception and camera_every > 0
+        self._answered = threading.Event()
+        self._answer_ns = -1  # the newest stamp on /robot/desired_hands [ns]
+        self._answers_released = False  # an answer did not come: no waiting until one comes again
+        self._perception_time = 0.0  # wall time the simulation held for a frame's answer [s], EMA
 
         def pub(topic):
             return self.create_publisher(ros_io.msg_class(topic), topic.relative, ros_io.qos(topic))
@@ -282,6 +303,9 @@ class FakeBow(Node):
                                  ros_io.driver_qos(bow.JOINT_VELOCITY_COMMAND))
         twist_type = TwistStamped if p.cmd_vel_stamped else Twist
         self.create_subscription(twist_type, bow.CMD_VEL.relative, self._on_cmd_vel, ros_io.driver_qos(bow.CMD_VEL))
+        if self._await_answers:
+            self.create_subscription(PoseArray, bow.DESIRED_HANDS.relative, self._on_answer,
+                                     ros_io.qos(bow.DESIRED_HANDS))
 
         self._frozen = {t.strip() for t in p.fault_freeze.split(",") if t.strip()}
         unknown = self._frozen - {t.name for t in bow.TOPICS}
@@ -365,6 +389,13 @@ class FakeBow(Node):
             return self._reject("base", str(err))
         self._accept("base", self._base, np.array([v, omega]), stamp)
 
+    def _on_answer(self, msg: PoseArray) -> None:
+        """The perception chain's answer to a frame (the lock-step on the camera waits for it)."""
+        with self._lock:
+            self._answer_ns = max(self._answer_ns, _ns(msg.header.stamp))
+            self._answers_released = False
+        self._answered.set()
+
     def _on_param_change(self, name: str, value) -> None:
         if name == "real_time_factor" and not self._wall_clock:
             self._rtf = value
@@ -433,6 +464,9 @@ class FakeBow(Node):
                 self._step_once()
                 step += 1
                 self._step_time = 0.99 * self._step_time + 0.01 * (time.perf_counter() - t0)
+                if self._frame_due is not None and step >= self._frame_due:
+                    # before this step's /clock: the controllers' tick at it sees the frame's answer
+                    self._deliver_frame(wait=self._lock_step)
                 if step % state_every == 0:
                     # /clock with the state: every sim-time node takes a callback per /clock message, and no
                     # message is stamped between two states (all rates are multiples of the state's here)
@@ -441,10 +475,8 @@ class FakeBow(Node):
                     self._publish_state()
                     if self._lock_step:
                         self._await_controllers()
-                if self.renderer is not None:
-                    self._collect_frame(wait=False)
                 if camera_every and step % camera_every == 0:
-                    self._publish_camera()
+                    self._expose(step)
                 if strain_every and step % strain_every == 0:
                     self._publish_cloth(points=points_every and step % points_every == 0,
                                         markers=markers_every and step % markers_every == 0)
@@ -562,28 +594,69 @@ class FakeBow(Node):
             if not self._fault(bow.ODOM.name):
                 self.pub_odom.publish(odom)
 
-    def _publish_camera(self) -> None:
+    def _expose(self, step: int) -> None:
+        """A frame's exposure at this step: rendered here or by the render child, published camera_latency later."""
+        if self._frame_due is not None:  # the previous frame must be out first: every frame, at exactly camera_rate
+            self._deliver_frame(wait=True)
+        self._render_start = time.perf_counter()
         if self.renderer is None:
-            t0 = time.perf_counter()
             if self.scene is not None:
                 self.scene.draw()
-            rgb, depth = self.world.render(self.camera)
-            self._render_time = 0.9 * self._render_time + 0.1 * (time.perf_counter() - t0)
-            return self._publish_frame(self.world.time, rgb, depth)
-        # the previous frame must be out before the next exposure: every frame, at exactly camera_rate
-        self._collect_frame(wait=True)
-        self._render_start = time.perf_counter()
-        self.renderer.submit(snapshot(self.world, self.scene))
-
-    def _collect_frame(self, wait: bool) -> None:
-        frame = self.renderer.result(wait)
-        if frame is not None:
+            self._rendered = (self.world.time, *self.world.render(self.camera))
             self._render_time = 0.9 * self._render_time + 0.1 * (time.perf_counter() - self._render_start)
-            self._publish_frame(*frame)
+        else:
+            self.renderer.submit(snapshot(self.world, self.scene))
+        self._frame_due = step + self._latency_steps
+        if self._latency_steps == 0:
+            self._deliver_frame(wait=True)
 
-    def _publish_frame(self, t: float, rgb: np.ndarray, depth: np.ndarray) -> None:
+    def _deliver_frame(self, wait: bool) -> None:
+        """Publish the frame in flight once rendered (with ``wait``, wait for the render); with the lock-step on
+        the camera, then hold until the perception chain has answered it."""
+        if self.renderer is None:
+            frame, self._rendered = self._rendered, None
+        else:
+            frame = self.renderer.result(False)
+            if frame is None and wait:
+                with self._lock:
+                    self.counts["camera_late"] += 1  # the render took longer than camera_latency of sim time
+                frame = self.renderer.result(True)
+            if frame is None:
+                return  # on a free-running clock a late frame goes out when it is done
+            self._render_time = 0.9 * self._render_time + 0.1 * (time.perf_counter() - self._render_start)
+        self._frame_due = None
+        stamp = self._publish_frame(*frame)
+        if stamp is not None and self._await_answers:
+            self._await_perception(_ns(stamp))
+
+    def _await_perception(self, stamp_ns: int) -> None:
+        """Hold the simulation until /robot/desired_hands stamped ``stamp_ns`` or later arrives, for at most
+        perception_wait_wall of wall time (a frame the chain drops, or a dead node, must not stop the world)."""
+        with self._lock:
+            if self._answers_released:
+                return
+        t0 = time.monotonic()
+        while True:
+            self._answered.clear()  # before the check: an answer between the two still wakes the wait
+            with self._lock:
+                if self._answers_released or self._answer_ns >= stamp_ns:
+                    break
+            remaining = t0 + self.params.perception_wait_wall - time.monotonic()
+            if remaining <= 0 or self._stop.is_set():
+                with self._lock:
+                    self._answers_released = True
+                    self.counts["perception_timeouts"] += 1
+                break
+            self._answered.wait(min(remaining, 0.1))
+        with self._lock:
+            self.counts["perception_waits"] += 1
+        self._perception_time = 0.9 * self._perception_time + 0.1 * (time.monotonic() - t0)
+
+    def _publish_frame(self, t: float, rgb: np.ndarray, depth: np.ndarray):
+        """Publish a frame exposed at sim time ``t``; returns its stamp, or None if its images did not go out (a
+        dropped or frozen frame)."""
         if self._fault() and self._fault_rng.random() < self.params.fault_camera_drop:
-            return  # a dropped frame
+            return None  # a dropped frame
         stamp = self.stamp(t)
         c = self.camera
         info = ros_io.camera_info_msg(c.K, c.width, c.height, stamp, bow.FRAME_CAMERA_OPTICAL)
@@ -595,6 +668,8 @@ class FakeBow(Node):
                                 (self.pub_depth_info, bow.DEPTH_INFO, lambda: info)):
             if not self._fault(topic.name):
                 pub.publish(msg())
+        frozen = {bow.COLOR_IMAGE.name, bow.DEPTH_IMAGE.name} & self._frozen
+        return None if frozen and self._fault() else stamp
 
     def _publish_cloth(self, points: bool, markers: bool) -> None:
         sc, stamp = self.scene, self.stamp(self.world.time)
@@ -633,10 +708,15 @@ class FakeBow(Node):
                 level, message = DiagnosticStatus.ERROR, f"not publishing the sheet: {failure}"
             counts["person_phase"] = self.scene.phase
         values = dict(counts, sim_time_s=f"{self.world.time:.3f}", step_ms=f"{self._step_time * 1e3:.3f}",
-                      render_ms=f"{self._render_time * 1e3:.2f}", real_time_factor=f"{self._rtf:g}",
+                      render_ms=f"{self._render_time * 1e3:.2f}",
+                      perception_hold_ms=f"{self._perception_time * 1e3:.2f}", real_time_factor=f"{self._rtf:g}",
                       clock=self.params.clock, clock_origin=f"{self._origin0:.9f}")
         self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: fake BOW", "bow_sim_bridge", level, message,
                                                 values, self.stamp(self.world.time)))
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def main(args=None) -> int:

@@ -192,19 +192,25 @@ def test_ground_truth_perception_gives_the_same_control_metrics(camera_run, grou
 
 
 @SHARED_RUNS
-def test_results_do_not_depend_on_the_real_time_factor(ground_truth_run, tmp_path_factory):
-    # a fifth of real time: well below what the one-process graph makes unpaced (~0.75 here, ~0.5 beside a test)
-    slow, out = _run(tmp_path_factory, "slow", perception="ground_truth", real_time_factor=SLOW_RTF)
-    fast = ground_truth_run[0]
+def test_results_do_not_depend_on_the_real_time_factor(camera_run, tmp_path_factory):
+    """The camera's path too: each frame goes out its latency after its exposure and the simulation waits for
+    the perception chain's answer (free-running, the image -> command latency was 42-50 ms here against 8 ms at a
+    fifth of real time, and the tracking error 1.9 mm apart)."""
+    # a fifth of real time: well below what the one-process graph makes unpaced (~0.5-1 here, ~0.5 beside a test)
+    slow, out = _run(tmp_path_factory, "slow", real_time_factor=SLOW_RTF)
+    fast = camera_run[0]
     # paced as asked, or as fast as it goes; lock-stepped either way (no pace is demanded of the machine)
     assert slow["real_time_factor_requested"] == SLOW_RTF and fast["real_time_factor_requested"] is None
     assert slow["lock_step"] and fast["lock_step"] and slow["clock"] == fast["clock"] == "sim"
     assert 0.8 * SLOW_RTF < slow["real_time_factor"] < 1.1 * SLOW_RTF  # paced, not merely slow
-    assert np.linalg.norm(_final_base(out)[:2] - _final_base(ground_truth_run[1])[:2]) < 0.02
+    for key in ("image_to_desired_frame_median", "image_to_base_command_median"):
+        assert slow["latency_s"][key] == pytest.approx(fast["latency_s"][key], abs=1e-6), key
+    assert np.linalg.norm(_final_base(out)[:2] - _final_base(camera_run[1])[:2]) < 0.005
     assert _phase(slow, "back up")["strain"]["ratio_to_optimum_mean"] == pytest.approx(
-        _phase(fast, "back up")["strain"]["ratio_to_optimum_mean"], abs=0.05)
+        _phase(fast, "back up")["strain"]["ratio_to_optimum_mean"], abs=0.005)
+    # measured 0.4 mm apart (the ground-truth path's own residual: 0.2 mm)
     assert slow["tracking_error"]["position_m"]["mean"] == pytest.approx(
-        fast["tracking_error"]["position_m"]["mean"], abs=0.01)
+        fast["tracking_error"]["position_m"]["mean"], abs=1e-3)
 
 
 @WALL_CLOCK

@@ -9,17 +9,18 @@ import numpy as np
 import pytest
 from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import Twist, TwistStamped
+from geometry_msgs.msg import PoseArray, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from scipy.integrate import solve_ivp
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.executor import LeanExecutor
+from bow_cloth_control.node_params import ParameterError
 from bow_sim_bridge.fake_bow_node import FakeBow
 from bow_sim_bridge.unicycle import Pose2D
 
@@ -348,3 +349,74 @@ def test_head_pans_to_its_target_at_its_speed_limit_and_rejects_bad_targets(grap
     assert sim.world.head_pan == pytest.approx(0.8, abs=1e-12)
     i = list(p.joints[-1].name).index(bow.HEAD_JOINT)  # and joint_states says so
     assert spin_until(ex, lambda: abs(p.joints[-1].position[i] - 0.8) < 1e-9, 5.0)
+
+
+class Chain(Node):
+    """Stands in for the controllers of a lock-stepped run: an arm command at every state (the lock-step's
+    tick), and the perception chain's answer to each colour image (``/robot/desired_hands`` with its stamp)
+    after ``work`` s of wall time, while ``answering``."""
+
+    def __init__(self, context, sim, work: float = 0.02):
+        super().__init__("chain", context=context)
+        self.sim, self.work, self.answering = sim, work, True
+        self.seen = []  # (stamp [s], the simulation's time when the image arrived [s])
+        self.held = []  # for each answered image: the simulation had not moved on when the answer went out
+        self.create_subscription(Image, bow.COLOR_IMAGE.name, self._on_image, ros_io.qos(bow.COLOR_IMAGE))
+        self.create_subscription(JointState, bow.JOINT_STATES.name, self._on_state, ros_io.qos(bow.JOINT_STATES))
+        self.hands = self.create_publisher(PoseArray, bow.DESIRED_HANDS.name, ros_io.qos(bow.DESIRED_HANDS))
+        self.arm = self.create_publisher(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name,
+                                         ros_io.qos(bow.ARM_VELOCITY_COMMAND))
+
+    def _on_state(self, msg) -> None:
+        self.arm.publish(Float64MultiArray(data=[0.0] * bow.N_ARM_JOINTS))
+
+    def _on_image(self, msg) -> None:
+        self.seen.append((ros_io.time_from_msg(msg.header.stamp), self.sim.sim_time))
+        if self.answering:
+            time.sleep(self.work)
+            self.held.append(self.sim.sim_time == self.seen[-1][1])  # no step while the chain worked
+            self.hands.publish(PoseArray(header=msg.header))
+
+
+def _frames(ex, chain, n: int, wall: float = 30.0) -> list:
+    start = len(chain.seen)
+    assert spin_until(ex, lambda: len(chain.seen) >= start + n, wall), f"{len(chain.seen) - start} of {n} frames"
+    return chain.seen[start:start + n]
+
+
+def test_a_lock_stepped_frame_goes_out_at_its_latency_and_waits_for_the_perception_chain(graph, ros_context):
+    ex, fake_bow, _ = graph
+    sim = fake_bow(real_time_factor=0.0, lock_step=True, camera_rate=15.0, camera_width=64, camera_height=48,
+                   camera_process=False)
+    chain = Chain(ros_context, sim)
+    ex.add_node(chain)
+    try:
+        latency = round(sim.params.camera_latency / DT) * DT
+        frames = _frames(ex, chain, 6)[1:]  # the first frame may come before the chain has matched its answer topic
+        # held from the publication until the answer: every image arrives at exactly its exposure plus the latency
+        np.testing.assert_allclose([t_sim - t for t, t_sim in frames], latency, atol=1e-9)
+        waits, timeouts = sim.counts["perception_waits"], sim.counts["perception_timeouts"]
+        assert waits >= 5 and timeouts <= 1  # (the last one counts once it ends; the first answer may be lost)
+        assert all(chain.held[1:6]), chain.held
+        # an answer that does not come: one wait in vain, then the simulation runs on without waiting ...
+        chain.answering = False
+        _frames(ex, chain, 5)
+        assert sim.counts["perception_timeouts"] == timeouts + 1
+        waits_unanswered = sim.counts["perception_waits"]
+        _frames(ex, chain, 3)
+        assert sim.counts["perception_waits"] == waits_unanswered
+        # ... until answers come again: held for each frame once more
+        chain.answering = True
+        _frames(ex, chain, 2)
+        frames = _frames(ex, chain, 4)
+        np.testing.assert_allclose([t_sim - t for t, t_sim in frames], latency, atol=1e-9)
+        assert sim.counts["perception_timeouts"] == timeouts + 1 and sim.counts["perception_waits"] > waits_unanswered
+    finally:
+        ex.remove_node(chain)
+        chain.destroy_node()
+
+
+def test_camera_latency_is_at_most_a_camera_period(graph):
+    _, fake_bow, _ = graph
+    with pytest.raises(ParameterError, match="'camera_latency' = 0.1 s: at most one camera period"):
+        fake_bow(camera_rate=15.0, camera_latency=0.1, camera_process=False)

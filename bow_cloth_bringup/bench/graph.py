@@ -19,7 +19,8 @@ def cotransport(seconds: float = 4.0) -> dict:
 
     Targets: ``rtf_processes`` >= 1 (goal 1.5), ``rtf_one_process`` >= 1, ``cpu_core_s_per_sim_s`` <= 1.5
     (every process and the render child, summed), ``image_to_command_ms_median`` <= 30,
-    ``control_deadline_misses_real_time`` 0.
+    ``control_deadline_misses_real_time`` 0. Lock-stepped, image -> command is the fake BOW's ``camera_latency``
+    plus the next control tick; ``perception_hold_ms_*`` is the wall time the chain took to answer a frame.
     """
 
     out = {}
@@ -36,6 +37,10 @@ def cotransport(seconds: float = 4.0) -> dict:
             out[f"control_deadline_misses_{mode}"] = s["control_deadline_misses"]
             out[f"control_worst_lateness_ms_{mode}"] = s["control_worst_lateness_ms"]
             out[f"sim_overruns_{mode}"] = s["sim_overruns"]
+            # in the lock-step the image -> command latency is the camera's set latency; the chain's own share is
+            # the wall time the simulation held for its answer to each frame
+            fake = s["node_status"].get("fake_bow: fake BOW", {}).get("values", {})
+            out[f"perception_hold_ms_{mode}"] = _float(fake.get("perception_hold_ms"))
             print(f"{mode}: completed {s['completed']}, RTF {s['real_time_factor']}, {s['sim_time_s']} s sim in "
                   f"{s['wall_time_s']} s wall, CPU {cpu:.2f} cores {s['cpu_share']}, deadline misses "
                   f"{s['control_deadline_misses']}", flush=True)
@@ -43,6 +48,10 @@ def cotransport(seconds: float = 4.0) -> dict:
     out["image_to_command_ms_median"] = out["image_to_command_ms_median_processes"]
     out["control_deadline_misses_real_time"] = out.pop("control_deadline_misses_real_time")
     return out
+
+
+def _float(text):
+    return None if text is None else float(text)
 
 
 def _ms(seconds):
