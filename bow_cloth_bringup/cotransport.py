@@ -120,6 +120,7 @@ def watch(graph: RunningGraph, plan: Plan) -> Ending:
                 graph.node_fault(spec.node, start, start + config.fault_duration)
             graph.sample_memory()
             t = monitor.sim_time
+            graph.note_sim_time(t)
             if interrupted.signal:
                 return Ending(False, f"interrupted by {interrupted.signal} at t = {t:.1f} s")
             if t > last_t:
@@ -188,6 +189,7 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
         "wall_time_s": round(stopped.wall, 3),
         "real_time_factor": round(sim_time / stopped.wall, 3) if stopped.wall > 0 else None,
         "real_time_factor_requested": config.real_time_factor,
+        "running": _running(stopped.running),
         "clock": "wall" if config.real_time else "sim",
         "lock_step": not config.real_time,
         **control_deadlines(stopped.statuses),
@@ -223,6 +225,17 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
             run_plots.keyframe(out / f"keyframe_{tk - config.start_delay:04.1f}s.png", tk - config.start_delay,
                                slot, series, trace)
     return summary
+
+
+def _running(running: dict | None) -> dict | None:
+    """The figures of the graph while its clock ran: its speed, without the start-up before and the rest after."""
+    if running is None or running["wall_s"] <= 0:
+        return None
+    cpu = sum(running["cpu"].values())
+    rtf = running["sim_s"] / running["wall_s"]
+    return {"wall_time_s": round(running["wall_s"], 3), "sim_time_s": round(running["sim_s"], 3),
+            "startup_wall_s": round(running["startup_wall_s"], 3), "real_time_factor": round(rtf, 3),
+            "cpu_share": running["cpu"], "cpu_core_s_per_sim_s": round(cpu / rtf, 3) if rtf > 0 else None}
 
 
 def control_deadlines(statuses: dict) -> dict:

@@ -326,18 +326,27 @@ def _rss_mb(pid: int) -> float | None:
     return None
 
 
-def cpu_share(cpu0: float, wall: float, graph: ProcessGraph | None) -> dict:
-    """CPU seconds per wall second: this process (all in-process nodes, or the monitor), each node process, and
-    the processes those started (the fake BOW's render child) as ``<parent>_children``."""
-    t = os.times()
-    share = {"this_process": round((t.user + t.system - cpu0) / wall, 3)}
+def cpu_seconds(graph: ProcessGraph | None) -> dict:
+    """CPU seconds used so far: this process (all in-process nodes, or the monitor), each node process, and the
+    processes those started (the fake BOW's render child) as ``<parent>_children``; None where unreadable."""
+    out = {"this_process": _cpu_seconds()}
     procs = {name: p.pid for name, p in graph.procs.items()} if graph is not None else {}
     if not procs:
-        share["this_process_children"] = _round(cpu_of(_children(os.getpid())), wall)
+        out["this_process_children"] = cpu_of(_children(os.getpid()))
     for name, pid in procs.items():
-        share[name] = _round(cpu_of([pid]), wall)
-        share[f"{name}_children"] = _round(cpu_of(_children(pid)), wall)
-    return {k: v for k, v in share.items() if v is not None and not (k.endswith("_children") and v == 0.0)}
+        out[name] = cpu_of([pid])
+        out[f"{name}_children"] = cpu_of(_children(pid))
+    return out
+
+
+def cpu_share(before: dict, after: dict, wall: float) -> dict:
+    """CPU seconds per wall second between two :func:`cpu_seconds` readings ``wall`` [s] apart (a process not
+    read before counts from its start)."""
+    share = {}
+    for name, cpu in after.items():
+        if cpu is not None and wall > 0:
+            share[name] = round((cpu - (before.get(name) or 0.0)) / wall, 3)
+    return {k: v for k, v in share.items() if not (k.endswith("_children") and v == 0.0)}
 
 
 def _children(pid: int) -> list[int]:
@@ -384,13 +393,16 @@ class Stopped:
     statuses: dict  # diagnostics name -> (level, message, values), the last of each
     task_stopped: tuple | None  # (sim time, why) the task controller stopped the robot, if it did
     sheet_failure: tuple | None  # (sim time, why) the fake BOW's sheet diverged, if it did
-    cpu: dict  # CPU seconds per wall second, per process
+    cpu: dict  # CPU seconds per wall second, per process, from the graph's construction (start-up included)
     wall: float  # [s] wall time of the run, up to the robot's rest
     memory: dict  # process -> [(sim time, RSS MB)]
     first_bad: float | None  # message faults: sim time of the first bad message
     sent: int | None  # message faults: how many were sent
     origin: float = 0.0  # [s] the recording's stamp of sim time 0 (the wall clock's, in real time)
     restart_wait_s: float | None = None  # node faults: [s] of wall time the simulation was held for the restart
+    # from the clock's start to the shutdown (start-up and the rest after it left out): {"wall_s", "sim_s",
+    # "startup_wall_s", "cpu": CPU seconds per wall second per process}; None if the clock never started
+    running: dict | None = None
 
 
 class RunningGraph:
@@ -401,7 +413,8 @@ class RunningGraph:
         self.config, self.names = config, names
         self.context = Context()
         rclpy.init(context=self.context, domain_id=config.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self.wall0, self._cpu0 = time.monotonic(), _cpu_seconds()
+        self.wall0, self._cpu0 = time.monotonic(), {"this_process": _cpu_seconds()}
+        self._clock_started: tuple | None = None  # (wall time, sim time, cpu_seconds) when sim time first moved
         self.processes: ProcessGraph | None = None
         self.nodes: dict = {}
         self.injector: FaultInjector | None = None
@@ -511,7 +524,13 @@ class RunningGraph:
         """Stop the controllers, wait (0.8 s of sim time, 1.3 s on the wall clock) for the robot to come to rest on
         the fake BOW's own command timeouts, then stop the fake BOW, the executor and the monitor."""
         t_stop, statuses = self.sim_time, dict(self.monitor.status)
-        cpu = cpu_share(self._cpu0, time.monotonic() - self.wall0, self.processes)
+        now, cpu_now = time.monotonic(), cpu_seconds(self.processes)
+        cpu = cpu_share(self._cpu0, cpu_now, now - self.wall0)
+        running = None
+        if self._clock_started is not None:
+            wall_c, sim_c, cpu_c = self._clock_started
+            running = {"wall_s": now - wall_c, "sim_s": t_stop - sim_c, "startup_wall_s": wall_c - self.wall0,
+                       "cpu": cpu_share(cpu_c, cpu_now, now - wall_c)}
         controllers = [n for n in self.names if n != "fake_bow"]
         if self.processes is not None:
             self.processes.stop(controllers)
@@ -539,7 +558,13 @@ class RunningGraph:
         self._monitor_open = False
         self._destroy_nodes()
         return Stopped(t_stop, statuses, task_stopped, sheet_failure, cpu, wall, self.memory, first_bad, sent,
-                       origin, self.restart_wait_s)
+                       origin, self.restart_wait_s, running)
+
+    def note_sim_time(self, t: float) -> None:
+        """The watch's sim time ``t`` [s]: the first that is past zero starts the running figures (the graph's
+        start-up, process starts and discovery, is not its speed)."""
+        if self._clock_started is None and t > 0.0:
+            self._clock_started = (time.monotonic(), t, cpu_seconds(self.processes))
 
     def _destroy_nodes(self) -> None:
         """The in-process nodes (the fake BOW closes its render process) and the injector, once."""

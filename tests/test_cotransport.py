@@ -203,6 +203,13 @@ def test_results_do_not_depend_on_the_real_time_factor(camera_run, tmp_path_fact
     assert slow["real_time_factor_requested"] == SLOW_RTF and fast["real_time_factor_requested"] is None
     assert slow["lock_step"] and fast["lock_step"] and slow["clock"] == fast["clock"] == "sim"
     assert 0.8 * SLOW_RTF < slow["real_time_factor"] < 1.1 * SLOW_RTF  # paced, not merely slow
+    # while the clock ran the pace is the one asked for; the whole run's figure has the start-up in it as well
+    running = slow["running"]
+    assert running["real_time_factor"] == pytest.approx(SLOW_RTF, rel=0.03), running
+    assert running["startup_wall_s"] > 0.5 and running["sim_time_s"] <= slow["sim_time_s"]
+    assert running["wall_time_s"] + running["startup_wall_s"] < slow["wall_time_s"]
+    assert running["cpu_core_s_per_sim_s"] > 0 and set(running["cpu_share"]) <= set(slow["cpu_share"]) | {
+        "this_process_children"}
     for key in ("image_to_desired_frame_median", "image_to_base_command_median"):
         assert slow["latency_s"][key] == pytest.approx(fast["latency_s"][key], abs=1e-6), key
     assert np.linalg.norm(_final_base(out)[:2] - _final_base(camera_run[1])[:2]) < 0.005

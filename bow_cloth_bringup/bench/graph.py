@@ -18,7 +18,8 @@ def cotransport(seconds: float = 4.0) -> dict:
     ``seconds`` is unused: the run is the path.
 
     Targets: ``rtf_processes`` >= 1 (goal 1.5), ``rtf_one_process`` >= 1, ``cpu_core_s_per_sim_s`` <= 1.5
-    (every process and the render child, summed), ``image_to_command_ms_median`` <= 30,
+    (every process and the render child, summed), all from the clock's start to the shutdown (the start-up,
+    ``startup_s_*``, left out; ``rtf_*_whole_run`` has it in), ``image_to_command_ms_median`` <= 30,
     ``control_deadline_misses_real_time`` 0. Lock-stepped, image -> command is the fake BOW's ``camera_latency``
     plus the next control tick; ``perception_hold_ms_*`` is the wall time the chain took to answer a frame.
     """
@@ -28,11 +29,15 @@ def cotransport(seconds: float = 4.0) -> dict:
         for mode, kw in (("one_process", {}), ("processes", dict(processes=True)),
                          ("real_time", dict(processes=True, real_time=True))):
             s = run(RunConfig(path="backwards_turn", out=f"{tmp}/{mode}", quiet=True, **kw))
-            cpu = sum(v for v in s["cpu_share"].values() if v is not None)
+            # the graph's speed while its clock runs; the whole run's (its start-up included) beside it
+            r = s["running"] or {}
+            cpu = sum(v for v in r.get("cpu_share", {}).values() if v is not None)
             out[f"{mode}_completed"] = s["completed"]
-            out[f"{mode}_cpu_share"] = s["cpu_share"]
-            out[f"rtf_{mode}"] = s["real_time_factor"]
-            out[f"cpu_core_s_per_sim_s_{mode}"] = round(cpu / s["real_time_factor"], 3)
+            out[f"{mode}_cpu_share"] = r.get("cpu_share")
+            out[f"rtf_{mode}"] = r.get("real_time_factor")
+            out[f"cpu_core_s_per_sim_s_{mode}"] = r.get("cpu_core_s_per_sim_s")
+            out[f"startup_s_{mode}"] = r.get("startup_wall_s")
+            out[f"rtf_{mode}_whole_run"] = s["real_time_factor"]
             out[f"image_to_command_ms_median_{mode}"] = _ms(s["latency_s"]["image_to_base_command_median"])
             out[f"control_deadline_misses_{mode}"] = s["control_deadline_misses"]
             out[f"control_worst_lateness_ms_{mode}"] = s["control_worst_lateness_ms"]
@@ -41,8 +46,9 @@ def cotransport(seconds: float = 4.0) -> dict:
             # the wall time the simulation held for its answer to each frame
             fake = s["node_status"].get("fake_bow: fake BOW", {}).get("values", {})
             out[f"perception_hold_ms_{mode}"] = _float(fake.get("perception_hold_ms"))
-            print(f"{mode}: completed {s['completed']}, RTF {s['real_time_factor']}, {s['sim_time_s']} s sim in "
-                  f"{s['wall_time_s']} s wall, CPU {cpu:.2f} cores {s['cpu_share']}, deadline misses "
+            print(f"{mode}: completed {s['completed']}, RTF {r.get('real_time_factor')} while the clock ran "
+                  f"({s['real_time_factor']} with the start-up of {r.get('startup_wall_s')} s), {s['sim_time_s']} s "
+                  f"sim in {s['wall_time_s']} s wall, CPU {cpu:.2f} cores {r.get('cpu_share')}, deadline misses "
                   f"{s['control_deadline_misses']}", flush=True)
     out["cpu_core_s_per_sim_s"] = out["cpu_core_s_per_sim_s_processes"]
     out["image_to_command_ms_median"] = out["image_to_command_ms_median_processes"]
