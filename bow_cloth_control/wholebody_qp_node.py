@@ -248,7 +248,8 @@ class WholeBodyQpNode(Node):
         self.tick_us = (time.perf_counter() - t0) * 1e6
 
     def _publish(self, now: float, u: np.ndarray) -> None:
-        # the base first: a lock-stepped simulation goes on when the arm command arrives, and must have both
+        # the base first: a lock-stepped simulation goes on once the arm command is in (the base's it waits for
+        # only briefly)
         if self.params.cmd_vel_stamped:
             msg = TwistStamped()
             msg.header.stamp, msg.header.frame_id = ros_io.time_msg(now), bow.FRAME_BASE

@@ -58,6 +58,10 @@ CARRY_LEFT = [0.1943, -0.2151, -1.9629, 2.418, 2.3502, 1.5346, -1.4635]
 CARRY_ARMS = CARRY_LEFT + [-v if i % 2 == 0 else v for i, v in enumerate(CARRY_LEFT)]  # y-mirror
 
 FIRST_WAIT = 10  # the lock-step waits this many times lock_step_wait_wall for the controllers' first command
+# once a base command has come, the lock-step also waits this long [s] of wall time after a tick's arm command for
+# the same tick's base command (its own topic, so it may come a moment later); bounded, so that a base command
+# that stopped coming, or was rejected, costs little
+BASE_GRACE_WALL = 0.02
 _SHEET = SheetSettings()  # the authors' sheet: the defaults of the cloth_* parameters
 
 SCHEMA = (
@@ -86,7 +90,8 @@ SCHEMA = (
           "of physics steps", "Hz", 1.0, 1000.0),
     Param("camera_rate", 15.0, "rate of the head camera images; 0 switches the camera off", "Hz", 0.0, 60.0),
     Param("camera_latency", 0.0667, "sim time from a frame's exposure to its publication (the camera and its "
-          "driver), at most one camera period; the lock-step waits for a render that takes longer", "s", 0.0, 1.0),
+          "driver); a longer one than a camera period is one period; the lock-step waits for a render that takes "
+          "longer", "s", 0.0, 1.0),
     Param("camera_width", 320, "image width", "px", 16, 1920),
     Param("camera_height", 240, "image height", "px", 16, 1080),
     Param("camera_fov_y", 60.0, "vertical field of view (Kinect v2 depth: 60)", "deg", 10.0, 150.0),
@@ -211,7 +216,8 @@ class FakeBow(Node):
         self._origin = time.time() if self._wall_clock else 0.0
         self._origin0 = self._origin  # the stamp of sim time 0, said on /diagnostics as clock_origin
         self._lock_step = p.lock_step and not self._wall_clock
-        self._arm_arrived = threading.Event()
+        self._arm_arrived = threading.Event()  # an arm or a base command arrived (the lock-step's wake-up)
+        self._base_commanded = False  # a base command has arrived: the lock-step waits for it too
         self._lock_released = False  # lock-step waited lock_step_wait_wall in vain: runs on until a command
         self._synced_tick = 0  # the last multiple of lock_step_period the lock-step waited at (timers first fire at 1)
         self._commanded = False  # an arm command has arrived (the first may take the controllers' start-up)
@@ -263,12 +269,14 @@ class FakeBow(Node):
         self._render_time = 0.0  # wall time from a snapshot to its rendered frame [s], EMA
         self._render_start = 0.0
         self._frame_due = None  # the physics step at which the frame in flight is published
-        self._rendered = None  # (t, rgb, depth) rendered on the physics thread, until its step is due
+        self._exposure_stamp = None  # its stamp, taken at the exposure
+        self._rendered = None  # (t, rgb, depth) of the frame in flight once rendered, until its step is due
         self._latency_steps = self._every(1.0 / p.camera_latency) if p.camera_latency > 0 else 0
         camera_every = self._every(p.camera_rate)
-        if camera_every and self._latency_steps > camera_every:
-            raise ParameterError(f"parameter 'camera_latency' = {p.camera_latency:g} s: at most one camera period "
-                                 f"({1.0 / p.camera_rate:g} s at camera_rate {p.camera_rate:g} Hz)")
+        if camera_every and self._latency_steps > camera_every:  # one frame in flight at a time
+            self._latency_steps = camera_every
+            self.get_logger().info(f"camera_latency {p.camera_latency:g} s is longer than a camera period at "
+                                   f"{p.camera_rate:g} Hz: frames go out one period after their exposure")
         self._await_answers = self._lock_step and p.lock_step_perception and camera_every > 0
         self._answered = threading.Event()
         self._answer_ns = -1  # the newest stamp on /robot/desired_hands [ns]
@@ -353,7 +361,9 @@ class FakeBow(Node):
             self.counts[f"{what}_accepted"] += 1
             if what == "arm":
                 self._lock_released, self._commanded = False, True
-                self._arm_arrived.set()
+            else:
+                self._base_commanded = True
+        self._arm_arrived.set()
 
     def _on_arm_command(self, msg: Float64MultiArray) -> None:
         try:
@@ -464,6 +474,8 @@ class FakeBow(Node):
                 self._step_once()
                 step += 1
                 self._step_time = 0.99 * self._step_time + 0.01 * (time.perf_counter() - t0)
+                if self._frame_due is not None and self._rendered is None and self.renderer is not None:
+                    self._collect_render()
                 if self._frame_due is not None and step >= self._frame_due:
                     # before this step's /clock: the controllers' tick at it sees the frame's answer
                     self._deliver_frame(wait=self._lock_step)
@@ -516,6 +528,8 @@ class FakeBow(Node):
                 self._arm_arrived.clear()
             if released or received >= now:
                 self._synced_tick = tick
+                if not released:
+                    self._await_base(now)
                 return
             if deadline is None:  # the first command may take the controllers' start-up: wait longer for it
                 wait = p.lock_step_wait_wall * (1 if commanded else FIRST_WAIT)
@@ -532,6 +546,19 @@ class FakeBow(Node):
                 self._synced_tick = tick
                 return
             self._arm_arrived.wait(min(remaining, 0.1))
+
+    def _await_base(self, now: float) -> None:
+        """After this tick's arm command, its base command, for at most BASE_GRACE_WALL."""
+        deadline = time.monotonic() + BASE_GRACE_WALL
+        while not self._stop.is_set():
+            self._arm_arrived.clear()
+            with self._lock:
+                if not self._base_commanded or self._base.received >= now:
+                    return
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return
+            self._arm_arrived.wait(remaining)
 
     def _clock_ns(self) -> int:
         return int(round(self.world.time * 1e9))
@@ -599,6 +626,7 @@ class FakeBow(Node):
         if self._frame_due is not None:  # the previous frame must be out first: every frame, at exactly camera_rate
             self._deliver_frame(wait=True)
         self._render_start = time.perf_counter()
+        self._exposure_stamp = self.stamp(self.world.time)
         if self.renderer is None:
             if self.scene is not None:
                 self.scene.draw()
@@ -608,24 +636,28 @@ class FakeBow(Node):
             self.renderer.submit(snapshot(self.world, self.scene))
         self._frame_due = step + self._latency_steps
         if self._latency_steps == 0:
-            self._deliver_frame(wait=True)
+            self._deliver_frame(wait=self._lock_step)
+
+    def _collect_render(self, wait: bool = False) -> None:
+        """Take the render child's frame once it is done (every step, so that render_ms is the render's time)."""
+        frame = self.renderer.result(wait)
+        if frame is not None:
+            self._rendered = frame
+            self._render_time = 0.9 * self._render_time + 0.1 * (time.perf_counter() - self._render_start)
 
     def _deliver_frame(self, wait: bool) -> None:
         """Publish the frame in flight once rendered (with ``wait``, wait for the render); with the lock-step on
         the camera, then hold until the perception chain has answered it."""
-        if self.renderer is None:
-            frame, self._rendered = self._rendered, None
-        else:
-            frame = self.renderer.result(False)
-            if frame is None and wait:
+        if self._rendered is None and self.renderer is not None:
+            self._collect_render()
+            if self._rendered is None and wait:
                 with self._lock:
-                    self.counts["camera_late"] += 1  # the render took longer than camera_latency of sim time
-                frame = self.renderer.result(True)
-            if frame is None:
-                return  # on a free-running clock a late frame goes out when it is done
-            self._render_time = 0.9 * self._render_time + 0.1 * (time.perf_counter() - self._render_start)
-        self._frame_due = None
-        stamp = self._publish_frame(*frame)
+                    self.counts["camera_late"] += 1  # not rendered when due: the physics waits for it
+                self._collect_render(wait=True)
+        if self._rendered is None:
+            return  # on a free-running clock a late frame goes out when it is done
+        (_, rgb, depth), self._rendered, self._frame_due = self._rendered, None, None
+        stamp = self._publish_frame(self._exposure_stamp, rgb, depth)
         if stamp is not None and self._await_answers:
             self._await_perception(_ns(stamp))
 
@@ -650,22 +682,24 @@ class FakeBow(Node):
             self._answered.wait(min(remaining, 0.1))
         with self._lock:
             self.counts["perception_waits"] += 1
-        self._perception_time = 0.9 * self._perception_time + 0.1 * (time.monotonic() - t0)
+            answered = not self._answers_released
+        if answered:  # the chain's own time: a wait in vain says nothing of it
+            self._perception_time = 0.9 * self._perception_time + 0.1 * (time.monotonic() - t0)
 
-    def _publish_frame(self, t: float, rgb: np.ndarray, depth: np.ndarray):
-        """Publish a frame exposed at sim time ``t``; returns its stamp, or None if its images did not go out (a
-        dropped or frozen frame)."""
+    def _publish_frame(self, stamp, rgb: np.ndarray, depth: np.ndarray):
+        """Publish a frame with its exposure's ``stamp``; returns the stamp, or None if its images did not go out
+        (a dropped or frozen frame)."""
         if self._fault() and self._fault_rng.random() < self.params.fault_camera_drop:
             return None  # a dropped frame
-        stamp = self.stamp(t)
         c = self.camera
         info = ros_io.camera_info_msg(c.K, c.width, c.height, stamp, bow.FRAME_CAMERA_OPTICAL)
-        for pub, topic, msg in ((self.pub_color, bow.COLOR_IMAGE, lambda: ros_io.image_msg(rgb, "rgb8", stamp,
+        # the camera_info first: a reader's first image pair then has its intrinsics
+        for pub, topic, msg in ((self.pub_color_info, bow.COLOR_INFO, lambda: info),
+                                (self.pub_depth_info, bow.DEPTH_INFO, lambda: info),
+                                (self.pub_color, bow.COLOR_IMAGE, lambda: ros_io.image_msg(rgb, "rgb8", stamp,
                                                                                           bow.FRAME_CAMERA_OPTICAL)),
                                 (self.pub_depth, bow.DEPTH_IMAGE, lambda: ros_io.image_msg(depth, "32FC1", stamp,
-                                                                                          bow.FRAME_CAMERA_OPTICAL)),
-                                (self.pub_color_info, bow.COLOR_INFO, lambda: info),
-                                (self.pub_depth_info, bow.DEPTH_INFO, lambda: info)):
+                                                                                          bow.FRAME_CAMERA_OPTICAL))):
             if not self._fault(topic.name):
                 pub.publish(msg())
         frozen = {bow.COLOR_IMAGE.name, bow.DEPTH_IMAGE.name} & self._frozen

@@ -1,10 +1,12 @@
 """The floor, drawn into a rendered frame by ray casting instead of by TinyRenderer.
 
-TinyRenderer spent about half of each head-camera frame (~14 of ~30 ms at 320x240) on pybullet_data's textured
-``plane100.obj``, which covers most pixels. A flat floor is one ray-plane intersection per pixel: the world is
-rendered without it and every pixel that hit nothing, looking down, gets the floor's depth along the optical axis
-and the colour of its checker tile. Tile size and colours are those TinyRenderer gives ``plane.urdf``'s texture
-(1 m tiles; (239, 239, 239) and (162, 186, 224) in every lit pixel, measured), so the frames look as before.
+TinyRenderer spent about a third of each head-camera frame (31-33 ms at 320x240 with it, 20-22 ms without) on
+pybullet_data's textured ``plane100.obj``, which covers most pixels. A flat floor is one ray-plane intersection
+per pixel: the world is rendered without it and every pixel that hit nothing, looking down, gets the floor's
+depth along the optical axis and the colour of its checker tile. Tile size and colours are those TinyRenderer
+gives ``plane.urdf``'s texture (1 m tiles; (239, 239, 239) and (162, 186, 224) in every lit pixel, measured), so
+the frames look as before (the views compared matched pixel for pixel; a pixel on a tile's edge may fall on the
+other tile).
 """
 from __future__ import annotations
 

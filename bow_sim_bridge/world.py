@@ -61,8 +61,8 @@ class BowWorld:
         self._steps = 0
         client.resetSimulation()
         client.setGravity(0.0, 0.0, -9.81)
-        # drawn into each frame by ray casting, not by pybullet: nothing touches it, and TinyRenderer spent half a
-        # frame on a textured plane (None: no floor in the images)
+        # drawn into each frame by ray casting, not by pybullet: nothing touches it, and TinyRenderer spent a third
+        # of a frame on a textured plane (None: no floor in the images)
         self.floor: CheckerFloor | None = CheckerFloor()
         try:
             self.robot = client.loadURDF(str(urdf_path), useFixedBase=True)

@@ -15,7 +15,7 @@ fake_bow:
     perception_wait_wall: 0.25     # [s] wall time to wait for that answer before running on without
     state_rate: 120.0              # [Hz] /joint_states and /odom
     camera_rate: 15.0              # [Hz] head RGB-D images; 0 = camera off
-    camera_latency: 0.0667         # [s] exposure to publication: one camera period (16 physics steps), at most
+    camera_latency: 0.0667         # [s] exposure to publication: one camera period (16 physics steps) at most
     camera_width: 320              # [px]
     camera_height: 240             # [px]
     camera_fov_y: 60.0             # [deg] vertical field of view (Kinect v2 depth camera)

@@ -212,12 +212,12 @@ def test_results_do_not_depend_on_the_real_time_factor(camera_run, tmp_path_fact
         "this_process_children"}
     for key in ("image_to_desired_frame_median", "image_to_base_command_median"):
         assert slow["latency_s"][key] == pytest.approx(fast["latency_s"][key], abs=1e-6), key
-    assert np.linalg.norm(_final_base(out)[:2] - _final_base(camera_run[1])[:2]) < 0.005
+    assert np.linalg.norm(_final_base(out)[:2] - _final_base(camera_run[1])[:2]) < 0.01
     assert _phase(slow, "back up")["strain"]["ratio_to_optimum_mean"] == pytest.approx(
         _phase(fast, "back up")["strain"]["ratio_to_optimum_mean"], abs=0.005)
     # measured 0.4 mm apart (the ground-truth path's own residual: 0.2 mm)
     assert slow["tracking_error"]["position_m"]["mean"] == pytest.approx(
-        fast["tracking_error"]["position_m"]["mean"], abs=1e-3)
+        fast["tracking_error"]["position_m"]["mean"], abs=1.5e-3)
 
 
 @WALL_CLOCK

@@ -3,6 +3,7 @@ limits, stops on a command timeout and never moves on rejected input."""
 from __future__ import annotations
 
 import math
+import threading
 import time
 
 import numpy as np
@@ -20,7 +21,6 @@ from std_msgs.msg import Float64MultiArray
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.executor import LeanExecutor
-from bow_cloth_control.node_params import ParameterError
 from bow_sim_bridge.fake_bow_node import FakeBow
 from bow_sim_bridge.unicycle import Pose2D
 
@@ -354,13 +354,15 @@ def test_head_pans_to_its_target_at_its_speed_limit_and_rejects_bad_targets(grap
 class Chain(Node):
     """Stands in for the controllers of a lock-stepped run: an arm command at every state (the lock-step's
     tick), and the perception chain's answer to each colour image (``/robot/desired_hands`` with its stamp)
-    after ``work`` s of wall time, while ``answering``."""
+    from a thread of its own ``work`` s of wall time later, while ``answering`` (the executor goes on taking
+    states and sending commands meanwhile: only the wait for the answer can hold the simulation)."""
 
     def __init__(self, context, sim, work: float = 0.02):
         super().__init__("chain", context=context)
         self.sim, self.work, self.answering = sim, work, True
         self.seen = []  # (stamp [s], the simulation's time when the image arrived [s])
         self.held = []  # for each answered image: the simulation had not moved on when the answer went out
+        self.answer_timers = []
         self.create_subscription(Image, bow.COLOR_IMAGE.name, self._on_image, ros_io.qos(bow.COLOR_IMAGE))
         self.create_subscription(JointState, bow.JOINT_STATES.name, self._on_state, ros_io.qos(bow.JOINT_STATES))
         self.hands = self.create_publisher(PoseArray, bow.DESIRED_HANDS.name, ros_io.qos(bow.DESIRED_HANDS))
@@ -373,9 +375,19 @@ class Chain(Node):
     def _on_image(self, msg) -> None:
         self.seen.append((ros_io.time_from_msg(msg.header.stamp), self.sim.sim_time))
         if self.answering:
-            time.sleep(self.work)
-            self.held.append(self.sim.sim_time == self.seen[-1][1])  # no step while the chain worked
-            self.hands.publish(PoseArray(header=msg.header))
+            timer = threading.Timer(self.work, self._answer, (msg.header, self.sim.sim_time))
+            self.answer_timers.append(timer)
+            timer.start()
+
+    def close(self) -> None:
+        for timer in self.answer_timers:
+            timer.cancel()
+            timer.join()
+        self.destroy_node()
+
+    def _answer(self, header, t_arrived: float) -> None:
+        self.held.append(self.sim.sim_time == t_arrived)  # no step while the chain worked
+        self.hands.publish(PoseArray(header=header))
 
 
 def _frames(ex, chain, n: int, wall: float = 30.0) -> list:
@@ -413,10 +425,18 @@ def test_a_lock_stepped_frame_goes_out_at_its_latency_and_waits_for_the_percepti
         assert sim.counts["perception_timeouts"] == timeouts + 1 and sim.counts["perception_waits"] > waits_unanswered
     finally:
         ex.remove_node(chain)
-        chain.destroy_node()
+        chain.close()
 
 
-def test_camera_latency_is_at_most_a_camera_period(graph):
-    _, fake_bow, _ = graph
-    with pytest.raises(ParameterError, match="'camera_latency' = 0.1 s: at most one camera period"):
-        fake_bow(camera_rate=15.0, camera_latency=0.1, camera_process=False)
+def test_a_camera_latency_past_a_camera_period_is_one_period(graph, ros_context):
+    ex, fake_bow, _ = graph
+    sim = fake_bow(real_time_factor=0.0, lock_step=True, camera_rate=30.0, camera_width=64, camera_height=48)
+    chain = Chain(ros_context, sim)
+    ex.add_node(chain)
+    try:
+        frames = _frames(ex, chain, 5)[1:]
+        np.testing.assert_allclose([t_sim - t for t, t_sim in frames], 8 * DT, atol=1e-9)  # 30 Hz: 8 steps
+        assert sim.params.camera_latency > 8 * DT
+    finally:
+        ex.remove_node(chain)
+        chain.close()
