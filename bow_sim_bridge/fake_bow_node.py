@@ -114,6 +114,8 @@ SCHEMA = (
     Param("head_pan", 0.0, "head pan angle, held", "rad", -1.3963, 1.3963),
     Param("diagnostics_period", 1.0, "period of /diagnostics", "s", 0.05, 60.0),
     Param("camera_process", True, "render the camera in a process of its own (false: on the physics thread)"),
+    Param("camera_process_nice", 5, "niceness of that process: the render yields the cores to the physics and the "
+          "controllers, whose 100 Hz loops a real camera would not compete with", "", 0, 19),
     Param("cloth", True, "simulate the sheet and the person"),
     Param("cloth_rate", 1.0 / _SHEET.time_step, "steps of the sheet per sim second (the authors' 120): "
           "physics_rate or a whole divisor of it", "Hz", 30.0, 2000.0),
@@ -255,7 +257,7 @@ class FakeBow(Node):
         if p.camera_rate > 0 and p.camera_process:
             self.renderer = AsyncRenderer(SceneConfig(self.urdf_file, tuple(p.initial_arm_positions),
                                                       Pose2D(*p.initial_base_pose), p.head_pan, self.camera,
-                                                      self.scene_spec))
+                                                      self.scene_spec), nice=p.camera_process_nice)
         self._lock = threading.Lock()
         self._arm = _Command(np.zeros(bow.N_ARM_JOINTS))
         self._base = _Command(np.zeros(2))

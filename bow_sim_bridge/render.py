@@ -8,6 +8,7 @@ real camera's frame carries its exposure time. Both cores work at once.
 """
 from __future__ import annotations
 
+import os
 import socket
 import subprocess
 import sys
@@ -74,8 +75,10 @@ class RenderCopy:
         return self.world.render(self.camera)
 
 
-def _serve(fd: int) -> None:
-    """The child process: build the scene, render every snapshot until told to stop."""
+def _serve(fd: int, nice: int = 0) -> None:
+    """The child process: take ``nice``, build the scene, render every snapshot until told to stop."""
+    if nice:
+        os.nice(nice)
     with Connection(fd) as conn:
         copy = RenderCopy(conn.recv())
         conn.send("ready")
@@ -97,10 +100,12 @@ class AsyncRenderer:
     socket pair: no fork of a process that runs DDS threads, no re-import of the caller's main module.
     """
 
-    def __init__(self, config: SceneConfig, timeout: float = 60.0):
+    def __init__(self, config: SceneConfig, timeout: float = 60.0, nice: int = 0):
+        """``nice``: the child's niceness (positive: it yields the cores to the caller and its peers)."""
         ours, theirs = socket.socketpair()
-        self._proc = subprocess.Popen([sys.executable, "-m", "bow_sim_bridge.render", str(theirs.fileno())],
-                                      pass_fds=[theirs.fileno()], stdout=subprocess.DEVNULL)
+        # the child sets its own niceness: no preexec_fn in a process that already runs DDS threads
+        self._proc = subprocess.Popen([sys.executable, "-m", "bow_sim_bridge.render", str(theirs.fileno()),
+                                       str(int(nice))], pass_fds=[theirs.fileno()], stdout=subprocess.DEVNULL)
         theirs.close()
         self._conn = Connection(ours.detach())
         self.busy = False  # close() reads it, also when the start fails
@@ -150,4 +155,4 @@ class AsyncRenderer:
 
 
 if __name__ == "__main__":
-    _serve(int(sys.argv[1]))
+    _serve(int(sys.argv[1]), int(sys.argv[2]) if len(sys.argv) > 2 else 0)

@@ -35,6 +35,7 @@ fake_bow:
     head_pan: 0.0                  # [rad]
     diagnostics_period: 1.0        # [s]
     camera_process: true           # render in a process of its own (false: on the physics thread)
+    camera_process_nice: 5         # its niceness: it yields the cores to the physics and the controllers
     # the sheet (0.6 x 0.4 m, 31 x 31 nodes, 0.5 kg, the authors' solver settings) and the person
     cloth: true
     cloth_rate: 120.0              # [Hz] sheet steps (the authors' 1/120 s); physics_rate / a whole number

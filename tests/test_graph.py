@@ -37,7 +37,7 @@ def test_a_diverged_sheet_ends_the_run_with_the_fake_bows_reason(ros_context, tm
         assert spin_until(ex, lambda: monitor.sheet_failure is not None, 10.0)
         plan = prepare(RunConfig(out=str(tmp_path / "run"), quiet=True))
         graph = SimpleNamespace(monitor=monitor, sample_memory=lambda: None, failure=lambda: None,
-                                node_fault=lambda *a: None)
+                                node_fault=lambda *a: None, note_sim_time=lambda t: None)
         ending = watch(graph, plan)
         assert not ending.completed and "sheet's simulation failed" in ending.reason and why in ending.reason
     finally:

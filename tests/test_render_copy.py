@@ -1,5 +1,7 @@
 """The camera's render copy (the process that draws the fake BOW's head camera) shows what the simulated
 world shows: the robot, the person and the sheet where the sheet's solver put them, not where they started."""
+import os
+
 import numpy as np
 import pytest
 
@@ -50,3 +52,17 @@ def test_closing_with_a_frame_in_flight_lets_the_render_process_exit_by_itself()
     renderer.submit(frame)  # and closed before its result is taken
     renderer.close()
     assert renderer._proc.returncode == 0  # exited on the goodbye; a kill would be -9
+
+
+@pytest.mark.slow  # pybullet or whole nodes: the quick set stays under 2 minutes
+def test_the_render_process_runs_at_the_niceness_asked_for():
+    """It yields the cores to the physics and the controllers (the fake BOW's camera_process_nice)."""
+    camera = PinholeCamera.from_vertical_fov(32, 24, 60.0)
+    ours = os.getpriority(os.PRIO_PROCESS, 0)
+    for nice in (0, 7):
+        renderer = AsyncRenderer(SceneConfig(str(urdf_path()), tuple(CARRY_ARMS), Pose2D(), 0.0, camera, None),
+                                 nice=nice)
+        try:  # "ready" came after the child set its niceness
+            assert os.getpriority(os.PRIO_PROCESS, renderer._proc.pid) == min(19, ours + nice)
+        finally:
+            renderer.close()
