@@ -59,9 +59,9 @@ CARRY_ARMS = CARRY_LEFT + [-v if i % 2 == 0 else v for i, v in enumerate(CARRY_L
 
 FIRST_WAIT = 10  # the lock-step waits this many times lock_step_wait_wall for the controllers' first command
 # once a base command has come, the lock-step also waits this long [s] of wall time after a tick's arm command for
-# the same tick's base command (its own topic, so it may come a moment later); bounded, so that a base command
-# that stopped coming, or was rejected, costs little
-BASE_GRACE_WALL = 0.02
+# the same tick's base command (its own topic: in one process the executor may run other callbacks, a camera
+# frame's ~10 ms, in between); after one that does not come it waits for none until a base command comes again
+BASE_GRACE_WALL = 0.1
 _SHEET = SheetSettings()  # the authors' sheet: the defaults of the cloth_* parameters
 
 SCHEMA = (
@@ -84,8 +84,9 @@ SCHEMA = (
     Param("lock_step_perception", True, "with lock_step, a camera frame waits for the perception chain too: once "
           "the frame is out the simulation holds until /robot/desired_hands stamped with the frame's exposure "
           "arrives, so the controllers act on each frame at the same sim time at any machine load"),
-    Param("perception_wait_wall", 0.25, "wall time the simulation waits for the perception chain's answer to a "
-          "frame; after an answer that does not come it waits for none until one comes again", "s", 0.01, 10.0),
+    Param("perception_wait_wall", 1.0, "wall time the simulation waits for the perception chain's answer to a "
+          "frame; after an answer that does not come (the first frame's never does) it waits for none until one "
+          "comes again", "s", 0.01, 60.0),
     Param("state_rate", 120.0, "rate of /joint_states and /odom; every rate is rounded to a whole number "
           "of physics steps", "Hz", 1.0, 1000.0),
     Param("camera_rate", 15.0, "rate of the head camera images; 0 switches the camera off", "Hz", 0.0, 60.0),
@@ -219,7 +220,7 @@ class FakeBow(Node):
         self._origin0 = self._origin  # the stamp of sim time 0, said on /diagnostics as clock_origin
         self._lock_step = p.lock_step and not self._wall_clock
         self._arm_arrived = threading.Event()  # an arm or a base command arrived (the lock-step's wake-up)
-        self._base_commanded = False  # a base command has arrived: the lock-step waits for it too
+        self._base_commanded = False  # a base command has arrived (and none was waited for in vain since)
         self._lock_released = False  # lock-step waited lock_step_wait_wall in vain: runs on until a command
         self._synced_tick = 0  # the last multiple of lock_step_period the lock-step waited at (timers first fire at 1)
         self._commanded = False  # an arm command has arrived (the first may take the controllers' start-up)
@@ -264,7 +265,8 @@ class FakeBow(Node):
         self.counts = {"arm_accepted": 0, "arm_rejected": 0, "base_accepted": 0, "base_rejected": 0,
                        "arm_timeouts": 0, "base_timeouts": 0, "arm_watchdog_stops": 0, "base_watchdog_stops": 0,
                        "overruns": 0, "head_accepted": 0, "head_rejected": 0, "lock_step_waits": 0,
-                       "lock_step_timeouts": 0, "camera_late": 0, "perception_waits": 0, "perception_timeouts": 0}
+                       "lock_step_timeouts": 0, "base_late": 0, "camera_late": 0, "perception_waits": 0,
+                       "perception_timeouts": 0}
         self._head_target = None  # held at head_pan until a head command
         self._was_fresh = {"arm": False, "base": False}
         self._step_time = 0.0  # wall time of the last physics step [s], EMA
@@ -559,6 +561,9 @@ class FakeBow(Node):
                     return
             remaining = deadline - time.monotonic()
             if remaining <= 0:
+                with self._lock:
+                    self._base_commanded = False  # until a base command comes again
+                    self.counts["base_late"] += 1
                 return
             self._arm_arrived.wait(remaining)
 
@@ -669,13 +674,14 @@ class FakeBow(Node):
         with self._lock:
             if self._answers_released:
                 return
+            wait = self.params.perception_wait_wall
         t0 = time.monotonic()
         while True:
             self._answered.clear()  # before the check: an answer between the two still wakes the wait
             with self._lock:
                 if self._answers_released or self._answer_ns >= stamp_ns:
                     break
-            remaining = t0 + self.params.perception_wait_wall - time.monotonic()
+            remaining = t0 + wait - time.monotonic()
             if remaining <= 0 or self._stop.is_set():
                 with self._lock:
                     self._answers_released = True

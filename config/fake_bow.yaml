@@ -12,7 +12,7 @@ fake_bow:
     lock_step_period: 0.01         # [s] the whole-body QP's period
     lock_step_wait_wall: 1.0       # [s] wall time to wait for a command before running on without one
     lock_step_perception: true     # with lock_step, each camera frame waits for /robot/desired_hands too
-    perception_wait_wall: 0.25     # [s] wall time to wait for that answer before running on without
+    perception_wait_wall: 1.0      # [s] wall time to wait for that answer before running on without
     state_rate: 120.0              # [Hz] /joint_states and /odom
     camera_rate: 15.0              # [Hz] head RGB-D images; 0 = camera off
     camera_latency: 0.0667         # [s] exposure to publication: one camera period (16 physics steps) at most

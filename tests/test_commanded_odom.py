@@ -85,7 +85,8 @@ def test_the_node_follows_the_commanded_arc_and_ignores_bad_commands(ros_context
         t_fast = time.monotonic()
         spin_until(ex, lambda: False, 0.3)
         turned = _pose(odom[-1])[2] - before[2]
-        assert 0.0 < turned <= (time.monotonic() - t_fast) * 1.0 + 1e-6
+        # at the chair's 1 rad/s: the tick after the command integrates its whole period with it (a zero-order hold)
+        assert 0.0 < turned <= (time.monotonic() - t_fast + 1.0 / node.params.rate) * 1.0 + 1e-6
         assert spin_until(ex, lambda: any(kv.key == "clamped" and kv.value == "1" for kv in diag[-1].values), 1.0)
     finally:
         ex.shutdown()

@@ -203,21 +203,25 @@ def test_results_do_not_depend_on_the_real_time_factor(camera_run, tmp_path_fact
     assert slow["real_time_factor_requested"] == SLOW_RTF and fast["real_time_factor_requested"] is None
     assert slow["lock_step"] and fast["lock_step"] and slow["clock"] == fast["clock"] == "sim"
     assert 0.8 * SLOW_RTF < slow["real_time_factor"] < 1.1 * SLOW_RTF  # paced, not merely slow
-    # while the clock ran the pace is the one asked for; the whole run's figure has the start-up in it as well
+    # while the clock ran the pace is the one asked for (less the first frame's wait in vain, up to 1 s of the ~28);
+    # the whole run's figure has the start-up in it as well
     running = slow["running"]
-    assert running["real_time_factor"] == pytest.approx(SLOW_RTF, rel=0.03), running
+    assert running["real_time_factor"] == pytest.approx(SLOW_RTF, rel=0.06), running
     assert running["startup_wall_s"] > 0.5 and running["sim_time_s"] <= slow["sim_time_s"]
     assert running["wall_time_s"] + running["startup_wall_s"] < slow["wall_time_s"]
     assert running["cpu_core_s_per_sim_s"] > 0 and set(running["cpu_share"]) <= set(slow["cpu_share"]) | {
         "this_process_children"}
+    # where the lock-step gave up waiting (a loaded machine), the runs may part: said with every comparison
+    waits = [{k: s["node_status"]["fake_bow: fake BOW"]["values"].get(k) for k in
+              ("perception_timeouts", "base_late", "camera_late", "lock_step_timeouts")} for s in (slow, fast)]
     for key in ("image_to_desired_frame_median", "image_to_base_command_median"):
-        assert slow["latency_s"][key] == pytest.approx(fast["latency_s"][key], abs=1e-6), key
-    assert np.linalg.norm(_final_base(out)[:2] - _final_base(camera_run[1])[:2]) < 0.01
+        assert slow["latency_s"][key] == pytest.approx(fast["latency_s"][key], abs=1e-6), (key, waits)
+    assert np.linalg.norm(_final_base(out)[:2] - _final_base(camera_run[1])[:2]) < 0.01, waits
     assert _phase(slow, "back up")["strain"]["ratio_to_optimum_mean"] == pytest.approx(
-        _phase(fast, "back up")["strain"]["ratio_to_optimum_mean"], abs=0.005)
+        _phase(fast, "back up")["strain"]["ratio_to_optimum_mean"], abs=0.005), waits
     # measured 0.4 mm apart (the ground-truth path's own residual: 0.2 mm)
     assert slow["tracking_error"]["position_m"]["mean"] == pytest.approx(
-        fast["tracking_error"]["position_m"]["mean"], abs=1.5e-3)
+        fast["tracking_error"]["position_m"]["mean"], abs=1.5e-3), waits
 
 
 @WALL_CLOCK
