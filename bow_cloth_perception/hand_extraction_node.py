@@ -11,7 +11,8 @@ odom x URDF head mount at ``head_pan``). Publishes, stamped with the image time,
 
 Images and camera_info must be in ``head_camera_optical_frame`` (the frame whose pose the URDF head mount
 gives); others are rejected and counted as ``wrong_frame``. An image dropped without a partner within
-``sync_slop`` is counted as ``unpaired``.
+``sync_slop`` is counted as ``unpaired``. Images that arrive before the first camera_info wait for it (up to
+eight of each: the executor may take the three topics of one frame in any order).
 
     ros2 run bow_cloth_perception hand_extraction --ros-args --params-file config/hand_extraction.yaml
 """
@@ -211,6 +212,7 @@ class HandExtraction(Node):
         except ros_io.RejectedInput as err:
             return self._reject(f"camera_info rejected: {err}")
         self._info = msg
+        self._match()  # images that came before the first camera_info wait for it
 
     def _on_odom(self, data: bytes) -> None:
         try:
@@ -241,7 +243,10 @@ class HandExtraction(Node):
         self._match()
 
     def _match(self) -> None:
-        """Process the newest colour/depth pair within ``sync_slop``; drop what is older (counted unpaired)."""
+        """Process the newest colour/depth pair within ``sync_slop``; drop what is older (counted unpaired).
+        Until a camera_info has come the images wait (the camera's topics need not arrive in their order)."""
+        if self._info is None:
+            return
         slop = self.params.sync_slop
         for tc, wall, colour in reversed(self._colour):
             for td, _, depth in reversed(self._depth):
@@ -271,8 +276,6 @@ class HandExtraction(Node):
             return self._reject(f"colour {rgb.shape[1]}x{rgb.shape[0]} and depth {depth.shape[1]}x{depth.shape[0]} "
                                 "sizes differ (depth must be registered to colour)")
         info = self._info
-        if info is None:
-            return self._reject("no camera_info yet")
         if (info.width, info.height) != (rgb.shape[1], rgb.shape[0]):
             return self._reject(f"no camera_info of the image's size: camera_info {info.width}x{info.height}, "
                                 f"image {rgb.shape[1]}x{rgb.shape[0]}")

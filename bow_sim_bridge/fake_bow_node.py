@@ -315,9 +315,10 @@ class FakeBow(Node):
                                  ros_io.driver_qos(bow.JOINT_VELOCITY_COMMAND))
         twist_type = TwistStamped if p.cmd_vel_stamped else Twist
         self.create_subscription(twist_type, bow.CMD_VEL.relative, self._on_cmd_vel, ros_io.driver_qos(bow.CMD_VEL))
+        self._chain_checked = not self._await_answers  # the camera's and the answer's topics matched before
         if self._await_answers:
-            self.create_subscription(PoseArray, bow.DESIRED_HANDS.relative, self._on_answer,
-                                     ros_io.qos(bow.DESIRED_HANDS))
+            self._answer_sub = self.create_subscription(PoseArray, bow.DESIRED_HANDS.relative, self._on_answer,
+                                                        ros_io.qos(bow.DESIRED_HANDS))
 
         self._frozen = {t.strip() for t in p.fault_freeze.split(",") if t.strip()}
         unknown = self._frozen - {t.name for t in bow.TOPICS}
@@ -664,9 +665,31 @@ class FakeBow(Node):
         if self._rendered is None:
             return  # on a free-running clock a late frame goes out when it is done
         (_, rgb, depth), self._rendered, self._frame_due = self._rendered, None, None
+        if not self._chain_checked:
+            self._await_chain()
         stamp = self._publish_frame(self._exposure_stamp, rgb, depth)
         if stamp is not None and self._await_answers:
             self._await_perception(_ns(stamp))
+
+    def _await_chain(self) -> None:
+        """Before the first frame with the lock-step on the camera: hold until the camera's topics have a reader
+        and /robot/desired_hands a writer, for at most perception_wait_wall of wall time. A frame sent before
+        discovery matched them is lost and its answer waited for in vain, so whether the first frame counted
+        would depend on the machine."""
+        self._chain_checked = True
+        pubs = (self.pub_color_info, self.pub_color, self.pub_depth)
+        deadline = time.monotonic() + self.params.perception_wait_wall
+        while not self._stop.is_set():
+            if all(p.get_subscription_count() > 0 for p in pubs) and self._answer_sub.get_publisher_count() > 0:
+                return
+            if time.monotonic() > deadline:
+                self.get_logger().info("lock-step: no perception chain on the camera's topics: frames go out "
+                                       "without waiting for an answer until one comes")
+                with self._lock:
+                    self._answers_released = True
+                    self.counts["perception_timeouts"] += 1  # a wait in vain, as for an answer that never comes
+                return
+            time.sleep(0.005)
 
     def _await_perception(self, stamp_ns: int) -> None:
         """Hold the simulation until /robot/desired_hands stamped ``stamp_ns`` or later arrives, for at most

@@ -203,8 +203,7 @@ def test_results_do_not_depend_on_the_real_time_factor(camera_run, tmp_path_fact
     assert slow["real_time_factor_requested"] == SLOW_RTF and fast["real_time_factor_requested"] is None
     assert slow["lock_step"] and fast["lock_step"] and slow["clock"] == fast["clock"] == "sim"
     assert 0.8 * SLOW_RTF < slow["real_time_factor"] < 1.1 * SLOW_RTF  # paced, not merely slow
-    # while the clock ran the pace is the one asked for (less the first frame's wait in vain, up to 1 s of the ~28);
-    # the whole run's figure has the start-up in it as well
+    # while the clock ran the pace is the one asked for; the whole run's figure has the start-up in it as well
     running = slow["running"]
     assert running["real_time_factor"] == pytest.approx(SLOW_RTF, rel=0.06), running
     assert running["startup_wall_s"] > 0.5 and running["sim_time_s"] <= slow["sim_time_s"]

@@ -355,19 +355,32 @@ class Chain(Node):
     """Stands in for the controllers of a lock-stepped run: an arm command at every state (the lock-step's
     tick), and the perception chain's answer to each colour image (``/robot/desired_hands`` with its stamp)
     from a thread of its own ``work`` s of wall time later, while ``answering`` (the executor goes on taking
-    states and sending commands meanwhile: only the wait for the answer can hold the simulation)."""
+    states and sending commands meanwhile: only the wait for the answer can hold the simulation). With
+    ``answer_after`` [s of wall time] its answer topic comes up that late (a node still starting)."""
 
-    def __init__(self, context, sim, work: float = 0.02):
+    def __init__(self, context, sim, work: float = 0.02, answer_after: float = 0.0):
         super().__init__("chain", context=context)
         self.sim, self.work, self.answering = sim, work, True
         self.seen = []  # (stamp [s], the simulation's time when the image arrived [s])
         self.held = []  # for each answered image: the simulation had not moved on when the answer went out
         self.answer_timers = []
         self.create_subscription(Image, bow.COLOR_IMAGE.name, self._on_image, ros_io.qos(bow.COLOR_IMAGE))
+        for topic in (bow.DEPTH_IMAGE, bow.COLOR_INFO):  # read as hand extraction does, not used
+            self.create_subscription(ros_io.msg_class(topic), topic.name, lambda _: None, ros_io.qos(topic))
         self.create_subscription(JointState, bow.JOINT_STATES.name, self._on_state, ros_io.qos(bow.JOINT_STATES))
-        self.hands = self.create_publisher(PoseArray, bow.DESIRED_HANDS.name, ros_io.qos(bow.DESIRED_HANDS))
+        self.hands = None
+        if answer_after > 0:
+            self._late = self.create_timer(answer_after, self._answer_topic)
+        else:
+            self._answer_topic()
         self.arm = self.create_publisher(Float64MultiArray, bow.ARM_VELOCITY_COMMAND.name,
                                          ros_io.qos(bow.ARM_VELOCITY_COMMAND))
+
+    def _answer_topic(self) -> None:
+        if self.hands is None:
+            self.hands = self.create_publisher(PoseArray, bow.DESIRED_HANDS.name, ros_io.qos(bow.DESIRED_HANDS))
+        if hasattr(self, "_late"):
+            self.destroy_timer(self._late)
 
     def _on_state(self, msg) -> None:
         self.arm.publish(Float64MultiArray(data=[0.0] * bow.N_ARM_JOINTS))
@@ -387,7 +400,8 @@ class Chain(Node):
 
     def _answer(self, header, t_arrived: float) -> None:
         self.held.append(self.sim.sim_time == t_arrived)  # no step while the chain worked
-        self.hands.publish(PoseArray(header=header))
+        if self.hands is not None:  # else lost, as a frame's answer from a node still starting
+            self.hands.publish(PoseArray(header=header))
 
 
 def _frames(ex, chain, n: int, wall: float = 30.0) -> list:
@@ -398,18 +412,19 @@ def _frames(ex, chain, n: int, wall: float = 30.0) -> list:
 
 def test_a_lock_stepped_frame_goes_out_at_its_latency_and_waits_for_the_perception_chain(graph, ros_context):
     ex, fake_bow, _ = graph
+    # the clock starts once the chain is in the graph, as the bring-up's wait_for_nodes does
     sim = fake_bow(real_time_factor=0.0, lock_step=True, camera_rate=15.0, camera_width=64, camera_height=48,
-                   camera_process=False)
+                   camera_process=False, wait_for_nodes="chain")
     chain = Chain(ros_context, sim)
     ex.add_node(chain)
     try:
         latency = round(sim.params.camera_latency / DT) * DT
-        frames = _frames(ex, chain, 6)[1:]  # the first frame may come before the chain has matched its answer topic
+        frames = _frames(ex, chain, 6)
         # held from the publication until the answer: every image arrives at exactly its exposure plus the latency
         np.testing.assert_allclose([t_sim - t for t, t_sim in frames], latency, atol=1e-9)
         waits, timeouts = sim.counts["perception_waits"], sim.counts["perception_timeouts"]
-        assert waits >= 5 and timeouts <= 1  # (the last one counts once it ends; the first answer may be lost)
-        assert all(chain.held[1:6]), chain.held
+        assert waits >= 5 and timeouts == 0  # (the last one counts once it ends)
+        assert all(chain.held[:6]), chain.held
         # an answer that does not come: one wait in vain, then the simulation runs on without waiting ...
         chain.answering = False
         _frames(ex, chain, 5)
@@ -428,13 +443,33 @@ def test_a_lock_stepped_frame_goes_out_at_its_latency_and_waits_for_the_percepti
         chain.close()
 
 
+def test_the_first_frame_waits_until_the_perception_chain_is_connected(graph, ros_context):
+    """A frame sent before discovery matched the chain's topics is lost and its answer waited for in vain: whether
+    a run's first frame counted depended on the machine. The first frame waits for the topics to match."""
+    ex, fake_bow, _ = graph
+    sim = fake_bow(real_time_factor=0.0, lock_step=True, camera_rate=15.0, camera_width=64, camera_height=48,
+                   camera_process=False, wait_for_nodes="chain")
+    chain = Chain(ros_context, sim, answer_after=0.5)  # its answer topic well after the first exposure's wall time
+    ex.add_node(chain)
+    try:
+        latency = round(sim.params.camera_latency / DT) * DT
+        (first, _, _) = _frames(ex, chain, 3)
+        assert first[0] == pytest.approx(1.0 / 15.0, abs=DT) and first[1] - first[0] == pytest.approx(latency)
+        assert spin_until(ex, lambda: len(chain.held) >= 3, 5.0)
+        assert chain.held[0] and sim.counts["perception_timeouts"] == 0  # answered, not waited for in vain
+    finally:
+        ex.remove_node(chain)
+        chain.close()
+
+
 def test_a_camera_latency_past_a_camera_period_is_one_period(graph, ros_context):
     ex, fake_bow, _ = graph
-    sim = fake_bow(real_time_factor=0.0, lock_step=True, camera_rate=30.0, camera_width=64, camera_height=48)
+    sim = fake_bow(real_time_factor=0.0, lock_step=True, camera_rate=30.0, camera_width=64, camera_height=48,
+                   wait_for_nodes="chain")
     chain = Chain(ros_context, sim)
     ex.add_node(chain)
     try:
-        frames = _frames(ex, chain, 5)[1:]
+        frames = _frames(ex, chain, 5)
         np.testing.assert_allclose([t_sim - t for t, t_sim in frames], 8 * DT, atol=1e-9)  # 30 Hz: 8 steps
         assert sim.params.camera_latency > 8 * DT
     finally:

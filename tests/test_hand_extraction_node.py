@@ -278,6 +278,25 @@ def test_camera_info_of_another_size_is_rejected(ros_context, executor):
     assert np.linalg.norm(left - LEFT) < 5e-3 and np.linalg.norm(right - RIGHT) < 5e-3
 
 
+def test_images_before_the_first_camera_info_wait_for_it(ros_context, executor):
+    """One process's executor may take a frame's images before its camera_info (published first): the frame waits
+    and is placed once the camera_info comes, instead of being rejected (the camera's first frame was lost so)."""
+    ex, node, cam, listener = _bench(ros_context, executor)
+    for k, t in enumerate((1.0, 1.1, 1.2)):
+        cam.state(t, *_moving(t))
+        assert spin_until(ex, lambda: len(node.odom.items) == k + 1, 5.0)
+    cam.images(1.1, GLOVES, *_moving(1.1))
+    assert spin_until(ex, lambda: len(node._colour) == 1 and len(node._depth) == 1, 5.0)
+    spin_until(ex, lambda: False, 0.2)
+    assert not listener.hands and node.counts["rejected"] == 0 and node.counts["frames"] == 0
+    cam.send_info(1.1)
+    assert spin_until(ex, lambda: listener.hands, 5.0)
+    assert ros_io.time_from_msg(listener.hands[0].header.stamp) == pytest.approx(1.1)
+    left, right = _positions(listener.hands[0])
+    assert np.linalg.norm(left - LEFT) < 5e-3 and np.linalg.norm(right - RIGHT) < 5e-3
+    assert node.counts["rejected"] == 0 and not node._colour and not node._depth
+
+
 def test_colour_and_depth_pair_only_within_sync_slop(ros_context, executor):
     ex, node, cam, listener = _bench(ros_context, executor, sync_slop=0.02)
     _prime(ex, node, cam, [1.0 + 0.05 * k for k in range(7)])
