@@ -44,10 +44,10 @@ def run_output_dir(path: str, out: str | None, every_path: bool, named) -> str:
     return os.path.join("results", name) if path in named else os.path.join("results", "run", name)
 
 
-# [s] when a run's arms first move (summary.json's initial_transient.arms_first_move_s): 0.225 s in every run with
-# the camera (the first image goes out one camera period after its exposure, then hand extraction and the lookup;
-# lock-stepped, so the same in each)
-RUN_FIRST_MOTION = 0.225
+# [s] when a run's arms first move (summary.json's initial_transient.arms_first_move_s): 17/120 s in every run
+# with the camera (the first frame, exposed at 1/15 s, goes out one camera period later; hand extraction, the
+# lookup and the next control tick follow; lock-stepped, so the same in each)
+RUN_FIRST_MOTION = 0.1417
 
 
 def _finite(text: str, zero_ok: bool) -> float:

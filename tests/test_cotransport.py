@@ -147,8 +147,8 @@ def test_short_run_follows_the_person_and_holds_the_sheet(camera_run):
 @SHARED_RUNS
 def test_the_start_spike_is_the_sheets_own_for_when_the_arms_moved(camera_run):
     # the whole graph's start (the sim's V) against the sheet alone with the grippers moving in at K_t from the
-    # run's first arm motion: the recorded peak where the model puts it (measured 0.1926 against 0.191, both at
-    # 0.367 s); a sheet left to fall before the grippers move peaks far higher
+    # run's first arm motion: the recorded peak where the model puts it (measured 0.184 at 0.383 s against 0.1835
+    # at 0.375 s); a sheet left to fall before the grippers move peaks far higher
     s, _ = camera_run
     tr = s["initial_transient"]
     table = PoseTable.load(config_dir() / "pose_lookup.json")
