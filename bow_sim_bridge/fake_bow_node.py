@@ -518,6 +518,24 @@ class FakeBow(Node):
             self.get_logger().fatal(f"physics thread stopped: {err!r}")
             raise
 
+    def _wait_for(self, ready, timeout: float, event: threading.Event | None = None, poll: float = 0.1) -> bool:
+        """Wait until ``ready()`` (called under the lock) holds, for at most ``timeout`` s of wall time, woken by
+        ``event`` or every ``poll`` s; False if the time ran out or the node stops."""
+        deadline = time.monotonic() + timeout
+        while True:
+            if event is not None:
+                event.clear()  # before the check: a message between the two still wakes the wait
+            with self._lock:
+                if ready():
+                    return True
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or self._stop.is_set():
+                return False
+            if event is not None:
+                event.wait(min(remaining, poll))
+            else:
+                time.sleep(min(remaining, poll))
+
     def _await_controllers(self) -> None:
         """Lock-step, after a /clock tick that passed a multiple of lock_step_period (the controllers' timers, made
         before the clock started, fire there): wait until an arm command arrives at this sim time, for at most
@@ -526,47 +544,33 @@ class FakeBow(Node):
         tick = self._clock_ns() // int(round(p.lock_step_period * 1e9))
         if tick <= self._synced_tick:
             return
-        now, deadline = self.world.time, None
-        while True:
+        self._synced_tick = tick
+        now = self.world.time
+        with self._lock:
+            if self._lock_released:
+                return
+            arrived = self._arm.received >= now
+            # the first command may take the controllers' start-up: wait longer for it
+            wait = p.lock_step_wait_wall * (1 if self._commanded else FIRST_WAIT)
+            if not arrived:
+                self.counts["lock_step_waits"] += 1
+        if not arrived and not self._wait_for(lambda: self._arm.received >= now, wait, self._arm_arrived):
             with self._lock:
-                received, released, commanded = self._arm.received, self._lock_released, self._commanded
-                self._arm_arrived.clear()
-            if released or received >= now:
-                self._synced_tick = tick
-                if not released:
-                    self._await_base(now)
-                return
-            if deadline is None:  # the first command may take the controllers' start-up: wait longer for it
-                wait = p.lock_step_wait_wall * (1 if commanded else FIRST_WAIT)
-                deadline = time.monotonic() + wait
-                with self._lock:
-                    self.counts["lock_step_waits"] += 1
-            remaining = deadline - time.monotonic()
-            if remaining <= 0 or self._stop.is_set():
-                with self._lock:
-                    self._lock_released = True
-                    self.counts["lock_step_timeouts"] += 1
-                self.get_logger().warning(f"lock-step: no arm command for {wait:g} s of wall time: running on "
-                                          "without the controllers", throttle_duration_sec=5.0)
-                self._synced_tick = tick
-                return
-            self._arm_arrived.wait(min(remaining, 0.1))
+                self._lock_released = True
+                self.counts["lock_step_timeouts"] += 1
+            self.get_logger().warning(f"lock-step: no arm command for {wait:g} s of wall time: running on "
+                                      "without the controllers", throttle_duration_sec=5.0)
+            return
+        self._await_base(now)
 
     def _await_base(self, now: float) -> None:
         """After this tick's arm command, its base command, for at most BASE_GRACE_WALL."""
-        deadline = time.monotonic() + BASE_GRACE_WALL
-        while not self._stop.is_set():
-            self._arm_arrived.clear()
+        def ready():
+            return not self._base_commanded or self._base.received >= now
+        if not self._wait_for(ready, BASE_GRACE_WALL, self._arm_arrived) and not self._stop.is_set():
             with self._lock:
-                if not self._base_commanded or self._base.received >= now:
-                    return
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                with self._lock:
-                    self._base_commanded = False  # until a base command comes again
-                    self.counts["base_late"] += 1
-                return
-            self._arm_arrived.wait(remaining)
+                self._base_commanded = False  # until a base command comes again
+                self.counts["base_late"] += 1
 
     def _clock_ns(self) -> int:
         return int(round(self.world.time * 1e9))
@@ -678,18 +682,15 @@ class FakeBow(Node):
         would depend on the machine."""
         self._chain_checked = True
         pubs = (self.pub_color_info, self.pub_color, self.pub_depth)
-        deadline = time.monotonic() + self.params.perception_wait_wall
-        while not self._stop.is_set():
-            if all(p.get_subscription_count() > 0 for p in pubs) and self._answer_sub.get_publisher_count() > 0:
-                return
-            if time.monotonic() > deadline:
-                self.get_logger().info("lock-step: no perception chain on the camera's topics: frames go out "
-                                       "without waiting for an answer until one comes")
-                with self._lock:
-                    self._answers_released = True
-                    self.counts["perception_timeouts"] += 1  # a wait in vain, as for an answer that never comes
-                return
-            time.sleep(0.005)
+
+        def matched():
+            return all(p.get_subscription_count() > 0 for p in pubs) and self._answer_sub.get_publisher_count() > 0
+        if not self._wait_for(matched, self.params.perception_wait_wall, poll=0.005):
+            self.get_logger().info("lock-step: no perception chain on the camera's topics: frames go out "
+                                   "without waiting for an answer until one comes")
+            with self._lock:
+                self._answers_released = True
+                self.counts["perception_timeouts"] += 1  # a wait in vain, as for an answer that never comes
 
     def _await_perception(self, stamp_ns: int) -> None:
         """Hold the simulation until /robot/desired_hands stamped ``stamp_ns`` or later arrives, for at most
@@ -697,23 +698,14 @@ class FakeBow(Node):
         with self._lock:
             if self._answers_released:
                 return
-            wait = self.params.perception_wait_wall
         t0 = time.monotonic()
-        while True:
-            self._answered.clear()  # before the check: an answer between the two still wakes the wait
-            with self._lock:
-                if self._answers_released or self._answer_ns >= stamp_ns:
-                    break
-            remaining = t0 + wait - time.monotonic()
-            if remaining <= 0 or self._stop.is_set():
-                with self._lock:
-                    self._answers_released = True
-                    self.counts["perception_timeouts"] += 1
-                break
-            self._answered.wait(min(remaining, 0.1))
+        answered = self._wait_for(lambda: self._answer_ns >= stamp_ns, self.params.perception_wait_wall,
+                                  self._answered)
         with self._lock:
             self.counts["perception_waits"] += 1
-            answered = not self._answers_released
+            if not answered:
+                self._answers_released = True
+                self.counts["perception_timeouts"] += 1
         if answered:  # the chain's own time: a wait in vain says nothing of it
             self._perception_time = 0.9 * self._perception_time + 0.1 * (time.monotonic() - t0)
 
