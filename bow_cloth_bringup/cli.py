@@ -90,6 +90,7 @@ def _run(args: argparse.Namespace) -> int:
                                perception=args.perception,
                                controller=args.controller, feed_forward=False if args.no_feed_forward else None,
                                predict=False if args.no_predict else None, processes=args.processes,
+                               realtime_priority=args.rt_priority,
                                duration=args.duration, domain_id=args.domain_id, fault=args.fault or "",
                                fault_start=args.fault_start, fault_duration=args.fault_duration)
         except ValueError as err:
@@ -230,6 +231,9 @@ def parser() -> argparse.ArgumentParser:
                       help="on the wall clock, as against the robot: the fake BOW stamps wall-clock time and "
                            "publishes no /clock, every node runs with use_sim_time:=false; the 100 Hz loops' "
                            "deadline misses go to summary.json; use it with --processes, as on the robot")
+    run.add_argument("--rt-priority", action=argparse.BooleanOptionalAction, default=True,
+                     help="with --real-time --processes: the task controller's and the QP's threads at SCHED_FIFO "
+                          "priority 10 once the clock runs, as on a robot computer, if allowed (default on)")
     run.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
     run.add_argument("--fault", default=None, help="inject a fault (see `bow-cloth faults --list`)")
     run.add_argument("--fault-start", type=float, default=2.0, help="path time the fault begins (default 2 s)")

@@ -192,6 +192,7 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
         "running": _running(stopped.running),
         "clock": "wall" if config.real_time else "sim",
         "lock_step": not config.real_time,
+        "realtime_priority": stopped.realtime_priority,
         **control_deadlines(stopped.statuses),
         "sim_overruns": _int(stopped.statuses.get("fake_bow: fake BOW", (None, "", {}))[2].get("overruns")),
         "mode": "processes" if config.processes else "one process",

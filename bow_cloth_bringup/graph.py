@@ -49,6 +49,10 @@ EXECUTABLES = {"fake_bow": ("bow_sim_bridge", "fake_bow"),
                # the physical BOW's side (bow-cloth rehearse runs it against stand-ins of the lab's hosts)
                "baxter_arms": ("bow_robot_bridge", "arms"), "kinect": ("bow_robot_bridge", "kinect"),
                "commanded_odom": ("bow_robot_bridge", "commanded_odom")}
+# on the wall clock, at a real-time priority as on a robot computer, above perception and the rest: the 100 Hz
+# control loops, and the simulated robot's own loop (the physical BOW's state comes from hardware of its own)
+CONTROL_LOOPS, RT_PRIORITY = ("task_controller", "wholebody_qp"), 10
+REALTIME_NODES = ("fake_bow", *CONTROL_LOOPS)
 NODE_CLASSES = {"fake_bow": FakeBow, "hand_extraction": HandExtraction, "ground_truth_hands": GroundTruthHands,
                 "pose_lookup": PoseLookup, "task_controller": TaskControllerNode, "wholebody_qp": WholeBodyQpNode}
 
@@ -285,6 +289,10 @@ class ProcessGraph:
             f.seek(self._restart_offset)
             return f"[{name}]".encode() in f.read()
 
+    def realtime_priority(self, names, priority: int = RT_PRIORITY) -> bool:
+        """:func:`realtime_priority` for the processes of ``names`` that run here, once they run."""
+        return realtime_priority([self.procs[n].pid for n in names if n in self.procs], priority)
+
     def dead(self, names=None) -> list[str]:
         return [f"{n} (exit {p.returncode})" for n, p in self.procs.items()
                 if (names is None or n in names) and p.poll() is not None]
@@ -303,6 +311,19 @@ class ProcessGraph:
                 codes[n] = self.procs[n].wait()
             self.logs[n].close()
         return codes
+
+
+def realtime_priority(pids, priority: int = RT_PRIORITY) -> bool:
+    """Every thread of each process in ``pids`` at SCHED_FIFO ``priority``, as on a robot computer
+    (``chrt -f``); False if not allowed (no CAP_SYS_NICE). Threads made later keep the normal priority, so call it
+    once the nodes run (their executor and DDS threads are there by then)."""
+    try:
+        for pid in pids:
+            for tid in os.listdir(f"/proc/{pid}/task"):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+    except (PermissionError, OSError):
+        return False
+    return True
 
 
 def _param_text(v) -> str:
@@ -403,6 +424,7 @@ class Stopped:
     # from the clock's start to the shutdown (start-up and the rest after it left out): {"wall_s", "sim_s",
     # "startup_wall_s", "cpu": CPU seconds per wall second per process}; None if the clock never started
     running: dict | None = None
+    realtime_priority: bool = False  # the control loops' processes ran at SCHED_FIFO
 
 
 class RunningGraph:
@@ -423,6 +445,7 @@ class RunningGraph:
         self._old_endpoints: dict = {}  # the killed node's endpoints (endpoint_gids) before the kill
         self.restart_wait_s: float | None = None  # wall time the simulation was held for the restart
         self._fake_bow_params: AsyncParameterClient | None = None
+        self.realtime_priority = False  # the control loops' processes run at SCHED_FIFO
         self.memory: dict[str, list] = {}
         self._next_sample = time.monotonic()
         self._monitor_open = False
@@ -558,13 +581,15 @@ class RunningGraph:
         self._monitor_open = False
         self._destroy_nodes()
         return Stopped(t_stop, statuses, task_stopped, sheet_failure, cpu, wall, self.memory, first_bad, sent,
-                       origin, self.restart_wait_s, running)
+                       origin, self.restart_wait_s, running, self.realtime_priority)
 
     def note_sim_time(self, t: float) -> None:
         """The watch's sim time ``t`` [s]: the first that is past zero starts the running figures (the graph's
         start-up, process starts and discovery, is not its speed)."""
         if self._clock_started is None and t > 0.0:
             self._clock_started = (time.monotonic(), t, cpu_seconds(self.processes))
+            if self.config.real_time and self.config.realtime_priority and self.processes is not None:
+                self.realtime_priority = self.processes.realtime_priority(REALTIME_NODES)
 
     def _destroy_nodes(self) -> None:
         """The in-process nodes (the fake BOW closes its render process) and the injector, once."""

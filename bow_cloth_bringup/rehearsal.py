@@ -30,7 +30,7 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_bringup.cotransport import control_deadlines
-from bow_cloth_bringup.graph import ProcessGraph, Spinner, cpu_of
+from bow_cloth_bringup.graph import CONTROL_LOOPS, ProcessGraph, Spinner, cpu_of
 from bow_cloth_bringup.kinect_scene import record_scene
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import interface as bow
@@ -47,7 +47,7 @@ ZERO_WITHIN = 0.2  # [s] every command zero this soon after a host dies
 # the lab's hosts run on computers of their own, not the robot's: here the stand-ins share its cores, and yield them
 NICE = 10
 # the 100 Hz loop and what feeds it, on a robot computer at a real-time priority (chrt -f), above perception
-CONTROL_PATH, RT_PRIORITY = ("baxter_arms", "task_controller", "wholebody_qp"), 10
+CONTROL_PATH = ("baxter_arms", *CONTROL_LOOPS)
 
 
 @dataclass
@@ -129,16 +129,6 @@ def _zero_after(times_values, t_kill: float) -> tuple[float | None, int]:
     return after[k][0] - t_kill, len(after)
 
 
-def _fifo(pid: int) -> bool:
-    """Every thread of process ``pid`` at SCHED_FIFO ``RT_PRIORITY``; False if not allowed (no CAP_SYS_NICE)."""
-    try:
-        for tid in os.listdir(f"/proc/{pid}/task"):
-            os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
-    except (PermissionError, OSError):
-        return False
-    return True
-
-
 def _misses_since(start: dict, end: dict) -> dict:
     """The deadline misses between two :func:`control_deadlines` readings; the worst lateness is the whole run's
     (the nodes report only their maximum)."""
@@ -181,7 +171,7 @@ def rehearse(config: RehearsalConfig) -> dict:
             raise RuntimeError(f"the task controller did not track within {START_TIMEOUT:g} s (mode "
                                f"{watch.mode() or 'unknown'}; dead: {graph.dead() or 'none'}; logs in {out})")
         # once they run: the threads they have by then (executor, DDS, the bridge's I/O) are all there
-        realtime = config.realtime and all([_fifo(graph.procs[n].pid) for n in CONTROL_PATH])
+        realtime = config.realtime and graph.realtime_priority(CONTROL_PATH)
         t0 = time.monotonic()
         at_start = control_deadlines(watch.statuses())  # the misses of the start-up (kernels loading) are not counted
         pids = {**{n: p.pid for n, p in graph.procs.items()},

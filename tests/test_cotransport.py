@@ -223,6 +223,18 @@ def test_results_do_not_depend_on_the_real_time_factor(camera_run, tmp_path_fact
         fast["tracking_error"]["position_m"]["mean"], abs=1.5e-3), waits
 
 
+def _fifo_allowed() -> bool:
+    child = subprocess.Popen(["sleep", "5"])
+    try:
+        os.sched_setscheduler(child.pid, os.SCHED_FIFO, os.sched_param(1))
+        return True
+    except PermissionError:
+        return False
+    finally:
+        child.kill()
+        child.wait()
+
+
 @WALL_CLOCK
 def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
     """As against the robot: no /clock in the recording, every stamp the wall clock's, the run's figures on the
@@ -235,6 +247,8 @@ def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
     if rt["sim_overruns"] == 0:  # the machine kept real time (on 2 cores under load it may not: then the controllers'
         assert rt["completed"], rt["reason"]  # state is late and they hold, which the rest of this test still shows)
     assert rt["clock"] == "wall" and not rt["lock_step"] and isinstance(rt["sim_overruns"], int)
+    # the simulated robot's loop and the control loops ran at SCHED_FIFO, wherever this machine allows it
+    assert rt["realtime_priority"] is _fifo_allowed()
     assert isinstance(rt["control_deadline_misses"], int) and rt["control_worst_lateness_ms"] >= 0.0
     assert rt["recording"]["topics"].get("/clock", 0) == 0
     assert 2.0 + 3.0 + 0.5 - 0.5 <= rt["sim_time_s"] <= 2.0 + 3.0 + 0.5 + 5.0  # path and tail, plus any lag

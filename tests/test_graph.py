@@ -1,8 +1,13 @@
 """The run's monitor and watch: a sheet the fake BOW reports as diverged ends the run as failed, with the
 fake BOW's own reason (read from its /diagnostics status, as the monitor reads it in a run); a restarted node's
-endpoints are told from its predecessor's (what a node fault waits for before the simulation goes on)."""
+endpoints are told from its predecessor's (what a node fault waits for before the simulation goes on); the
+control loops' real-time priority reaches every thread of their processes."""
+import os
+import subprocess
+import sys
 from types import SimpleNamespace
 
+import pytest
 import rclpy
 from conftest import make_context, spin_until
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -10,7 +15,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from bow_cloth_bringup.cotransport import prepare, watch
-from bow_cloth_bringup.graph import Monitor, _replaced, endpoint_gids
+from bow_cloth_bringup.graph import RT_PRIORITY, Monitor, _replaced, endpoint_gids, realtime_priority
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
@@ -82,3 +87,27 @@ def test_a_restarted_nodes_endpoints_are_told_from_its_predecessors(ros_domain):
     finally:
         for ctx in contexts:
             rclpy.try_shutdown(context=ctx)
+
+
+def test_the_control_loops_priority_reaches_every_thread_of_their_processes():
+    """As ``chrt -f`` on a robot computer: each thread of the process (a node's executor, DDS's own), not the
+    process's main thread alone."""
+    script = ("import threading, time\n"
+              "for _ in range(3): threading.Thread(target=time.sleep, args=(30,), daemon=True).start()\n"
+              "print(flush=True); time.sleep(30)")
+    child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE)
+    try:
+        child.stdout.readline()  # its threads are up
+        tids = [int(t) for t in os.listdir(f"/proc/{child.pid}/task")]
+        assert len(tids) >= 4
+        allowed = realtime_priority([child.pid])
+        if not allowed:  # no CAP_SYS_NICE: said, not hidden; the call itself must then be refused
+            with pytest.raises(PermissionError):
+                os.sched_setscheduler(tids[0], os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+            pytest.skip("SCHED_FIFO is not allowed here")
+        assert all(os.sched_getscheduler(t) == os.SCHED_FIFO for t in tids)
+        assert all(os.sched_getparam(t).sched_priority == RT_PRIORITY for t in tids)
+        assert not realtime_priority([child.pid, 2 ** 22 + 1])  # a process that is gone: refused, not raised
+    finally:
+        child.kill()
+        child.wait()
