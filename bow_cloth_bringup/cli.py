@@ -232,8 +232,9 @@ def parser() -> argparse.ArgumentParser:
                            "publishes no /clock, every node runs with use_sim_time:=false; the 100 Hz loops' "
                            "deadline misses go to summary.json; use it with --processes, as on the robot")
     run.add_argument("--rt-priority", action=argparse.BooleanOptionalAction, default=True,
-                     help="with --real-time --processes: the task controller's and the QP's threads at SCHED_FIFO "
-                          "priority 10 once the clock runs, as on a robot computer, if allowed (default on)")
+                     help="with --real-time --processes: the fake BOW's, the task controller's and the QP's "
+                          "threads at SCHED_FIFO priority 10 once the clock runs, the fake BOW's camera renderer "
+                          "at 5, as on a robot computer, if allowed (default on)")
     run.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
     run.add_argument("--fault", default=None, help="inject a fault (see `bow-cloth faults --list`)")
     run.add_argument("--fault-start", type=float, default=2.0, help="path time the fault begins (default 2 s)")

@@ -53,6 +53,9 @@ EXECUTABLES = {"fake_bow": ("bow_sim_bridge", "fake_bow"),
 # control loops, and the simulated robot's own loop (the physical BOW's state comes from hardware of its own)
 CONTROL_LOOPS, RT_PRIORITY = ("task_controller", "wholebody_qp"), 10
 REALTIME_NODES = ("fake_bow", *CONTROL_LOOPS)
+# the simulated camera (the fake BOW's render child) below them: a real camera's frames come on time whatever the
+# robot computer's load
+CAMERA_PRIORITY = 5
 NODE_CLASSES = {"fake_bow": FakeBow, "hand_extraction": HandExtraction, "ground_truth_hands": GroundTruthHands,
                 "pose_lookup": PoseLookup, "task_controller": TaskControllerNode, "wholebody_qp": WholeBodyQpNode}
 
@@ -293,6 +296,15 @@ class ProcessGraph:
         """:func:`realtime_priority` for the processes of ``names`` that run here, once they run."""
         return realtime_priority([self.procs[n].pid for n in names if n in self.procs], priority)
 
+    def children(self, name: str) -> list[int]:
+        """The pids of the child processes of ``name``'s process (the fake BOW's render child)."""
+        pid = self.procs[name].pid
+        try:
+            return [int(c) for t in os.listdir(f"/proc/{pid}/task")
+                    for c in Path(f"/proc/{pid}/task/{t}/children").read_text().split()]
+        except OSError:  # gone
+            return []
+
     def dead(self, names=None) -> list[str]:
         return [f"{n} (exit {p.returncode})" for n, p in self.procs.items()
                 if (names is None or n in names) and p.poll() is not None]
@@ -424,7 +436,7 @@ class Stopped:
     # from the clock's start to the shutdown (start-up and the rest after it left out): {"wall_s", "sim_s",
     # "startup_wall_s", "cpu": CPU seconds per wall second per process}; None if the clock never started
     running: dict | None = None
-    realtime_priority: bool = False  # the control loops' processes ran at SCHED_FIFO
+    realtime_priority: bool = False  # the fake BOW, its camera and the control loops ran at SCHED_FIFO
 
 
 class RunningGraph:
@@ -445,7 +457,7 @@ class RunningGraph:
         self._old_endpoints: dict = {}  # the killed node's endpoints (endpoint_gids) before the kill
         self.restart_wait_s: float | None = None  # wall time the simulation was held for the restart
         self._fake_bow_params: AsyncParameterClient | None = None
-        self.realtime_priority = False  # the control loops' processes run at SCHED_FIFO
+        self.realtime_priority = False  # REALTIME_NODES and the camera's renderer run at SCHED_FIFO
         self.memory: dict[str, list] = {}
         self._next_sample = time.monotonic()
         self._monitor_open = False
@@ -589,7 +601,8 @@ class RunningGraph:
         if self._clock_started is None and t > 0.0:
             self._clock_started = (time.monotonic(), t, cpu_seconds(self.processes))
             if self.config.real_time and self.config.realtime_priority and self.processes is not None:
-                self.realtime_priority = self.processes.realtime_priority(REALTIME_NODES)
+                self.realtime_priority = (self.processes.realtime_priority(REALTIME_NODES)
+                                          and realtime_priority(self.processes.children("fake_bow"), CAMERA_PRIORITY))
 
     def _destroy_nodes(self) -> None:
         """The in-process nodes (the fake BOW closes its render process) and the injector, once."""

@@ -28,7 +28,8 @@ class RunConfig:
     feed_forward: bool | None = None  # eq. 5's feed-forward on or off; None: the profile's
     predict: bool | None = None  # the predictive layer (the plan the QP follows); None: the profile's
     processes: bool = False  # each node its own `ros2 run` process
-    # real_time as processes: the 100 Hz loops' threads at SCHED_FIFO once the clock runs, as on a robot computer
+    # real_time as processes: the fake BOW's and the 100 Hz loops' threads at SCHED_FIFO once the clock runs, the
+    # camera's renderer below them, as on a robot computer
     realtime_priority: bool = True
     start_delay: float = 3.0  # [s] the sheet settles before the person walks
     duration: float | None = None  # [s] of path time to run; None: the whole path

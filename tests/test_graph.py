@@ -3,6 +3,7 @@ fake BOW's own reason (read from its /diagnostics status, as the monitor reads i
 endpoints are told from its predecessor's (what a node fault waits for before the simulation goes on); the
 control loops' real-time priority reaches every thread of their processes."""
 import os
+import signal
 import subprocess
 import sys
 from types import SimpleNamespace
@@ -15,7 +16,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from bow_cloth_bringup.cotransport import prepare, watch
-from bow_cloth_bringup.graph import RT_PRIORITY, Monitor, _replaced, endpoint_gids, realtime_priority
+from bow_cloth_bringup.graph import RT_PRIORITY, Monitor, ProcessGraph, _replaced, endpoint_gids, realtime_priority
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
@@ -111,3 +112,21 @@ def test_the_control_loops_priority_reaches_every_thread_of_their_processes():
     finally:
         child.kill()
         child.wait()
+
+
+def test_a_nodes_child_processes_are_found():
+    """The fake BOW's render child gets the camera's priority: found from the node's process, not by name."""
+    script = ("import subprocess, sys, time\n"
+              "kid = subprocess.Popen(['sleep', '30'])\n"
+              "print(kid.pid, flush=True); time.sleep(30)")
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE)
+    kid = int(parent.stdout.readline())
+    try:
+        graph = ProcessGraph.__new__(ProcessGraph)  # only its processes: no nodes started
+        graph.procs = {"fake_bow": parent}
+        assert graph.children("fake_bow") == [kid]
+    finally:
+        os.kill(kid, signal.SIGKILL)
+        parent.kill()
+        parent.wait()
+    assert graph.children("fake_bow") == []  # gone: none, not an error
