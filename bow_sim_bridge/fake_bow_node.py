@@ -486,10 +486,11 @@ class FakeBow(Node):
                     self._deliver_frame(wait=self._lock_step)
                 if step % state_every == 0:
                     # /clock with the state: every sim-time node takes a callback per /clock message, and no
-                    # message is stamped between two states (all rates are multiples of the state's here)
+                    # message is stamped between two states (all rates are multiples of the state's here). The
+                    # state first: a timer that the clock fires at once then has the state of its own time
+                    self._publish_state()
                     if not self._wall_clock:
                         self.pub_clock.publish(Clock(clock=ros_io.time_msg(self.world.time)))
-                    self._publish_state()
                     if self._lock_step:
                         self._await_controllers()
                 if camera_every and step % camera_every == 0:
