@@ -20,10 +20,10 @@ def cotransport(seconds: float = 4.0) -> dict:
     Targets: ``rtf_processes`` >= 1 (goal 1.5), ``rtf_one_process`` >= 1, ``cpu_core_s_per_sim_s`` <= 1.5
     (every process and the render child, summed), all from the clock's start to the shutdown (the start-up,
     ``startup_s_*``, left out; ``rtf_*_whole_run`` has it in), ``image_to_command_ms_median`` <= 30,
-    ``control_deadline_misses_real_time`` 0 (the fake BOW and the control loops at SCHED_FIFO where allowed, as
-    on a robot computer: ``realtime_priority_real_time``). Lock-stepped, image -> command is the fake BOW's
-    ``camera_latency`` plus the next control tick; ``perception_hold_ms_*`` is the wall time the chain took to
-    answer a frame.
+    ``control_deadline_misses_real_time`` 0 (the fake BOW and the control loops at SCHED_FIFO 10, its camera
+    renderer at 5, where allowed, as on a robot computer: ``realtime_priority_real_time``). Lock-stepped,
+    image -> command is the fake BOW's ``camera_latency`` plus the next control tick; ``perception_hold_ms_*``
+    is the wall time the chain took to answer a frame.
     """
 
     out = {}
@@ -44,7 +44,7 @@ def cotransport(seconds: float = 4.0) -> dict:
             out[f"control_deadline_misses_{mode}"] = s["control_deadline_misses"]
             out[f"control_worst_lateness_ms_{mode}"] = s["control_worst_lateness_ms"]
             out[f"sim_overruns_{mode}"] = s["sim_overruns"]
-            if s["clock"] == "wall":  # the simulated robot's and the control loops' processes at SCHED_FIFO
+            if s["clock"] == "wall":  # the simulated robot, its camera and the control loops at SCHED_FIFO
                 out[f"realtime_priority_{mode}"] = s["realtime_priority"]
             # in the lock-step the image -> command latency is the camera's set latency; the chain's own share is
             # the wall time the simulation held for its answer to each frame
