@@ -85,8 +85,7 @@ SCHEMA = (
           "the frame is out the simulation holds until /robot/desired_hands stamped with the frame's exposure "
           "arrives, so the controllers act on each frame at the same sim time at any machine load"),
     Param("perception_wait_wall", 1.0, "wall time the simulation waits for the perception chain's answer to a "
-          "frame; after an answer that does not come (the first frame's never does) it waits for none until one "
-          "comes again", "s", 0.01, 60.0),
+          "frame; after an answer that does not come it waits for none until one comes again", "s", 0.01, 60.0),
     Param("state_rate", 120.0, "rate of /joint_states and /odom; every rate is rounded to a whole number "
           "of physics steps", "Hz", 1.0, 1000.0),
     Param("camera_rate", 15.0, "rate of the head camera images; 0 switches the camera off", "Hz", 0.0, 60.0),
