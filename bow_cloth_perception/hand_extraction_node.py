@@ -211,8 +211,9 @@ class HandExtraction(Node):
             ros_io.intrinsics_from_msg(msg)
         except ros_io.RejectedInput as err:
             return self._reject(f"camera_info rejected: {err}")
-        self._info = msg
-        self._match()  # images that came before the first camera_info wait for it
+        first, self._info = self._info is None, msg
+        if first:
+            self._match()  # images that came before the first camera_info waited for it
 
     def _on_odom(self, data: bytes) -> None:
         try:
