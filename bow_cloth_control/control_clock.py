@@ -11,6 +11,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 DEADLINE = 0.010  # [s] a tick more than this past its due time misses its deadline
+# a tick this close before a grid point is on it: wall-clock seconds since 1970 in a double resolve ~0.24 us,
+# and on-time ticks land within that of their point, where the floor could take the point before (10 ms "late")
+ON_GRID = 1e-6  # [s]
 NO_CLOCK_AFTER = 2.0  # [s] of wall time without /clock before a sim-time node says so
 
 
@@ -30,16 +33,16 @@ class TickDeadlines:
 
     def tick(self, now: float) -> float:
         """Count the tick at time ``now`` [s]; returns its lateness [s]."""
-        if self.t0 is None or now < self.t0 + self.n * self.period:  # the first tick, or time went back
+        if self.t0 is None or now < self.t0 + self.n * self.period - ON_GRID:  # the first tick, or time went back
             self.t0, self.n = now, 0
             return 0.0
         expected = self.t0 + (self.n + 1) * self.period
-        if now < expected:  # the anchor was a late tick: the grid is earlier (the anchor only moves back)
+        if now < expected - ON_GRID:  # the anchor was a late tick: the grid is earlier (the anchor only moves back)
             self.t0 -= expected - now
             self.n += 1
             return 0.0
-        n = int(math.floor((now - self.t0) / self.period + 1e-9))
-        late = now - (self.t0 + n * self.period)
+        n = max(self.n + 1, int(math.floor((now - self.t0 + ON_GRID) / self.period)))
+        late = max(0.0, now - (self.t0 + n * self.period))
         if n > self.n + 1:  # grid points without a tick: each a miss, the first the latest
             self.misses += n - self.n - 1
             self.worst = max(self.worst, now - expected)

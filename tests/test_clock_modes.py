@@ -54,6 +54,28 @@ def test_deadline_misses_match_a_direct_count(seed):
     assert skipped > 10 and np.sum(lates > 0.005) > 100  # the test exercises both kinds
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_wall_clock_ticks_on_their_grid_points_are_on_time(seed):
+    """On the wall clock a tick's time is ~1.8e9 s in a double (resolved to ~0.24 us) and on-time ticks land
+    within that of their grid point: none of them is a miss. The truth is counted in integer nanoseconds, as the
+    clock gives them; a tick up to 0.5 us early is on its point."""
+    rng = np.random.default_rng(seed)
+    t0, period_ns = 1_797_591_903_812_000_000, 10_000_000
+    ticks_ns, late_ns, skipped = [t0], [0], 0
+    for k in range(1, 6000):
+        if k < 5999 and rng.random() < 0.01:
+            skipped += 1
+            continue
+        late = int(rng.uniform(0, 9_500_000)) if rng.random() < 0.1 else int(rng.integers(-500, 500))
+        ticks_ns.append(t0 + k * period_ns + late)
+        late_ns.append(max(late, 0))
+    d = TickDeadlines(PERIOD, deadline=0.005)
+    got = [d.tick(ns * 1e-9) for ns in ticks_ns]  # as the nodes convert the clock's nanoseconds
+    np.testing.assert_allclose(got, np.array(late_ns) * 1e-9, atol=2e-6)
+    assert d.misses == sum(x > 5_000_000 for x in late_ns) + skipped
+    assert skipped > 20
+
+
 def test_a_late_first_tick_does_not_shift_the_grid():
     """The grid is anchored at the first tick; a later tick earlier than its anchor's grid moves the anchor back,
     so ticks on the true grid are on time."""
