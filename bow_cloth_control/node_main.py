@@ -8,6 +8,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 
 from bow_cloth_control.executor import LeanExecutor
+from bow_cloth_control.gc_pauses import freeze_start_up
 from bow_cloth_control.node_params import ParameterError
 
 
@@ -17,6 +18,7 @@ def run(node_class, name: str, args=None) -> int:
     node = executor = None
     try:
         node = node_class()
+        freeze_start_up(node)
         # a signal's shutdown can land while the executor fills its wait set and never wake it (seen 1 in ~16
         # SIGTERMs of a loaded fake BOW, which has no timer of its own): a 1 s wall-clock tick wakes it to see
         node.create_timer(1.0, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))

@@ -25,7 +25,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
-from bow_cloth_control import compiled, ros_io
+from bow_cloth_control import compiled, gc_pauses, ros_io
 from bow_cloth_control import interface as bow
 from bow_cloth_control.control_clock import ClockWatch, TickDeadlines
 from bow_cloth_control.kinematics import BowKinematics
@@ -302,7 +302,8 @@ class TaskControllerNode(Node):
         message = self.mode + (f": {self.reason}" if self.reason else "")
         values = dict(self.counts, mode=self.mode, tick_us=f"{self._tick_time * 1e6:.0f}",
                       last_rejection=self.last_rejection, robot_model=self.model.source,
-                      robot_description_rejected=self.model.rejected, **self.deadlines.values())
+                      robot_description_rejected=self.model.rejected, **self.deadlines.values(),
+                      **gc_pauses.pauses().values())
         if self.predictive is not None:
             pr = self.predictive
             values.update(pr.counts, predict="planning" if pr.plan is not None else f"reactive: {pr.reason}",

@@ -25,7 +25,7 @@ from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from bow_cloth_control import compiled, ros_io
+from bow_cloth_control import compiled, gc_pauses, ros_io
 from bow_cloth_control import interface as bow
 from bow_cloth_control.control_clock import ClockWatch, TickDeadlines
 from bow_cloth_control.controller import WholeBodyController
@@ -274,7 +274,8 @@ class WholeBodyQpNode(Node):
         values = dict(self.counts, mode=self.mode, qp_status=self.qp_status, qp_solve_us=f"{self.solve_us:.0f}",
                       tick_us=f"{self.tick_us:.0f}", joint_limit_margin_min_rad=f"{self.margin:.4f}",
                       last_rejection=self.last_rejection, robot_model=self.model.source,
-                      robot_description_rejected=self.model.rejected, **self.deadlines.values())
+                      robot_description_rejected=self.model.rejected, **self.deadlines.values(),
+                      **gc_pauses.pauses().values())
         self.pub_diag.publish(ros_io.status_msg(f"{self.get_name()}: whole-body QP", "bow", level, message,
                                                 values, self.get_clock().now().to_msg()))
 
