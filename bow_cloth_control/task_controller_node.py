@@ -232,7 +232,7 @@ class TaskControllerNode(Node):
             return self._zero(stamp, f"a desired frame was rejected {now - self.t_rejected:.2f} s ago")
         if self._give_up(now, cmd):
             return self._zero(stamp, self.gave_up, mode="stopped")
-        self._plan(now, stamp, base, p_l, p_r)
+        self._publish_plan(now, stamp)
         for pub, v, w in ((self.pub_left, cmd.v_left, cmd.omega_left), (self.pub_right, cmd.v_right, cmd.omega_right)):
             msg = zero_twist_stamped(stamp, bow.FRAME_ODOM)
             v, w = clamp_norm(v, p.max_linear_speed), clamp_norm(w, p.max_angular_speed)
@@ -241,21 +241,24 @@ class TaskControllerNode(Node):
             pub.publish(msg)
         self.mode, self.reason, self.last = "tracking", "", cmd
         self._tick_time = 0.9 * self._tick_time + 0.1 * (time.perf_counter() - t0)
+        self._replan(now, base, p_l, p_r)
 
-    def _plan(self, now: float, stamp, base, p_l: np.ndarray, p_r: np.ndarray) -> None:
-        """Re-plan when due and publish the plan's base command for now (nothing without a usable plan: the QP then
-        moves the base by the reactive law alone)."""
-        if self.predictive is None:
-            return
-        if self.predictive.due(now):  # the grippers' edge in base_link only when it is used
-            frame = task_frame(p_l, p_r)
-            self.predictive.update(now, base, in_base(base, planar(frame.p, frame.R)))
-        u = self.predictive.base_command(now)
+    def _publish_plan(self, now: float, stamp) -> None:
+        """The plan's base command for now (nothing without a usable plan: the QP then moves the base by the
+        reactive law alone)."""
+        u = None if self.predictive is None else self.predictive.base_command(now)
         if u is None:
             return
         msg = zero_twist_stamped(stamp, bow.FRAME_BASE)
         msg.twist.linear.x, msg.twist.angular.z = float(u[0]), float(u[1])
         self.pub_plan.publish(msg)
+
+    def _replan(self, now: float, base, p_l: np.ndarray, p_r: np.ndarray) -> None:
+        """Re-plan when due, after this tick's outputs are out: a solve (~3 ms) in front of them made the QP's
+        tick that late every tenth tick; the next tick's command comes from the new plan."""
+        if self.predictive is not None and self.predictive.due(now):  # the edge in base_link only when used
+            frame = task_frame(p_l, p_r)
+            self.predictive.update(now, base, in_base(base, planar(frame.p, frame.R)))
 
     def _give_up(self, now: float, cmd) -> bool:
         """Whether the error has been beyond its limit for give_up_time (latched until it halves)."""

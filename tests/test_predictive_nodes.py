@@ -117,3 +117,20 @@ def test_the_qp_node_rejects_a_bad_plan_and_forgets_a_stale_one(ros_context):
         assert qp.counts["wrong_frame"] == 1
     finally:
         qp.destroy_node()
+
+
+def test_a_re_plan_comes_after_the_ticks_twists(bench):  # noqa: F811
+    """A solve takes milliseconds; made before the twists, it delayed the QP's tick by as much every tenth tick.
+    Each re-plan comes after both twists of its tick are out, and the plan's command at that tick is the
+    previous plan's."""
+    ex, task, b = bench
+    plans = _plans(b)
+    events = []
+    for name, pub in (("left", task.pub_left), ("right", task.pub_right), ("plan", task.pub_plan)):
+        pub.publish = (lambda f, n: lambda msg: (events.append(n), f(msg)))(pub.publish, name)
+    update = task.predictive.update
+    task.predictive.update = lambda *a: (events.append("update"), update(*a))
+    _walk(ex, task, b, b.current_frame(), 1.5)
+    solves = [i for i, e in enumerate(events) if e == "update"]
+    assert task.predictive.counts["plans"] > 2 and plans
+    assert solves and all(events[i - 2:i] == ["left", "right"] for i in solves), events[:40]
