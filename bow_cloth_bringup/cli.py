@@ -286,8 +286,9 @@ def parser() -> argparse.ArgumentParser:
     rehearse.add_argument("--kill", default="arms", choices=["arms", "peripherals", "kinect", ""],
                           help="the stand-in killed at the end (default arms; '' none)")
     rehearse.add_argument("--realtime", action=argparse.BooleanOptionalAction, default=True,
-                          help="the arms bridge, task controller and QP at SCHED_FIFO priority 10, as on a robot "
-                          "computer (default on; without the permission, off, and the summary says so)")
+                          help="the arms bridge, commanded odometry, task controller and QP at SCHED_FIFO priority "
+                          "10, as on a robot computer (default on; without the permission, off, and the summary "
+                          "says so)")
     rehearse.add_argument("--out", default="results/rehearsal")
     rehearse.add_argument("--domain-id", type=int, default=None)
     rehearse.set_defaults(func=_rehearse)

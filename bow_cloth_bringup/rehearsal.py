@@ -47,7 +47,7 @@ ZERO_WITHIN = 0.2  # [s] every command zero this soon after a host dies
 # the lab's hosts run on computers of their own, not the robot's: here the stand-ins share its cores, and yield them
 NICE = 10
 # the 100 Hz loop and what feeds it, on a robot computer at a real-time priority (chrt -f), above perception
-CONTROL_PATH = ("baxter_arms", *CONTROL_LOOPS)
+CONTROL_PATH = ("baxter_arms", "commanded_odom", *CONTROL_LOOPS)
 
 
 @dataclass
