@@ -171,7 +171,8 @@ def forward_park(s: dict) -> list[Claim]:
         claims.append(Claim("10a", FIRST_ROTATION, bool(at),
                             _contact_text(at) + f"; base share {_fmt(_share(rotate))}"))
     claims.append(Claim("10b", DRIVING, None if _share(forward) is None else _share(forward) >= BASE_LEADS,
-                        _not_reached(s) if forward is None else f"base share {_fmt(_share(forward))}"))
+                        _not_reached(s) if forward is None else f"base share {_fmt(_share(forward))}"
+                        + _shortfall_text(forward, None)))
     if back is None:
         claims.append(Claim("10c", FINAL_ROTATION, None, _not_reached(s)))
     else:

@@ -167,16 +167,21 @@ def _claims_section(results: Path, pictures: Path, runs: dict) -> list[str]:
            "direction: that the base cannot slide leaves the arms only the frame's turning against the base's.", ""]
     for p in PATH_NAMES:
         ours, paper = runs.get(p), _load(results, f"{p}_paper", "paper")
-        out += [f"### {p}", "", "| fig. | the paper | `paper` profile | ours |", "|---|---|---|---|"]
+        columns = [("`paper` profile", "`paper`", paper), ("ours", "ours", ours)]
+        sight = _load(results, f"{p}_paper_sight", "paper")
+        if sight is not None:  # the paper's controller where it is stopped early, made to get further
+            columns.insert(1, ("`paper` + line-of-sight rows", "`paper` + sight rows", sight))
+        out += [f"### {p}", "", "| fig. | the paper | " + " | ".join(c[0] for c in columns) + " |",
+                "|---|---|" + "---|" * len(columns)]
         if ours is None and paper is None:
-            out += ["| | not run | | |", ""]
+            out += ["| | not run |" + " |" * len(columns), ""]
             continue
-        judged = [{(c.figure, c.paper): c for c in judge(p, s)} if s is not None else {} for s in (paper, ours)]
-        for key in dict.fromkeys([*judged[0], *judged[1]]):  # every claim once, in the judge's order
+        judged = [{(c.figure, c.paper): c for c in judge(p, s)} if s is not None else {} for _, _, s in columns]
+        for key in dict.fromkeys(k for j in judged for k in j):  # every claim once, in the judge's order
             cells = [_verdict(j[key]) if key in j else "not run" for j in judged]
-            out.append(f"| {key[0]} | {key[1]} | {cells[0]} | {cells[1]} |")
+            out.append(f"| {key[0]} | {key[1]} | " + " | ".join(cells) + " |")
         out.append("")
-        for label, s in (("`paper`", paper), ("ours", ours)):
+        for _, label, s in columns:
             if s is not None and s.get("joint_limit_contacts") is not None:
                 contacts = s["joint_limit_contacts"]
                 listed = contact_list(contacts[:12])
@@ -205,7 +210,7 @@ def _claims_section(results: Path, pictures: Path, runs: dict) -> list[str]:
     if sight is not None:
         out += [f"The forward park with the `paper` profile plus the line-of-sight rows (`sight_clearance` 0.10 m, "
                 f"the smallest change found): {'completed' if sight['completed'] else 'not completed'} "
-                f"({sight['reason'][:200]}).", ""]
+                f"({sight['reason'][:200]}); its claims are the middle column of the forward park's table.", ""]
     return out
 
 

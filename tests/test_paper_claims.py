@@ -1,10 +1,12 @@
 """The paper's claims judged on a run's summary: each verdict follows the run's own figures across its criterion
 (synthetic summaries that sit on either side of it), and a run that ended early leaves the rest not reached."""
 import copy
+import json
 
 import pytest
 
 from bow_cloth_bringup import paper_claims as pc
+from bow_cloth_bringup import results_doc
 
 
 def _phase(name, t0, t1, share, V=0.15, reversals=0):
@@ -129,3 +131,24 @@ def test_the_start_spike_line_says_when_the_arms_first_moved():
     s["initial_transient"]["arms_first_move_s"] = 0.19
     (line,) = [c for c in pc.judge("backwards_turn", s) if "start spike" in c.paper]
     assert "the arms first move at 0.19 s" in line.measured and "bow-cloth transient" in line.measured
+
+
+def test_the_results_page_judges_the_paper_profile_with_sight_rows_beside_the_others(tmp_path):
+    """The forward park's `paper` run stops early; the run that gets further (the paper's controller plus the
+    line-of-sight rows) has its own column in the claims table, its verdicts those of its summary."""
+    phases = [_phase("settle", 0, 3, 0.5), _phase("rotate", 3, 13, 0.6), _phase("pause", 13, 15, 0.5),
+              _phase("forward", 15, 29, 0.95), _phase("pause", 29, 31, 0.5), _phase("rotate back", 31, 41, 0.6)]
+    ours = _summary(phases)
+    sight = _summary(phases, [{"joint": "right_s0", "from_s": 36.0, "to_s": 40.0, "min_margin_rad": 0.05}])
+    sight["controller"] = "paper"
+    (tmp_path / "forward_park_paper_sight").mkdir()
+    (tmp_path / "forward_park_paper_sight" / "summary.json").write_text(json.dumps(sight))
+    lines = results_doc._claims_section(tmp_path, tmp_path / "pictures", {"forward_park": ours})
+    start = lines.index("### forward_park")
+    assert lines[start + 2] == "| fig. | the paper | `paper` profile | `paper` + line-of-sight rows | ours |"
+    rows = {row.split(" | ")[1]: row.strip("| ").split(" | ") for row in lines[start + 4:] if row.startswith("| 10")}
+    for c in pc.judge("forward_park", sight):
+        if c.figure.startswith("10"):
+            assert rows[c.paper][3] == results_doc._verdict(c)
+    final = rows["in the final rotation the arms turn until the right shoulder's joint limit"]
+    assert final[2] == "not run" and final[3].startswith("reproduced") and final[4].startswith("**not reproduced**")
