@@ -45,6 +45,8 @@ SCHEMA = (
     URDF_PARAM,
     Param("target_timeout", 0.3, "a desired task frame older than this (by its stamp: the camera image it came "
           "from, 15 Hz plus processing) makes the output zero", "s", 0.001, 10.0),
+    Param("camera_status", "kinect: Kinect bridge", "the /diagnostics status of the camera's driver: while it is "
+          "ERROR the output is zero (its host is gone; frames still on their way are not trusted); '' = none"),
     Param("gain_orientation", 3.0, "K_t for the task frame's orientation (eq. 5)", "1/s", 1e-3, 100.0),
     Param("gain_position", 3.0, "K_t for the task frame's position (eq. 5)", "1/s", 1e-3, 100.0),
     Param("gain_width", 3.0, "K_t for the hand separation (eq. 5)", "1/s", 1e-3, 100.0),
@@ -118,6 +120,9 @@ class TaskControllerNode(Node):
             return self.create_subscription(ros_io.msg_class(t), t.relative, cb, ros_io.qos(t))
         sub(bow.DESIRED_TASK_FRAME, lambda m: self._on_target_part(0, m, "desired task frame"))
         sub(bow.DESIRED_HANDS, lambda m: self._on_target_part(1, m, "desired hands"))
+        self.camera_error = ""  # the camera driver's ERROR message while it reports one
+        if p.camera_status:
+            sub(bow.DIAGNOSTICS, self._on_diagnostics)
         def pub(t):
             return self.create_publisher(ros_io.msg_class(t), t.relative, ros_io.qos(t))
         self.pub_left, self.pub_right = pub(bow.LEFT_GRIPPER_TWIST), pub(bow.RIGHT_GRIPPER_TWIST)
@@ -177,6 +182,11 @@ class TaskControllerNode(Node):
             return self._reject_desired(f"{what} rejected: {err}")
         self._pair.put(index, msg)
 
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name == self.params.camera_status:
+                self.camera_error = (status.message or "error") if status.level == DiagnosticStatus.ERROR else ""
+
     def _on_desired(self, f, h) -> None:
         try:
             self.desired = ros_io.desired_frame_from_msgs(f, h)
@@ -211,6 +221,8 @@ class TaskControllerNode(Node):
             self.controller.capture(R_l, R_r, p_l, p_r)
         if state is None:
             return self._zero(stamp, why)
+        if self.camera_error:
+            return self._zero(stamp, f"the camera's driver reports: {self.camera_error}")
         if self.desired is None or now - self.t_desired > self.params.target_timeout:
             return self._zero(stamp, "no desired task frame" if self.desired is None else
                               f"desired task frame is {now - self.t_desired:.3f} s old")

@@ -99,6 +99,7 @@ class KinectBridge(Node):
         self.last_problem = ""
         self._last_depth: bytes | None = None
         self._fetch_time = self._work_time = 0.0
+        self._announce = False  # the host was lost: say so when the first frame is out again
 
         def pub(topic):
             return self.create_publisher(ros_io.msg_class(topic), topic.relative, ros_io.qos(topic))
@@ -134,7 +135,8 @@ class KinectBridge(Node):
             depth = kinect.getCurrentDepthImage()
         except Exception as err:  # noqa: BLE001 - RR raises its own types
             self.link.lost(err)
-            return
+            self._announce = True
+            return self._publish_diagnostics()  # now, not at the next period: the controllers hold on it
         t1 = time.time()
         self._fetch_time = 0.9 * self._fetch_time + 0.1 * (t1 - t0)
         if t1 - t0 > self.params.max_image_age:
@@ -148,6 +150,9 @@ class KinectBridge(Node):
             return self._drop("repeated_frames", "the depth frame repeats the last one: the host is frozen")
         self._last_depth = depth_bytes
         self._publish(raw, depth_mm, ros_io.time_msg(t0))
+        if self._announce:  # streaming again after a loss: said at once, so the controllers need not wait
+            self._announce = False
+            self._publish_diagnostics()
         self._work_time = 0.9 * self._work_time + 0.1 * (time.time() - t1)
 
     def _drop(self, what: str, why: str) -> None:

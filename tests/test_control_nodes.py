@@ -9,6 +9,7 @@ import general_robotics_toolbox as rox
 import numpy as np
 import pytest
 from conftest import spin_until
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -378,3 +379,33 @@ def test_an_error_beyond_the_give_up_limits_latches_a_stop_only_with_give_up(ben
     else:
         assert task.mode == "tracking" and task.counts["give_ups"] == 0
         assert all(np.any(v) for _, v, _ in late)
+
+
+def test_the_camera_drivers_error_holds_the_robot_until_it_clears(bench):
+    """An ERROR in the status named by camera_status (the Kinect bridge's, said the moment its host is lost)
+    makes the twists zero from the next tick though the desired frames are fresh; another node's ERROR does
+    not; the status back to OK, the robot follows again."""
+    ex, task, b = bench
+    camera = b.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name, ros_io.qos(bow.DIAGNOSTICS))
+    assert spin_until(ex, lambda: task.count_publishers(bow.DIAGNOSTICS.name) >= 2, 5.0)
+
+    def status(name, level, message):
+        camera.publish(ros_io.status_msg(name, "kinect2", level, message, {}, ros_io.time_msg(b.t)))
+        spin_until(ex, lambda: False, 0.05)  # delivered before the next step
+
+    goal = _goal(b.current_frame(), dp=(0.1, 0.0, 0.0), angle=0.0)
+    assert _moving(b.drive(ex, task, goal, 0.1))
+    status("lookup: pose lookup", DiagnosticStatus.ERROR, "not the camera")
+    assert _moving(b.drive(ex, task, goal, 0.05)[1:])
+    status(task.params.camera_status, DiagnosticStatus.ERROR, "lost the Kinect service at tcp://...")
+    held = b.drive(ex, task, goal, 0.2)
+    assert len(held) >= 19 and not _moving(held[1:])
+    assert task.mode == "holding" and "lost the Kinect service" in task.reason
+    status(task.params.camera_status, DiagnosticStatus.OK, "streaming")
+    assert all(np.any(v) for _, v, _ in b.drive(ex, task, goal, 0.1)[1:])
+
+
+@pytest.mark.parametrize("bench", [{"camera_status": ""}], indirect=True)
+def test_without_a_camera_status_no_diagnostics_are_taken(bench):
+    ex, task, b = bench
+    assert not [s for s in task.subscriptions if s.topic_name == bow.DIAGNOSTICS.name]

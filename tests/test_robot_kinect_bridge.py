@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 from conftest import spin_until
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -57,6 +58,43 @@ def test_the_bridge_publishes_registered_depth_and_undistorted_colour(ros_contex
         v, u = np.nonzero(disc)
         rays = np.column_stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones(len(u))])
         assert np.abs(z[disc] - scene.depth_along(rays)).max() < 0.002
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        probe.destroy_node()
+
+
+def test_a_lost_host_is_an_error_at_once_and_streaming_again_at_once(ros_context, kinect):
+    """The host's service gone: the bridge's ERROR comes on /diagnostics at its next poll, not at its (here 30-s)
+    period, for the task controller to hold on; the service back: OK with the first frame."""
+    host, calib_dir = kinect
+    node = KinectBridge(context=ros_context, parameter_overrides=[
+        Parameter("use_sim_time", value=False), Parameter("kinect_url", value=host.url),
+        Parameter("calibration_dir", value=str(calib_dir)), Parameter("rate", value=10.0),
+        Parameter("diagnostics_period", value=30.0), Parameter("reconnect_min", value=0.2)])
+    probe = Node("probe", context=ros_context)
+    images, statuses = [], []
+    probe.create_subscription(Image, bow.DEPTH_IMAGE.relative, images.append, ros_io.qos(bow.DEPTH_IMAGE))
+    probe.create_subscription(DiagnosticArray, bow.DIAGNOSTICS.name,
+                              lambda m: statuses.extend((time.monotonic(), s) for s in m.status
+                                                        if s.name == "kinect: Kinect bridge"),
+                              ros_io.qos(bow.DIAGNOSTICS))
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    ex.add_node(probe)
+    try:
+        assert spin_until(ex, lambda: len(images) >= 2, 20.0)
+        statuses.clear()
+        host.say("down")
+        t_down = time.monotonic()
+        assert spin_until(ex, lambda: any(s.level == DiagnosticStatus.ERROR for _, s in statuses), 5.0)
+        t_error, error = next((t, s) for t, s in statuses if s.level == DiagnosticStatus.ERROR)
+        assert t_error - t_down < 2.0, "the error waited for the diagnostics period"
+        assert host.url in error.message
+        statuses.clear()
+        host.say("up")
+        assert spin_until(ex, lambda: any(s.level != DiagnosticStatus.ERROR for _, s in statuses), 20.0)
+        assert node.link.connected
     finally:
         ex.shutdown()
         node.destroy_node()

@@ -7,6 +7,7 @@ task_controller:
     control_rate: 100.0             # [Hz] sim time
     input_timeout: 0.1              # [s] older joint_states / odom -> zero twists
     target_timeout: 0.3             # [s] older desired frame (stamped with its camera image) -> zero twists
+    camera_status: 'kinect: Kinect bridge'  # its /diagnostics ERROR -> zero twists ('' = none)
     gain_orientation: 3.0           # [1/s] K_t, task frame orientation (eq. 5)
     gain_position: 3.0              # [1/s] K_t, task frame position
     gain_width: 3.0                 # [1/s] K_t, hand separation
