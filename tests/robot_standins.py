@@ -19,11 +19,20 @@ def StandIn(kind: str, *args: str) -> StandInProcess:
     return StandInProcess(kind, args)
 
 
-def host_view(standin: StandInProcess):
-    """A client of the stand-in of our own: what the host has (positions, velocities in force)."""
+def host_view(standin: StandInProcess, within: float = 10.0):
+    """A client of the stand-in of our own: what the host has (positions, velocities in force). Tried again for
+    ``within`` [s]: the process's connect timeout is the smallest a bridge asked for (the arms' 0.5 s), and a loaded
+    machine can stall a connection longer than that."""
     ensure_client_node()
     register_service_types(robdef.BAXTER_JOINT, robdef.BAXTER_PERIPHERALS, robdef.KINECT2)
-    return RRN.ConnectService(standin.url)
+    deadline = time.monotonic() + within
+    while True:
+        try:
+            return RRN.ConnectService(standin.url)
+        except (RR.RequestTimeoutException, RR.ConnectionException):
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.1)
 
 
 def wait_for(predicate, timeout: float, step: float = 0.01) -> bool:
