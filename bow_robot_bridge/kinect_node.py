@@ -99,7 +99,7 @@ class KinectBridge(Node):
         self.last_problem = ""
         self._last_depth: bytes | None = None
         self._fetch_time = self._work_time = 0.0
-        self._announce = False  # the host was lost: say so when the first frame is out again
+        self._announce = True  # not streaming yet, or the host was lost: say so when the first frame is out
 
         def pub(topic):
             return self.create_publisher(ros_io.msg_class(topic), topic.relative, ros_io.qos(topic))
@@ -150,7 +150,7 @@ class KinectBridge(Node):
             return self._drop("repeated_frames", "the depth frame repeats the last one: the host is frozen")
         self._last_depth = depth_bytes
         self._publish(raw, depth_mm, ros_io.time_msg(t0))
-        if self._announce:  # streaming again after a loss: said at once, so the controllers need not wait
+        if self._announce:  # streaming (again): said at once, so the controllers need not wait a period
             self._announce = False
             self._publish_diagnostics()
         self._work_time = 0.9 * self._work_time + 0.1 * (time.time() - t1)

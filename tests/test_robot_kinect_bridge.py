@@ -65,8 +65,9 @@ def test_the_bridge_publishes_registered_depth_and_undistorted_colour(ros_contex
 
 
 def test_a_lost_host_is_an_error_at_once_and_streaming_again_at_once(ros_context, kinect):
-    """The host's service gone: the bridge's ERROR comes on /diagnostics at its next poll, not at its (here 30-s)
-    period, for the task controller to hold on; the service back: OK with the first frame."""
+    """Streaming is said with the first frame; the host's service gone, the bridge's ERROR comes on /diagnostics
+    at its next poll, not at its (here 30-s) period, for the task controller to hold on; the service back, OK
+    with the first frame again."""
     host, calib_dir = kinect
     node = KinectBridge(context=ros_context, parameter_overrides=[
         Parameter("use_sim_time", value=False), Parameter("kinect_url", value=host.url),
@@ -84,6 +85,8 @@ def test_a_lost_host_is_an_error_at_once_and_streaming_again_at_once(ros_context
     ex.add_node(probe)
     try:
         assert spin_until(ex, lambda: len(images) >= 2, 20.0)
+        assert spin_until(ex, lambda: any(s.level != DiagnosticStatus.ERROR for _, s in statuses), 1.0), \
+            "streaming was not said with the first frame"
         statuses.clear()
         host.say("down")
         t_down = time.monotonic()
