@@ -4,8 +4,9 @@ Subscribes to ``/robot/desired_task_frame`` + ``/robot/desired_hands`` (paired b
 and ``/odom``; at ``control_rate`` (sim time) publishes ``/task_controller/{left,right}_gripper_twist``
 (odom, one shared stamp) and ``/diagnostics``. At start it captures the grippers' orientation offsets
 q_RtRl, q_RtRr (eq. 7) from the first robot state. Robot state older than ``input_timeout``, a desired
-frame older than ``target_timeout`` (it carries its camera image's stamp), or rejected input makes the
-published twists zero in the same period. A desired frame or hands message not in ``odom`` is rejected
+frame older than ``target_timeout`` (it carries its camera image's stamp), an ERROR from the camera's driver
+on ``/diagnostics`` (the status ``camera_status`` names), or rejected input makes the published twists zero in
+the same period. A desired frame or hands message not in ``odom`` is rejected
 (counted as ``wrong_frame``) like an invalid one. A tracking error that stays above ``give_up_*`` for
 ``give_up_time`` latches the node in ``stopped`` (zero twists, diagnostics ERROR, the reason logged) until
 the error falls below half its limit: the robot stops instead of contorting when it cannot follow (``give_up``;
@@ -183,6 +184,7 @@ class TaskControllerNode(Node):
         self._pair.put(index, msg)
 
     def _on_diagnostics(self, msg) -> None:
+        """The camera driver's status, if ``msg`` holds it: its message while it is ERROR, else ''."""
         for status in msg.status:
             if status.name == self.params.camera_status:
                 self.camera_error = (status.message or "error") if status.level == DiagnosticStatus.ERROR else ""

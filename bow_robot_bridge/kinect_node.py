@@ -100,6 +100,9 @@ class KinectBridge(Node):
         self._last_depth: bytes | None = None
         self._fetch_time = self._work_time = 0.0
         self._announce = True  # not streaming yet, or the host was lost: say so when the first frame is out
+        # the I/O thread and the timer both publish the status: each reads the link and publishes under the lock,
+        # so the last status out is never one read before the other thread's change
+        self._diag_lock = threading.Lock()
 
         def pub(topic):
             return self.create_publisher(ros_io.msg_class(topic), topic.relative, ros_io.qos(topic))
@@ -206,6 +209,10 @@ class KinectBridge(Node):
         super().destroy_node()
 
     def _publish_diagnostics(self) -> None:
+        with self._diag_lock:
+            self._publish_status()
+
+    def _publish_status(self) -> None:
         if not self.link.connected:
             level, message = DiagnosticStatus.ERROR, self.link.error
         elif not self.params.calibration_dir:

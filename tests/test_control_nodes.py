@@ -389,20 +389,28 @@ def test_the_camera_drivers_error_holds_the_robot_until_it_clears(bench):
     camera = b.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name, ros_io.qos(bow.DIAGNOSTICS))
     assert spin_until(ex, lambda: task.count_publishers(bow.DIAGNOSTICS.name) >= 2, 5.0)
 
-    def status(name, level, message):
+    seen = []
+    b.create_subscription(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name,
+                          lambda m: seen.extend(s.message for s in m.status), ros_io.qos(bow.DIAGNOSTICS))
+
+    def status(name, level, message, taken=lambda: True):
+        """Publish one status; back once the bench has its copy and ``taken()`` says the task controller has."""
+        n = len(seen)
         camera.publish(ros_io.status_msg(name, "kinect2", level, message, {}, ros_io.time_msg(b.t)))
-        spin_until(ex, lambda: False, 0.05)  # delivered before the next step
+        assert spin_until(ex, lambda: message in seen[n:] and taken(), 2.0)
+        spin_until(ex, lambda: False, 0.02)  # the task controller's copy of another node's status, too
 
     goal = _goal(b.current_frame(), dp=(0.1, 0.0, 0.0), angle=0.0)
     assert _moving(b.drive(ex, task, goal, 0.1))
     status("lookup: pose lookup", DiagnosticStatus.ERROR, "not the camera")
-    assert _moving(b.drive(ex, task, goal, 0.05)[1:])
-    status(task.params.camera_status, DiagnosticStatus.ERROR, "lost the Kinect service at tcp://...")
+    assert all(np.any(v) for _, v, _ in b.drive(ex, task, goal, 0.05))
+    status(task.params.camera_status, DiagnosticStatus.ERROR, "lost the Kinect service at tcp://...",
+           lambda: bool(task.camera_error))
     held = b.drive(ex, task, goal, 0.2)
-    assert len(held) >= 19 and not _moving(held[1:])
+    assert len(held) >= 19 and not _moving(held)
     assert task.mode == "holding" and "lost the Kinect service" in task.reason
-    status(task.params.camera_status, DiagnosticStatus.OK, "streaming")
-    assert all(np.any(v) for _, v, _ in b.drive(ex, task, goal, 0.1)[1:])
+    status(task.params.camera_status, DiagnosticStatus.OK, "streaming", lambda: not task.camera_error)
+    assert all(np.any(v) for _, v, _ in b.drive(ex, task, goal, 0.1))
 
 
 @pytest.mark.parametrize("bench", [{"camera_status": ""}], indirect=True)

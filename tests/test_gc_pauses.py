@@ -26,15 +26,18 @@ def test_start_up_objects_are_frozen_twice(ros_context, unfrozen):
     node = Node("gc_probe", context=ros_context)
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)
+    def collected(obj) -> bool:  # in one of the collector's generations, not frozen
+        return any(o is obj for o in gc.get_objects())
+
     try:
-        alive = len(gc.get_objects())  # every tracked object is in some generation before the freeze
+        assert collected(node)
         timers = len(list(node.timers))
         gc_pauses.freeze_start_up(node, start_up=0.2)
-        first = gc.get_freeze_count()
-        assert first >= 0.9 * alive and not gc.get_objects(generation=2)
+        assert not collected(node) and not gc.get_objects(generation=2) and gc.get_freeze_count() > 0
         late = [[i] for i in range(5000)]  # made during start-up: frozen by the second freeze
+        assert collected(late)
         assert spin_until(ex, lambda: len(list(node.timers)) == timers, 5.0), "the second freeze never came"
-        assert gc.get_freeze_count() >= first + len(late)
+        assert not collected(late) and not collected(late[-1])
     finally:
         ex.shutdown()
         node.destroy_node()

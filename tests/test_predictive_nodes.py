@@ -125,12 +125,23 @@ def test_a_re_plan_comes_after_the_ticks_twists(bench):  # noqa: F811
     previous plan's."""
     ex, task, b = bench
     plans = _plans(b)
-    events = []
+    events = []  # (what, the tick it came in)
     for name, pub in (("left", task.pub_left), ("right", task.pub_right), ("plan", task.pub_plan)):
-        pub.publish = (lambda f, n: lambda msg: (events.append(n), f(msg)))(pub.publish, name)
+        pub.publish = (lambda f, n: lambda msg: (events.append((n, task.counts["ticks"])), f(msg)))(pub.publish, name)
     update = task.predictive.update
-    task.predictive.update = lambda *a: (events.append("update"), update(*a))
+
+    def update_and_note(*a):
+        update(*a)
+        events.append(("update" if task.predictive.plan is not None else "no plan", task.counts["ticks"]))
+    task.predictive.update = update_and_note
     _walk(ex, task, b, b.current_frame(), 1.5)
-    solves = [i for i, e in enumerate(events) if e == "update"]
-    assert task.predictive.counts["plans"] > 2 and plans
-    assert solves and all(events[i - 2:i] == ["left", "right"] for i in solves), events[:40]
+    solves = [i for i, (e, _) in enumerate(events) if e in ("update", "no plan")]
+    planned = [i for i in solves if events[i][0] == "update"]
+    assert task.predictive.counts["plans"] > 2 and plans and len(planned) > 2
+    for i in solves:
+        k = events[i][1]
+        assert events[i - 2:i] == [("left", k), ("right", k)], events[i - 3:i + 1]  # this tick's twists first
+    for i in planned[:-1]:
+        k = events[i][1]
+        nxt = [e for e in events[i + 1:] if e[1] == k + 1]
+        assert nxt[0] == ("plan", k + 1), nxt  # the next tick leads with the new plan's command

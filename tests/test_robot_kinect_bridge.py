@@ -69,17 +69,17 @@ def test_a_lost_host_is_an_error_at_once_and_streaming_again_at_once(ros_context
     at its next poll, not at its (here 30-s) period, for the task controller to hold on; the service back, OK
     with the first frame again."""
     host, calib_dir = kinect
-    node = KinectBridge(context=ros_context, parameter_overrides=[
-        Parameter("use_sim_time", value=False), Parameter("kinect_url", value=host.url),
-        Parameter("calibration_dir", value=str(calib_dir)), Parameter("rate", value=10.0),
-        Parameter("diagnostics_period", value=30.0), Parameter("reconnect_min", value=0.2)])
-    probe = Node("probe", context=ros_context)
+    probe = Node("probe", context=ros_context)  # listening before the bridge exists: its first status comes once
     images, statuses = [], []
     probe.create_subscription(Image, bow.DEPTH_IMAGE.relative, images.append, ros_io.qos(bow.DEPTH_IMAGE))
     probe.create_subscription(DiagnosticArray, bow.DIAGNOSTICS.name,
                               lambda m: statuses.extend((time.monotonic(), s) for s in m.status
                                                         if s.name == "kinect: Kinect bridge"),
                               ros_io.qos(bow.DIAGNOSTICS))
+    node = KinectBridge(context=ros_context, parameter_overrides=[
+        Parameter("use_sim_time", value=False), Parameter("kinect_url", value=host.url),
+        Parameter("calibration_dir", value=str(calib_dir)), Parameter("rate", value=10.0),
+        Parameter("diagnostics_period", value=30.0), Parameter("reconnect_min", value=0.2)])
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)
     ex.add_node(probe)
