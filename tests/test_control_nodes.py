@@ -389,15 +389,12 @@ def test_the_camera_drivers_error_holds_the_robot_until_it_clears(bench):
     camera = b.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name, ros_io.qos(bow.DIAGNOSTICS))
     assert spin_until(ex, lambda: task.count_publishers(bow.DIAGNOSTICS.name) >= 2, 5.0)
 
-    seen = []
-    b.create_subscription(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name,
-                          lambda m: seen.extend(s.message for s in m.status), ros_io.qos(bow.DIAGNOSTICS))
-
     def status(name, level, message, taken=lambda: True):
         """Publish one status; back once the bench has its copy and ``taken()`` says the task controller has."""
-        n = len(seen)
+        n = len(b.diag)
         camera.publish(ros_io.status_msg(name, "kinect2", level, message, {}, ros_io.time_msg(b.t)))
-        assert spin_until(ex, lambda: message in seen[n:] and taken(), 2.0)
+        assert spin_until(ex, lambda: taken() and any(s.message == message for m in b.diag[n:] for s in m.status),
+                          2.0)
         spin_until(ex, lambda: False, 0.02)  # the task controller's copy of another node's status, too
 
     goal = _goal(b.current_frame(), dp=(0.1, 0.0, 0.0), angle=0.0)
