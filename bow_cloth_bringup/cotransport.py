@@ -209,6 +209,7 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
         **figures,
         "cpu_share": stopped.cpu,
         "memory_mb": stopped.memory,
+        "process_exits": stopped.exits,
         "node_status": {k: {"level": v[0], "message": v[1], "values": v[2]} for k, v in stopped.statuses.items()},
         "recording": recording,
         "table_sheet_mismatch": _table_sheet_mismatch(table, node_parameters("fake_bow", config)),

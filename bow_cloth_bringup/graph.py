@@ -258,6 +258,7 @@ class ProcessGraph:
     def __init__(self, names: list[str], config: RunConfig, env: dict, log_dir: Path):
         compiled.warm_up()  # compile the controllers' kernels here once, not in each node process at the same time
         self.procs: dict[str, subprocess.Popen] = {}
+        self.exits: dict[str, dict] = {}  # name -> {"s": [s] from SIGTERM to exit, "killed": SIGKILL needed}
         self._restart_offset = 0
         self.logs = {}
         self._env = env
@@ -310,17 +311,24 @@ class ProcessGraph:
                 if (names is None or n in names) and p.poll() is not None]
 
     def stop(self, names=None, timeout: float = 10.0) -> dict:
+        """SIGTERM to each of ``names`` (default all), SIGKILL to any still up ``timeout`` [s] later; returns
+        their exit codes. How long each took is kept in ``exits``."""
         names = list(self.procs) if names is None else names
+        t0 = time.monotonic()
         for n in names:
             if self.procs[n].poll() is None:
                 self.procs[n].send_signal(signal.SIGTERM)
         codes = {}
         for n in names:
             try:
-                codes[n] = self.procs[n].wait(timeout)
+                codes[n] = self.procs[n].wait(max(0.0, t0 + timeout - time.monotonic()))
+                killed = False
             except subprocess.TimeoutExpired:
+                self.procs[n].send_signal(signal.SIGUSR1)  # its threads' stacks into its log (node_main.run)
+                time.sleep(0.5)
                 self.procs[n].kill()
-                codes[n] = self.procs[n].wait()
+                codes[n], killed = self.procs[n].wait(), True
+            self.exits[n] = {"s": round(time.monotonic() - t0, 3), "killed": killed}
             self.logs[n].close()
         return codes
 
@@ -437,6 +445,8 @@ class Stopped:
     # "startup_wall_s", "cpu": CPU seconds per wall second per process}; None if the clock never started
     running: dict | None = None
     realtime_priority: bool = False  # the fake BOW, its camera and the control loops ran at SCHED_FIFO
+    # processes: name -> {"s": [s] from SIGTERM to exit, "killed": it needed SIGKILL}; empty in one process
+    exits: dict = dataclasses.field(default_factory=dict)
 
 
 class RunningGraph:
@@ -592,8 +602,9 @@ class RunningGraph:
         self.monitor.close()
         self._monitor_open = False
         self._destroy_nodes()
+        exits = dict(self.processes.exits) if self.processes is not None else {}
         return Stopped(t_stop, statuses, task_stopped, sheet_failure, cpu, wall, self.memory, first_bad, sent,
-                       origin, self.restart_wait_s, running, self.realtime_priority)
+                       origin, self.restart_wait_s, running, self.realtime_priority, exits)
 
     def note_sim_time(self, t: float) -> None:
         """The watch's sim time ``t`` [s]: the first that is past zero starts the running figures (the graph's

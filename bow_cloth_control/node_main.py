@@ -1,6 +1,8 @@
 """The ``main()`` of every node: the Jazzy init/spin/shutdown idiom, one clear line for bad parameters."""
 from __future__ import annotations
 
+import faulthandler
+import signal
 import sys
 
 import rclpy
@@ -15,6 +17,8 @@ from bow_cloth_control.node_params import ParameterError
 def run(node_class, name: str, args=None) -> int:
     """Build ``node_class()`` and spin it until SIGINT/SIGTERM; exit 2 with one line on a bad parameter."""
     rclpy.init(args=args)
+    # SIGUSR1 prints every thread's stack: what a process that does not leave on SIGTERM is stuck in
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     node = executor = None
     try:
         node = node_class()

@@ -251,7 +251,14 @@ def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
     assert rt["realtime_priority"] is _fifo_allowed()
     assert isinstance(rt["control_deadline_misses"], int) and rt["control_worst_lateness_ms"] >= 0.0
     assert rt["recording"]["topics"].get("/clock", 0) == 0
-    assert 2.0 + 3.0 + 0.5 - 0.5 <= rt["sim_time_s"] <= 2.0 + 3.0 + 0.5 + 5.0  # path and tail, plus any lag
+    # times count from the fake BOW's clock origin (from the epoch they would be ~1.8e9 s): the clock ran for the
+    # path and its tail (plus the watch's lag), and the recording, which goes on until the controllers have exited
+    # and the robot is at rest, ends within the run's own wall time
+    assert 2.0 + 3.0 + 0.5 - 0.5 <= rt["running"]["sim_time_s"] <= 2.0 + 3.0 + 0.5 + 2.0, rt["running"]
+    assert rt["running"]["sim_time_s"] <= rt["sim_time_s"] <= rt["wall_time_s"], rt["process_exits"]
+    # every controller left on SIGTERM, as under `ros2 run` (a killed one's log ends with its threads' stacks)
+    killed = {n: (out / f"{n}.log").read_text()[-4000:] for n, e in rt["process_exits"].items() if e["killed"]}
+    assert not killed, (rt["process_exits"], killed)
     origin = float(rt["node_status"]["fake_bow: fake BOW"]["values"]["clock_origin"])
     assert wall0 < origin < time.time()
     with open(out / "recording.mcap", "rb") as f:

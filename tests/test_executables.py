@@ -79,12 +79,16 @@ def test_node_starts_like_ros2_run_and_joins_the_graph(package, executable, ros_
         assert proc.poll() is None, proc.communicate()[0]
         spin_until(ex, lambda: proc.poll() is not None, 1.0)  # let it finish starting
         assert proc.poll() is None, proc.communicate()[0]
+        proc.send_signal(signal.SIGUSR1)  # its threads' stacks, for a process stuck on its way out
+        spin_until(ex, lambda: proc.poll() is not None, 0.5)
+        assert proc.poll() is None, proc.communicate()[0]
     finally:
         output = stop(proc)
         ex.remove_node(node)
         node.destroy_node()
         ex.shutdown()
     assert proc.returncode == 0 and "Traceback" not in output, output
+    assert "Current thread" in output and "node_main.py" in output, output  # where it was, from run() down
 
 
 @pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
