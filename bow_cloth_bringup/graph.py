@@ -83,6 +83,8 @@ def node_parameters(node: str, config: RunConfig) -> dict:
             values["camera_rate"] = 0.0  # nothing looks at the images: the render is ~0.4 core at 15 Hz
         if config.cloth_rate is not None:
             values["cloth_rate"] = config.cloth_rate
+    if node == "task_controller":  # the fake BOW's camera has no driver whose status could say it is lost
+        values["camera_status"] = ""
     if node == "task_controller" and config.feed_forward is not None:
         values["feed_forward"] = config.feed_forward
     if node == "task_controller" and config.predict is not None:

@@ -33,6 +33,7 @@ from bow_cloth_bringup.cotransport import control_deadlines
 from bow_cloth_bringup.graph import CONTROL_LOOPS, ProcessGraph, Spinner, cpu_of
 from bow_cloth_bringup.kinect_scene import record_scene
 from bow_cloth_bringup.run_config import RunConfig
+from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_robot_bridge.standins import StandInProcess
@@ -157,7 +158,9 @@ def rehearse(config: RehearsalConfig) -> dict:
             # the base held: the recorded scene stands still in the camera wherever the base drives, so hands seen
             # from a moving base move with it and the QP would chase them (52 m in 60 s, seen once)
             "wholebody_qp": {"cmd_vel_stamped": False, "base_max_linear_velocity": 0.0,
-                             "base_max_angular_velocity": 0.0}})
+                             "base_max_angular_velocity": 0.0},
+            # the robot's Kinect bridge is here (runs against the fake BOW watch no camera driver's status)
+            "task_controller": {"camera_status": shipped_parameters("task_controller")["camera_status"]}})
         ctx = Context()
         rclpy.init(context=ctx, domain_id=config.domain_id)
         watch = _Watch(ctx)
@@ -213,7 +216,8 @@ def rehearse(config: RehearsalConfig) -> dict:
             "cpu_share": dict(cpu, total=round(sum(cpu.values()), 3)),  # [core-s per s] during the window
             "task_controller": {k: v for k, v in next((s[2] for n, s in statuses.items()
                                                        if n.startswith("task_controller")), {}).items()
-                                if k in ("mode", "position_error_m", "orientation_error_deg", "width_error_m")},
+                                if k in ("mode", "position_error_m", "orientation_error_deg", "width_error_m",
+                                         "camera_status_seen")},
             "base_pose_end": {k: v for k, v in next((s[2] for n, s in statuses.items()
                                                      if n.startswith("commanded_odom")), {}).items()
                               if k in ("x", "y", "theta")},

@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from bow_cloth_control import compiled, gc_pauses, ros_io
@@ -39,6 +40,9 @@ from bow_cloth_control.robot_model import URDF_PARAM, RobotModel
 from bow_cloth_control.robot_state import RobotStateInput, zero_twist_stamped
 from bow_cloth_control.task_controller import TargetPredictor, TaskController, TaskGains
 from bow_cloth_control.task_frame import task_frame
+
+# [s] of wall time for the camera driver's first status: on the robot a renamed driver would switch the hold off
+CAMERA_STATUS_WAIT = 5.0
 
 SCHEMA = (
     Param("control_rate", 100.0, "rate of the control loop (sim time)", "Hz", 1.0, 1000.0),
@@ -122,8 +126,12 @@ class TaskControllerNode(Node):
         sub(bow.DESIRED_TASK_FRAME, lambda m: self._on_target_part(0, m, "desired task frame"))
         sub(bow.DESIRED_HANDS, lambda m: self._on_target_part(1, m, "desired hands"))
         self.camera_error = ""  # the camera driver's ERROR message while it reports one
+        self.camera_seen = False  # a status named camera_status has come
         if p.camera_status:
             sub(bow.DIAGNOSTICS, self._on_diagnostics)
+            if not self.get_parameter("use_sim_time").value:  # the fake BOW's camera has no driver of its own
+                self._camera_check = self.create_timer(CAMERA_STATUS_WAIT, self._check_camera_status,
+                                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
         def pub(t):
             return self.create_publisher(ros_io.msg_class(t), t.relative, ros_io.qos(t))
         self.pub_left, self.pub_right = pub(bow.LEFT_GRIPPER_TWIST), pub(bow.RIGHT_GRIPPER_TWIST)
@@ -187,7 +195,16 @@ class TaskControllerNode(Node):
         """The camera driver's status, if ``msg`` holds it: its message while it is ERROR, else ''."""
         for status in msg.status:
             if status.name == self.params.camera_status:
+                self.camera_seen = True
                 self.camera_error = (status.message or "error") if status.level == DiagnosticStatus.ERROR else ""
+
+    def _check_camera_status(self) -> None:
+        """Once, CAMERA_STATUS_WAIT after the start: say so if the camera driver's status never came."""
+        self._camera_check.cancel()
+        if not self.camera_seen:
+            self.get_logger().warning(
+                f"no /diagnostics status named {self.params.camera_status!r} in {CAMERA_STATUS_WAIT:g} s: the hold "
+                f"on the camera driver's ERROR cannot act (set camera_status to its status name, or '' for none)")
 
     def _on_desired(self, f, h) -> None:
         try:
@@ -320,6 +337,7 @@ class TaskControllerNode(Node):
         values = dict(self.counts, mode=self.mode, tick_us=f"{self._tick_time * 1e6:.0f}",
                       last_rejection=self.last_rejection, robot_model=self.model.source,
                       robot_description_rejected=self.model.rejected, **self.deadlines.values(),
+                      camera_status_seen=self.camera_seen if self.params.camera_status else "not watched",
                       **gc_pauses.pauses().values())
         if self.predictive is not None:
             pr = self.predictive

@@ -138,7 +138,7 @@ def test_a_run_gives_the_controllers_their_profiles_files(profile):
     from bow_cloth_bringup.graph import node_parameters
     from bow_cloth_bringup.run_config import RunConfig
 
-    run_sets = {"use_sim_time", "diagnostics_period"}
+    run_sets = {"use_sim_time", "diagnostics_period", "camera_status"}  # the fake BOW's camera has no driver
     for node in ("task_controller", "wholebody_qp", "pose_lookup", "hand_extraction"):
         path = config_dir() / (f"{profile}/{node}.yaml" if profile != "ours" and node in PROFILE_NODES
                                else f"{node}.yaml")
@@ -146,6 +146,7 @@ def test_a_run_gives_the_controllers_their_profiles_files(profile):
         got = node_parameters(node, RunConfig(controller=profile))
         assert {k: v for k, v in got.items() if k not in run_sets} == \
             {k: v for k, v in shipped.items() if k not in run_sets}, node
+    assert node_parameters("task_controller", RunConfig(controller=profile))["camera_status"] == ""
     assert node_parameters("task_controller", RunConfig(controller=profile))["feed_forward"] == (profile == "ours")
     assert node_parameters("task_controller", RunConfig(controller=profile, feed_forward=False))["feed_forward"] \
         is False

@@ -410,6 +410,37 @@ def test_the_camera_drivers_error_holds_the_robot_until_it_clears(bench):
     assert all(np.any(v) for _, v, _ in b.drive(ex, task, goal, 0.1))
 
 
+@pytest.mark.parametrize("status_name", [None, "kinect: Kinect bridge", "kinect_left: Kinect bridge"])
+def test_on_the_wall_clock_a_camera_status_that_never_comes_is_reported(ros_context, monkeypatch, capfd,
+                                                                        status_name):
+    """Against the robot (wall clock), a camera_status no driver publishes (none, or a renamed bridge's) is said
+    once, CAMERA_STATUS_WAIT after the start, and in /diagnostics: the hold on the driver's ERROR cannot act."""
+    from bow_cloth_control import task_controller_node  # the module's wait, shortened for this node only
+
+    monkeypatch.setattr(task_controller_node, "CAMERA_STATUS_WAIT", 0.5)
+    ex = LeanExecutor(context=ros_context)
+    task = TaskControllerNode(context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=False)])
+    driver = Node("driver", context=ros_context)
+    pub = driver.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name, ros_io.qos(bow.DIAGNOSTICS))
+    for n in (task, driver):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 5.0)
+        if status_name is not None:
+            pub.publish(ros_io.status_msg(status_name, "kinect2", DiagnosticStatus.OK, "streaming", {},
+                                          ros_io.time_msg(time.time())))
+        assert spin_until(ex, lambda: task._camera_check.is_canceled(), 5.0)
+        spin_until(ex, lambda: False, 0.6)  # a second wait passes: said once only
+        warned = capfd.readouterr().err.count("no /diagnostics status named 'kinect: Kinect bridge' in 0.5 s")
+        seen = status_name == task.params.camera_status
+        assert task.camera_seen is seen and warned == (0 if seen else 1)
+    finally:
+        for n in (driver, task):
+            ex.remove_node(n)
+            n.destroy_node()
+        ex.shutdown()
+
+
 @pytest.mark.parametrize("bench", [{"camera_status": ""}], indirect=True)
 def test_without_a_camera_status_no_diagnostics_are_taken(bench):
     ex, task, b = bench
