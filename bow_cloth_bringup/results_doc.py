@@ -11,6 +11,7 @@ import json
 import shutil
 from pathlib import Path
 
+from bow_cloth_bringup import paper_claims as pc
 from bow_cloth_bringup.cotransport import KEYFRAMES, PATH_NAMES, RunConfig, run
 from bow_cloth_bringup.paper_claims import PAPER_V_OPTIMUM, PAPER_V_SPIKE, contact_list, judge
 from bow_cloth_control.resources import pose_table_path
@@ -38,6 +39,31 @@ COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=
                # the harder ones (backwards_turn_gt is the first row's "on")
                **{f"{p}_gt": dict(path=p, perception="ground_truth") for p in PREDICT_PATHS if p != "backwards_turn"},
                **{f"{p}_gt_no_predict": dict(path=p, perception="ground_truth", predict=False) for p in PREDICT_PATHS}}
+# one difference between the profiles at a time, on the path of a claim one profile misses: which one decides it.
+# name -> (path, profile changed, the change (words), the claims it is judged on, the run)
+_EFFORT = 0.04  # ours' lambda_3, as in config/wholebody_qp.yaml (a test holds them equal)
+_NO_ARM_TERMS = {"wholebody_qp": {"weight_arm_effort": 0.0, "posture_gain": 0.0}}
+ABLATIONS = {
+    "backwards_turn_paper_effort": (
+        "backwards_turn", "paper", f"+ ours' arm-effort weight (lambda_3 = {_EFFORT:g})", (pc.STRAIGHT, pc.TURN_ARMS),
+        dict(path="backwards_turn", controller="paper", overrides={"wholebody_qp": {"weight_arm_effort": _EFFORT}})),
+    "backwards_turn_paper_ff": (
+        "backwards_turn", "paper", "+ ours' feed-forward", (pc.STRAIGHT, pc.TURN_ARMS),
+        dict(path="backwards_turn", controller="paper", feed_forward=True)),
+    "backwards_turn_no_predict": (
+        "backwards_turn", "ours", "without the predictive layer", (pc.TURN_ARMS, pc.TURN_LIMIT),
+        dict(path="backwards_turn", predict=False)),
+    "forward_park_no_predict": (
+        "forward_park", "ours", "without the predictive layer", (pc.DRIVING, pc.FINAL_ROTATION),
+        dict(path="forward_park", predict=False)),
+    "forward_park_no_arm_terms": (
+        "forward_park", "ours", "without the arm-effort weight and the carry posture", (pc.DRIVING, pc.FINAL_ROTATION),
+        dict(path="forward_park", overrides=_NO_ARM_TERMS)),
+    "forward_park_no_predict_no_arm_terms": (
+        "forward_park", "ours", "without all three", (pc.DRIVING, pc.FINAL_ROTATION),
+        dict(path="forward_park", predict=False, overrides=_NO_ARM_TERMS)),
+}
+COMPARISONS.update({name: a[-1] for name, a in ABLATIONS.items()})
 PAPER = {  # what section IV-B reports, for the table
     "backwards_turn": "completes; initial spike to V = 0.3 vs optimum 0.108; arms engage in the turn (t = 12 s), "
                       "base leads in the straight parts (t = 5 s, 18 s); left gripper out of position at a joint limit",
@@ -214,6 +240,26 @@ def _claims_section(results: Path, pictures: Path, runs: dict) -> list[str]:
     return out
 
 
+def _ablations_section(results: Path, runs: dict) -> list[str]:
+    """Each run of :data:`ABLATIONS` judged again on its claims, beside the unchanged profile's verdict."""
+    out = ["## Which difference decides a claim", "",
+           "Each run changes one difference between the profiles (or, last, all three of ours that bear on the "
+           "arms), on the path of a claim that profile does not reproduce, and judges that claim and its neighbour "
+           "again. A verdict that differs from the unchanged profile's names what decides the claim.", "",
+           "| path | profile | the change | fig. | the paper | unchanged | with the change |",
+           "|---|---|---|---|---|---|---|"]
+    for name, (path, profile, change, claims, _) in ABLATIONS.items():
+        base = runs.get(path) if profile == "ours" else _load(results, f"{path}_paper", "paper")
+        changed = _load(results, name, profile)
+        judged = [{c.paper: c for c in judge(path, s)} if s is not None else {} for s in (base, changed)]
+        for text in claims:
+            cells = [_verdict(j[text]) if text in j else "not run" for j in judged]
+            figure = next((j[text].figure for j in judged if text in j), "")
+            out.append(f"| {path} | `{profile}` | {change} | {figure} | {text} | {cells[0]} | {cells[1]} |")
+    out.append("")
+    return out
+
+
 def write_results(results: str | Path = "results", out: str | Path = "docs/results.md") -> str:
     results, out = Path(results), Path(out)
     pictures = out.parent / "results"
@@ -228,7 +274,8 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
              "the "
              "three paths with our controller, without feed-forward and with the paper's controller as written; the "
              "backwards turn with ground-truth perception, with and without feed-forward, and without the "
-             "line-of-sight rows; the forward park with the paper's controller plus the line-of-sight rows). "
+             "line-of-sight rows; the forward park with the paper's controller plus the line-of-sight rows; one "
+             "difference between the profiles at a time, for the claims a profile misses). "
              "Do not edit by hand. Every figure below "
              "comes from the run's own MCAP recording.",
              "",
@@ -282,6 +329,7 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
                   f"base command {_g(lat.get('image_to_base_command_median'))} s median "
                   f"(p95 {_g(lat.get('image_to_base_command_p95'))} s).", ""]
     lines += _claims_section(results, pictures, runs)
+    lines += _ablations_section(results, runs)
     lines += _findings(runs)
     base = runs.get("backwards_turn")
     noff, gt = _load(results, "backwards_turn_no_ff"), _load(results, "backwards_turn_gt")

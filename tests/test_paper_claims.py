@@ -152,3 +152,41 @@ def test_the_results_page_judges_the_paper_profile_with_sight_rows_beside_the_ot
             assert rows[c.paper][3] == results_doc._verdict(c)
     final = rows["in the final rotation the arms turn until the right shoulder's joint limit"]
     assert final[2] == "not run" and final[3].startswith("reproduced") and final[4].startswith("**not reproduced**")
+
+
+def test_the_ablation_rows_judge_each_changed_run_beside_its_unchanged_profile(tmp_path):
+    """A run of ABLATIONS is judged on its claims in its own column, beside the profile it changes; one not made
+    says so."""
+    name = "backwards_turn_paper_effort"
+    path, profile, change, claims, _ = results_doc.ABLATIONS[name]
+    unchanged = dict(copy.deepcopy(BT), controller="paper")
+    unchanged["phases"][1]["base_share_of_gripper_motion"] = 0.86  # the base does not lead: not reproduced
+    changed = dict(copy.deepcopy(BT), controller="paper")  # it leads (0.95): reproduced
+    for folder, s in ((f"{path}_paper", unchanged), (name, changed)):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "summary.json").write_text(json.dumps(s))
+    lines = results_doc._ablations_section(tmp_path, {})
+    rows = [row.strip("| ").split(" | ") for row in lines if row.startswith(f"| {path} | `{profile}` | {change} |")]
+    assert [r[4] for r in rows] == list(claims)
+    expected = {c.paper: c for c in pc.judge(path, changed)}
+    before = {c.paper: c for c in pc.judge(path, unchanged)}
+    for r in rows:
+        assert r[5] == results_doc._verdict(before[r[4]]) and r[6] == results_doc._verdict(expected[r[4]])
+    straight = next(r for r in rows if r[4] == pc.STRAIGHT)
+    assert straight[5].startswith("**not reproduced**") and straight[6].startswith("reproduced")
+    # the runs not made (the forward park's) are said to be missing, not judged
+    assert all(row.endswith("| not run | not run |") for row in lines if row.startswith("| forward_park |"))
+
+
+def test_the_ablations_change_what_their_rows_say():
+    """Each ablation's run differs from its profile exactly by the change its row names (ours' lambda_3 read from
+    the shipped file)."""
+    from bow_cloth_bringup.shipped import shipped_parameters  # the shipped files, only for this check
+
+    ours = shipped_parameters("wholebody_qp")
+    effort = results_doc.ABLATIONS["backwards_turn_paper_effort"][-1]["overrides"]["wholebody_qp"]
+    assert effort == {"weight_arm_effort": ours["weight_arm_effort"]}
+    assert shipped_parameters("wholebody_qp", "paper")["weight_arm_effort"] == 0.0
+    for name, (path, profile, _, _, kw) in results_doc.ABLATIONS.items():
+        assert kw["path"] == path and kw.get("controller", "ours") == profile, name
+        assert results_doc.COMPARISONS[name] == kw
