@@ -314,23 +314,27 @@ class ProcessGraph:
 
     def stop(self, names=None, timeout: float = 10.0) -> dict:
         """SIGTERM to each of ``names`` (default all), SIGKILL to any still up ``timeout`` [s] later; returns
-        their exit codes. How long each took is kept in ``exits``."""
+        their exit codes. Each signalled process's time to exit [s] and whether it was killed go to ``exits``."""
         names = list(self.procs) if names is None else names
         t0 = time.monotonic()
+        running = [n for n in names if self.procs[n].poll() is None]
+        for n in running:
+            self.procs[n].send_signal(signal.SIGTERM)
+        left = set(running)
+        while left and time.monotonic() < t0 + timeout:  # each exit stamped when it happens, not when reaped
+            for n in [n for n in left if self.procs[n].poll() is not None]:
+                self.exits[n] = {"s": round(time.monotonic() - t0, 3), "killed": False}
+                left.discard(n)
+            time.sleep(0.01)
+        for n in left:  # their threads' stacks into their logs (node_main.run), then the kill
+            self.procs[n].send_signal(signal.SIGUSR1)
+        if left:
+            time.sleep(0.5)
+        for n in left:
+            self.procs[n].kill()
+            self.exits[n] = {"s": round(time.monotonic() - t0, 3), "killed": True}
+        codes = {n: self.procs[n].wait() for n in names}
         for n in names:
-            if self.procs[n].poll() is None:
-                self.procs[n].send_signal(signal.SIGTERM)
-        codes = {}
-        for n in names:
-            try:
-                codes[n] = self.procs[n].wait(max(0.0, t0 + timeout - time.monotonic()))
-                killed = False
-            except subprocess.TimeoutExpired:
-                self.procs[n].send_signal(signal.SIGUSR1)  # its threads' stacks into its log (node_main.run)
-                time.sleep(0.5)
-                self.procs[n].kill()
-                codes[n], killed = self.procs[n].wait(), True
-            self.exits[n] = {"s": round(time.monotonic() - t0, 3), "killed": killed}
             self.logs[n].close()
         return codes
 

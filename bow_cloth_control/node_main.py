@@ -16,9 +16,9 @@ from bow_cloth_control.node_params import ParameterError
 
 def run(node_class, name: str, args=None) -> int:
     """Build ``node_class()`` and spin it until SIGINT/SIGTERM; exit 2 with one line on a bad parameter."""
-    rclpy.init(args=args)
     # SIGUSR1 prints every thread's stack: what a process that does not leave on SIGTERM is stuck in
     faulthandler.register(signal.SIGUSR1, all_threads=True)
+    rclpy.init(args=args)
     node = executor = None
     try:
         node = node_class()

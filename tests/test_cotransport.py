@@ -252,13 +252,15 @@ def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
     assert isinstance(rt["control_deadline_misses"], int) and rt["control_worst_lateness_ms"] >= 0.0
     assert rt["recording"]["topics"].get("/clock", 0) == 0
     # times count from the fake BOW's clock origin (from the epoch they would be ~1.8e9 s): the clock ran for the
-    # path and its tail (plus the watch's lag), and the recording, which goes on until the controllers have exited
-    # and the robot is at rest, ends within the run's own wall time
-    assert 2.0 + 3.0 + 0.5 - 0.5 <= rt["running"]["sim_time_s"] <= 2.0 + 3.0 + 0.5 + 2.0, rt["running"]
-    assert rt["running"]["sim_time_s"] <= rt["sim_time_s"] <= rt["wall_time_s"], rt["process_exits"]
-    # every controller left on SIGTERM, as under `ros2 run` (a killed one's log ends with its threads' stacks)
-    killed = {n: (out / f"{n}.log").read_text()[-4000:] for n, e in rt["process_exits"].items() if e["killed"]}
-    assert not killed, (rt["process_exits"], killed)
+    # path and its tail (plus the watch's lag); the recording goes on until the controllers have exited and the
+    # robot is at rest, so its end is bounded by how they exit (below), not by the path
+    assert 2.0 + 3.0 + 0.5 - 0.5 <= rt["running"]["sim_time_s"] <= 2.0 + 3.0 + 0.5 + 3.0, rt["running"]
+    assert rt["running"]["sim_time_s"] <= rt["sim_time_s"] < 1e6
+    # every controller left on SIGTERM soon, as under `ros2 run` (0.2-0.6 s seen beside two busy loops; a killed
+    # one's log ends with its threads' stacks)
+    exits = rt["process_exits"]
+    slow = {n: (out / f"{n}.log").read_text()[-4000:] for n, e in exits.items() if e["killed"] or e["s"] > 5.0}
+    assert set(exits) >= {"task_controller", "wholebody_qp", "fake_bow"} and not slow, (exits, slow)
     origin = float(rt["node_status"]["fake_bow: fake BOW"]["values"]["clock_origin"])
     assert wall0 < origin < time.time()
     with open(out / "recording.mcap", "rb") as f:

@@ -88,7 +88,7 @@ def test_node_starts_like_ros2_run_and_joins_the_graph(package, executable, ros_
         node.destroy_node()
         ex.shutdown()
     assert proc.returncode == 0 and "Traceback" not in output, output
-    assert "Current thread" in output and "node_main.py" in output, output  # where it was, from run() down
+    assert "most recent call first" in output and "node_main.py" in output, output  # where it was, from run() down
 
 
 @pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
