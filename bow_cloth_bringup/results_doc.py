@@ -39,7 +39,8 @@ COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=
                # the harder ones (backwards_turn_gt is the first row's "on")
                **{f"{p}_gt": dict(path=p, perception="ground_truth") for p in PREDICT_PATHS if p != "backwards_turn"},
                **{f"{p}_gt_no_predict": dict(path=p, perception="ground_truth", predict=False) for p in PREDICT_PATHS}}
-# one difference between the profiles at a time, on the path of a claim one profile misses: which one decides it.
+# the profiles' differences changed singly (or ours' arm terms together, then all three that bear on the arms), on
+# the path of a claim one profile misses: which of them decides it.
 # name -> (path, profile changed, the change (words), the claims it is judged on, the run)
 _EFFORT = 0.04  # ours' lambda_3, as in config/wholebody_qp.yaml (a test holds them equal)
 _NO_ARM_TERMS = {"wholebody_qp": {"weight_arm_effort": 0.0, "posture_gain": 0.0}}
@@ -47,6 +48,9 @@ ABLATIONS = {
     "backwards_turn_paper_effort": (
         "backwards_turn", "paper", f"+ ours' arm-effort weight (lambda_3 = {_EFFORT:g})", (pc.STRAIGHT, pc.TURN_ARMS),
         dict(path="backwards_turn", controller="paper", overrides={"wholebody_qp": {"weight_arm_effort": _EFFORT}})),
+    "backwards_turn_paper_sight": (
+        "backwards_turn", "paper", "+ ours' line-of-sight rows", (pc.STRAIGHT, pc.TURN_ARMS),
+        dict(path="backwards_turn", controller="paper", overrides={"wholebody_qp": {"sight_clearance": 0.10}})),
     "backwards_turn_paper_ff": (
         "backwards_turn", "paper", "+ ours' feed-forward", (pc.STRAIGHT, pc.TURN_ARMS),
         dict(path="backwards_turn", controller="paper", feed_forward=True)),
@@ -243,21 +247,33 @@ def _claims_section(results: Path, pictures: Path, runs: dict) -> list[str]:
 def _ablations_section(results: Path, runs: dict) -> list[str]:
     """Each run of :data:`ABLATIONS` judged again on its claims, beside the unchanged profile's verdict."""
     out = ["## Which difference decides a claim", "",
-           "Each run changes one difference between the profiles (or, last, all three of ours that bear on the "
-           "arms), on the path of a claim that profile does not reproduce, and judges that claim and its neighbour "
-           "again. A verdict that differs from the unchanged profile's names what decides the claim.", "",
-           "| path | profile | the change | fig. | the paper | unchanged | with the change |",
-           "|---|---|---|---|---|---|---|"]
+           "Each run changes one of the differences between the profiles (or ours' arm-effort weight and carry "
+           "posture together, and last all three of ours that bear on the arms), on the path of a claim one profile "
+           "misses, and judges that claim and its neighbour again. A verdict that differs from the unchanged "
+           "profile's names what decides the claim: added to the `paper` profile, what it lacks; taken from ours, "
+           "what ours reproduces it by, or what keeps ours from it.", "",
+           "Gloves seen: the share of camera frames in which hand extraction found each glove (left / right), "
+           "unchanged and with the change; the task controller holds while it has no fresh desired frame.", "",
+           "| path | profile | the change | fig. | the paper | unchanged | with the change | gloves seen |",
+           "|---|---|---|---|---|---|---|---|"]
     for name, (path, profile, change, claims, _) in ABLATIONS.items():
         base = runs.get(path) if profile == "ours" else _load(results, f"{path}_paper", "paper")
         changed = _load(results, name, profile)
         judged = [{c.paper: c for c in judge(path, s)} if s is not None else {} for s in (base, changed)]
+        seen = " → ".join(_gloves_seen(s) for s in (base, changed))
         for text in claims:
             cells = [_verdict(j[text]) if text in j else "not run" for j in judged]
             figure = next((j[text].figure for j in judged if text in j), "")
-            out.append(f"| {path} | `{profile}` | {change} | {figure} | {text} | {cells[0]} | {cells[1]} |")
+            out.append(f"| {path} | `{profile}` | {change} | {figure} | {text} | {cells[0]} | {cells[1]} | {seen} |")
     out.append("")
     return out
+
+
+def _gloves_seen(s: dict | None) -> str:
+    """Hand extraction's detection rates, "left / right", of a run ("n/a" without camera perception)."""
+    values = ((s or {}).get("node_status", {}).get("hand_extraction: hand extraction") or {}).get("values", {})
+    rates = [values.get(f"detection_rate_{side}") for side in ("left", "right")]
+    return "n/a" if None in rates else " / ".join(_g(float(r), "{:.2f}") for r in rates)
 
 
 def write_results(results: str | Path = "results", out: str | Path = "docs/results.md") -> str:
@@ -275,7 +291,7 @@ def write_results(results: str | Path = "results", out: str | Path = "docs/resul
              "three paths with our controller, without feed-forward and with the paper's controller as written; the "
              "backwards turn with ground-truth perception, with and without feed-forward, and without the "
              "line-of-sight rows; the forward park with the paper's controller plus the line-of-sight rows; one "
-             "difference between the profiles at a time, for the claims a profile misses). "
+             "or more of the profiles' differences changed, for the claims a profile misses). "
              "Do not edit by hand. Every figure below "
              "comes from the run's own MCAP recording.",
              "",

@@ -127,9 +127,11 @@ class TaskControllerNode(Node):
         sub(bow.DESIRED_HANDS, lambda m: self._on_target_part(1, m, "desired hands"))
         self.camera_error = ""  # the camera driver's ERROR message while it reports one
         self.camera_seen = False  # a status named camera_status has come
+        self._camera_warned = False
         if p.camera_status:
             sub(bow.DIAGNOSTICS, self._on_diagnostics)
-            if not self.get_parameter("use_sim_time").value:  # the fake BOW's camera has no driver of its own
+            # on sim time the camera is a simulator's, which need not have a driver of its own that says so
+            if not self.get_parameter("use_sim_time").value:
                 self._camera_check = self.create_timer(CAMERA_STATUS_WAIT, self._check_camera_status,
                                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         def pub(t):
@@ -195,6 +197,8 @@ class TaskControllerNode(Node):
         """The camera driver's status, if ``msg`` holds it: its message while it is ERROR, else ''."""
         for status in msg.status:
             if status.name == self.params.camera_status:
+                if not self.camera_seen and self._camera_warned:
+                    self.get_logger().info(f"/diagnostics status {status.name!r} came: the hold on its ERROR acts")
                 self.camera_seen = True
                 self.camera_error = (status.message or "error") if status.level == DiagnosticStatus.ERROR else ""
 
@@ -202,6 +206,7 @@ class TaskControllerNode(Node):
         """Once, CAMERA_STATUS_WAIT after the start: say so if the camera driver's status never came."""
         self._camera_check.cancel()
         if not self.camera_seen:
+            self._camera_warned = True
             self.get_logger().warning(
                 f"no /diagnostics status named {self.params.camera_status!r} in {CAMERA_STATUS_WAIT:g} s: the hold "
                 f"on the camera driver's ERROR cannot act (set camera_status to its status name, or '' for none)")

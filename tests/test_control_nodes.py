@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from bow_cloth_control import interface as bow
-from bow_cloth_control import ros_io
+from bow_cloth_control import ros_io, task_controller_node
 from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.task_controller import TaskController, TaskGains
@@ -415,9 +415,7 @@ def test_on_the_wall_clock_a_camera_status_that_never_comes_is_reported(ros_cont
                                                                         status_name):
     """Against the robot (wall clock), a camera_status no driver publishes (none, or a renamed bridge's) is said
     once, CAMERA_STATUS_WAIT after the start, and in /diagnostics: the hold on the driver's ERROR cannot act."""
-    from bow_cloth_control import task_controller_node  # the module's wait, shortened for this node only
-
-    monkeypatch.setattr(task_controller_node, "CAMERA_STATUS_WAIT", 0.5)
+    monkeypatch.setattr(task_controller_node, "CAMERA_STATUS_WAIT", 3.0)  # time to match and publish, under load
     ex = LeanExecutor(context=ros_context)
     task = TaskControllerNode(context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=False)])
     driver = Node("driver", context=ros_context)
@@ -429,11 +427,12 @@ def test_on_the_wall_clock_a_camera_status_that_never_comes_is_reported(ros_cont
         if status_name is not None:
             pub.publish(ros_io.status_msg(status_name, "kinect2", DiagnosticStatus.OK, "streaming", {},
                                           ros_io.time_msg(time.time())))
-        assert spin_until(ex, lambda: task._camera_check.is_canceled(), 5.0)
-        spin_until(ex, lambda: False, 0.6)  # a second wait passes: said once only
-        warned = capfd.readouterr().err.count("no /diagnostics status named 'kinect: Kinect bridge' in 0.5 s")
         seen = status_name == task.params.camera_status
-        assert task.camera_seen is seen and warned == (0 if seen else 1)
+        assert spin_until(ex, lambda: task.camera_seen, 2.0) is seen  # before the wait is over
+        assert spin_until(ex, lambda: task._camera_check.is_canceled(), 10.0)
+        spin_until(ex, lambda: False, 3.5)  # a second wait passes: said once only
+        warned = capfd.readouterr().err.count("no /diagnostics status named 'kinect: Kinect bridge' in 3 s")
+        assert warned == (0 if seen else 1)
     finally:
         for n in (driver, task):
             ex.remove_node(n)

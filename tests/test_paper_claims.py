@@ -7,6 +7,7 @@ import pytest
 
 from bow_cloth_bringup import paper_claims as pc
 from bow_cloth_bringup import results_doc
+from bow_cloth_bringup.shipped import shipped_parameters
 
 
 def _phase(name, t0, t1, share, V=0.15, reversals=0):
@@ -159,7 +160,8 @@ def test_the_ablation_rows_judge_each_changed_run_beside_its_unchanged_profile(t
     says so."""
     name = "backwards_turn_paper_effort"
     path, profile, change, claims, _ = results_doc.ABLATIONS[name]
-    unchanged = dict(copy.deepcopy(BT), controller="paper")
+    unchanged = dict(copy.deepcopy(BT), controller="paper", node_status={"hand_extraction: hand extraction": {
+        "values": {"detection_rate_left": "0.577", "detection_rate_right": "0.644"}}})
     unchanged["phases"][1]["base_share_of_gripper_motion"] = 0.86  # the base does not lead: not reproduced
     changed = dict(copy.deepcopy(BT), controller="paper")  # it leads (0.95): reproduced
     for folder, s in ((f"{path}_paper", unchanged), (name, changed)):
@@ -172,17 +174,16 @@ def test_the_ablation_rows_judge_each_changed_run_beside_its_unchanged_profile(t
     before = {c.paper: c for c in pc.judge(path, unchanged)}
     for r in rows:
         assert r[5] == results_doc._verdict(before[r[4]]) and r[6] == results_doc._verdict(expected[r[4]])
+        assert r[7] == "0.58 / 0.64 → n/a"  # the gloves hand extraction found, unchanged → changed
     straight = next(r for r in rows if r[4] == pc.STRAIGHT)
     assert straight[5].startswith("**not reproduced**") and straight[6].startswith("reproduced")
     # the runs not made (the forward park's) are said to be missing, not judged
-    assert all(row.endswith("| not run | not run |") for row in lines if row.startswith("| forward_park |"))
+    assert all(row.endswith("| not run | not run | n/a → n/a |") for row in lines if row.startswith("| forward_park |"))
 
 
 def test_the_ablations_change_what_their_rows_say():
     """Each ablation's run differs from its profile exactly by the change its row names (ours' lambda_3 read from
     the shipped file)."""
-    from bow_cloth_bringup.shipped import shipped_parameters  # the shipped files, only for this check
-
     ours = shipped_parameters("wholebody_qp")
     effort = results_doc.ABLATIONS["backwards_turn_paper_effort"][-1]["overrides"]["wholebody_qp"]
     assert effort == {"weight_arm_effort": ours["weight_arm_effort"]}
