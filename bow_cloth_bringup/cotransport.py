@@ -241,19 +241,21 @@ def _running(running: dict | None) -> dict | None:
 
 
 def control_deadlines(statuses: dict) -> dict:
-    """The 100 Hz loops' deadline misses (a tick more than 10 ms late) and worst lateness, summed and maxed over
-    the task controller and the whole-body QP, on their clock (sim or wall), from their last status; with their
-    processes' full garbage collections (the more of the two) and longest collector pause (wall clock) since
-    start-up."""
-    misses, worst, full, pause, seen = 0, 0.0, 0, 0.0, False
+    """The 100 Hz loops' deadline misses (a tick more than 10 ms late; also per loop) and worst lateness, summed
+    and maxed over the task controller and the whole-body QP, on their clock (sim or wall), from their last
+    status; with their processes' full garbage collections (the more of the two) and longest collector pause
+    (wall clock) since start-up."""
+    misses, worst, full, pause, seen, by_loop = 0, 0.0, 0, 0.0, False, {}
     for name, (_, _, values) in statuses.items():
         if name.startswith(("task_controller", "wholebody_qp")) and "deadline_misses" in values:
             seen = True
             misses += int(values["deadline_misses"])
+            by_loop[name.split(":")[0]] = int(values["deadline_misses"])
             worst = max(worst, float(values["worst_lateness_ms"]))
             full = max(full, int(values.get("gc_full_collections", 0)))  # in one process: the same collector
             pause = max(pause, float(values.get("gc_worst_pause_ms", 0.0)))
     return {"control_deadline_misses": misses if seen else None,
+            "control_deadline_misses_by_loop": by_loop if seen else None,
             "control_worst_lateness_ms": round(worst, 2) if seen else None,
             "control_gc_full_collections": full if seen else None,
             "control_gc_worst_pause_ms": round(pause, 2) if seen else None}

@@ -135,7 +135,10 @@ def _misses_since(start: dict, end: dict) -> dict:
     (the nodes report only their maximum)."""
     if end["control_deadline_misses"] is None:
         return end
+    before = start["control_deadline_misses_by_loop"] or {}
     return dict(end, control_deadline_misses=end["control_deadline_misses"] - (start["control_deadline_misses"] or 0),
+                control_deadline_misses_by_loop={k: v - before.get(k, 0)
+                                                 for k, v in end["control_deadline_misses_by_loop"].items()},
                 control_deadline_misses_start_up=start["control_deadline_misses"])
 
 

@@ -26,3 +26,5 @@ def test_the_graph_commands_the_standin_arms_and_stops_when_a_host_dies(ros_doma
     assert s["commands_after_kill"]["arm"] > 10 and s["commands_after_kill"]["base"] > 10
     assert s["arm_zero_after_kill_s"] < 1.0 and s["base_zero_after_kill_s"] < 1.0
     assert s["control_deadline_misses"] is not None and s["control_worst_lateness_ms"] is not None
+    assert sum(s["control_deadline_misses_by_loop"].values()) == s["control_deadline_misses"]
+    assert set(s["control_deadline_misses_by_loop"]) == {"task_controller", "wholebody_qp"}
