@@ -271,6 +271,8 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
                        "max_stretch": _f(np.max(series["max_stretch"][ms])) if V.size else None},
             "tracking_error": _tracking(track[mr]),
             "base_share_of_gripper_motion": _f(ba[0] / ba.sum()) if ba.sum() > 1e-9 else None,
+            "base_arm_motion_by_second": (motion_by_second(series["t_robot"][mr], base_arm[mr], t0)
+                                          if math.isfinite(t0) else None),
             # the path's demand on the arms, given where the base is: the wanted grippers' planar motion the base
             # could not have given by itself
             "base_alone_shortfall": _shortfall(alone[mr]),
@@ -377,6 +379,19 @@ def base_reversals(v: np.ndarray) -> int:
     """How often the base's forward speed ``v`` (n,) [m/s] changes sign, counting only |v| > REVERSAL_SPEED."""
     moving = v[np.abs(v) > REVERSAL_SPEED]
     return int(np.count_nonzero(np.diff(np.sign(moving)))) if len(moving) > 1 else 0
+
+
+def motion_by_second(t: np.ndarray, base_arm: np.ndarray, t0: float) -> list[list[float]]:
+    """The grippers' motion from the base and from the arms, summed per 1-s slice from ``t0`` [s]: ``t`` (n,) the
+    robot state's times, ``base_arm`` (n, 2) each sample's |gripper velocity| from the base and from the arms
+    [m/s, both grippers summed]. Rows [base, arm] (their ratio is the slice's base share)."""
+    if not len(t):
+        return []
+    slot = np.floor(t - t0).astype(int)
+    n = int(slot.max()) + 1 if slot.max() >= 0 else 0
+    sums = np.zeros((n, 2))
+    np.add.at(sums, slot[slot >= 0], base_arm[slot >= 0])
+    return [[_f(b), _f(a)] for b, a in sums]
 
 
 def _shortfall(alone: np.ndarray) -> float | None:

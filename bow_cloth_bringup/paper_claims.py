@@ -21,6 +21,9 @@ SPIKE_RATIO = 2.0
 TORN_STRETCH = 3.0
 # "zig-zags in the no-slip direction": the base reverses its driving direction at least this often
 ZIGZAG_REVERSALS = 2
+# "tries with its arms, then zig-zags": the arms give most of the grippers' motion (base share below a half) over
+# the rotation's first seconds, before the base takes part; the whole rotation's share is said beside it
+ARMS_FIRST_S = 2.0  # [s] (the verdicts of docs/results.md are the same with 1 or 3 s)
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,14 @@ def _contact_text(contacts: list[dict]) -> str:
 
 def _share(p: dict | None) -> float | None:
     return None if p is None else p["base_share_of_gripper_motion"]
+
+
+def _first_share(p: dict, seconds: float) -> float | None:
+    """The base share of the grippers' motion over phase ``p``'s first ``seconds`` (whole 1-s slices of its
+    ``base_arm_motion_by_second``); None where the run lacks them or nothing moved."""
+    rows = [r for r in (p.get("base_arm_motion_by_second") or [])[:int(seconds)] if None not in r]
+    base, total = sum(r[0] for r in rows), sum(r[0] + r[1] for r in rows)
+    return base / total if rows and total > 1e-9 else None
 
 
 def _fmt(x: float | None) -> str:
@@ -189,9 +200,11 @@ def rotate_in_place(s: dict) -> list[Claim]:
         return [Claim("12", text, None, _not_reached(s) + (f"; {_ended(s)}" if text == FAILS else ""))
                 for text in (FAILS, ARMS_FIRST, ZIGZAG)]
     reversals = rotate.get("base_reversals")
+    first = _first_share(rotate, ARMS_FIRST_S)
     return [Claim("12", FAILS, failed, f"{_ended(s)}; max stretch {_fmt(stretch)}"),
-            Claim("12", ARMS_FIRST, None if _share(rotate) is None else _share(rotate) < 0.5,
-                  f"base share {_fmt(_share(rotate))} over the rotation" + _shortfall_text(rotate, None)),
+            Claim("12", ARMS_FIRST, None if first is None else first < 0.5,
+                  f"base share {_fmt(first)} over the rotation's first {ARMS_FIRST_S:g} s, "
+                  f"{_fmt(_share(rotate))} over the whole rotation" + _shortfall_text(rotate, None)),
             Claim("12", ZIGZAG, None if reversals is None else reversals >= ZIGZAG_REVERSALS,
                   f"{'n/a' if reversals is None else reversals} reversals of the base's driving direction")]
 

@@ -17,6 +17,7 @@ from bow_cloth_bringup.metrics import (
     first_arm_motion,
     initial_transient,
     joint_limit_contacts,
+    motion_by_second,
 )
 from bow_cloth_control import interface as bow
 from bow_cloth_planner.start_transient import SETTLED
@@ -136,3 +137,15 @@ def test_base_alone_on_points_carried_by_the_base_and_on_the_axle():
     ok = np.isfinite(rows[:, 0])
     np.testing.assert_allclose(rows[ok, 0], rows[ok, 1], rtol=1e-9)
     np.testing.assert_allclose(rows[ok, 1], 0.3 * math.sqrt(2), rtol=1e-9)
+
+
+def test_motion_by_second_sums_each_whole_second_from_the_phase_start():
+    """Each row is the sum of the samples in its 1-s slice from t0, so the rows add up to the phase's totals and
+    their base share is the slice's (a sample exactly on a slice's start belongs to it)."""
+    t = np.arange(3.0, 6.5, 0.25)  # 14 samples: 3.0 ... 6.25
+    base_arm = np.stack([t - 3.0, np.ones_like(t)], axis=1)
+    rows = np.array(motion_by_second(t, base_arm, 3.0))
+    assert rows.shape == (4, 2)
+    assert np.allclose(rows.sum(axis=0), base_arm.sum(axis=0))
+    assert np.allclose(rows[0], [0.0 + 0.25 + 0.5 + 0.75, 4.0]) and np.allclose(rows[3], [3.0 + 3.25, 2.0])
+    assert motion_by_second(np.zeros(0), np.zeros((0, 2)), 0.0) == []

@@ -12,6 +12,7 @@ from bow_cloth_bringup.shipped import shipped_parameters
 
 def _phase(name, t0, t1, share, V=0.15, reversals=0):
     return {"name": name, "start_s": t0, "end_s": t1, "base_share_of_gripper_motion": share,
+            "base_arm_motion_by_second": [[share, 1.0 - share]] * int(t1 - t0),
             "base_reversals": reversals, "strain": {"mean": V}, "tracking_error": {"position_m": {"max": 0.05}},
             "base_speed_max": {"v_m_s": 0.6, "omega_rad_s": 0.2}}
 
@@ -64,10 +65,33 @@ def test_rotate_in_place_fails_after_arms_then_zig_zag():
     s = _summary([_phase("settle", 0, 3, 0.5), _phase("rotate", 3, 10, 0.3, reversals=pc.ZIGZAG_REVERSALS)],
                  completed=False)
     assert all(_verdicts("rotate_in_place", s).values())
-    s["phases"][1].update(base_reversals=pc.ZIGZAG_REVERSALS - 1, base_share_of_gripper_motion=0.6)
+    s["phases"][1].update(base_reversals=pc.ZIGZAG_REVERSALS - 1, base_share_of_gripper_motion=0.6,
+                          base_arm_motion_by_second=[[0.6, 0.4]] * 7)
     s.update(completed=True)
     v = _verdicts("rotate_in_place", s)
     assert not any(v.values()), v
+
+
+def test_the_arms_first_claim_reads_the_rotations_first_seconds():
+    """The arms try first: the base share of the rotation's first ARMS_FIRST_S seconds decides, summed over those
+    whole seconds, whatever the base does later; a run without the per-second figures is not judged."""
+    n = int(pc.ARMS_FIRST_S)
+    later = [[0.9, 0.1]] * 6
+    rotate = _phase("rotate", 3, 3 + n + 6, 0.7)
+    s = _summary([_phase("settle", 0, 3, 0.5), rotate], completed=False)
+    # base 0 then 0.8 of 2 units of motion: 0.4 over the first two seconds, though the whole rotation's is higher
+    rotate["base_arm_motion_by_second"] = [[0.0, 1.0]] + [[1.6, 0.4]] * (n - 1) + later
+    first = sum(r[0] for r in rotate["base_arm_motion_by_second"][:n]) / \
+        sum(sum(r) for r in rotate["base_arm_motion_by_second"][:n])
+    (claim,) = [c for c in pc.judge("rotate_in_place", s) if c.paper == pc.ARMS_FIRST]
+    assert claim.verdict is (first < 0.5) and f"base share {first:.3f} over the rotation's first" in claim.measured
+    assert "0.700 over the whole rotation" in claim.measured
+    rotate["base_arm_motion_by_second"] = [[0.6, 0.4]] * n + [[0.0, 1.0]] * 6  # the base first, the arms later
+    (claim,) = [c for c in pc.judge("rotate_in_place", s) if c.paper == pc.ARMS_FIRST]
+    assert claim.verdict is False
+    del rotate["base_arm_motion_by_second"]
+    (claim,) = [c for c in pc.judge("rotate_in_place", s) if c.paper == pc.ARMS_FIRST]
+    assert claim.verdict is None
 
 
 def test_forward_park_names_the_right_shoulder():
@@ -121,8 +145,8 @@ def test_the_rotation_claim_says_what_the_path_left_to_the_arms():
                  completed=False)
     s["phases"][1]["base_alone_shortfall"] = 0.23
     (arms,) = [c for c in pc.judge("rotate_in_place", s) if c.paper == pc.ARMS_FIRST]
-    assert arms.measured == "base share 0.300 over the rotation; the base alone could give all but 23.0 % of the " \
-                            "grippers' wanted planar motion there"
+    assert arms.measured == "base share 0.300 over the rotation's first 2 s, 0.300 over the whole rotation; the " \
+                            "base alone could give all but 23.0 % of the grippers' wanted planar motion there"
 
 
 def test_the_start_spike_line_says_when_the_arms_first_moved():
