@@ -54,6 +54,11 @@ ABLATIONS = {
     "backwards_turn_paper_ff": (
         "backwards_turn", "paper", "+ ours' feed-forward", (pc.STRAIGHT, pc.TURN_ARMS),
         dict(path="backwards_turn", controller="paper", feed_forward=True)),
+    "backwards_turn_paper_predict": (
+        "backwards_turn", "paper", "+ ours' predictive layer (the plan, and the QP following it)",
+        (pc.TURN_ARMS, pc.TURN_LIMIT),
+        dict(path="backwards_turn", controller="paper", predict=True,
+             overrides={"wholebody_qp": {"weight_base_plan": 1.0}})),
     "backwards_turn_no_predict": (
         "backwards_turn", "ours", "without the predictive layer", (pc.TURN_ARMS, pc.TURN_LIMIT),
         dict(path="backwards_turn", predict=False)),
