@@ -19,6 +19,7 @@ from bow_cloth_planner.table import PoseTable
 
 SENSITIVITY_GAINS = (1.5, 6.0)  # [1/s] K_t at half and twice the shipped 3 /s
 PREDICT_PATHS = PATH_NAMES + ("backwards_turn_tight", "rotate_in_place_fast")  # the paper's and two harder ones
+_PAPER_SIGHT = {"wholebody_qp": {"sight_clearance": 0.10}}  # ours' line-of-sight rows, on the paper's controller
 COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=False),
                "forward_park_no_ff": dict(path="forward_park", feed_forward=False),
                "rotate_in_place_no_ff": dict(path="rotate_in_place", feed_forward=False),
@@ -34,7 +35,7 @@ COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=
                   for k in SENSITIVITY_GAINS},
                # the smallest change found to let it complete the forward park: the line-of-sight rows
                "forward_park_paper_sight": dict(path="forward_park", controller="paper",
-                                                overrides={"wholebody_qp": {"sight_clearance": 0.10}}),
+                                                overrides=_PAPER_SIGHT),
                # the predictive layer on and off, the control alone (ground-truth hands), on the paper's paths and
                # the harder ones (backwards_turn_gt is the first row's "on")
                **{f"{p}_gt": dict(path=p, perception="ground_truth") for p in PREDICT_PATHS if p != "backwards_turn"},
@@ -50,7 +51,7 @@ ABLATIONS = {
         dict(path="backwards_turn", controller="paper", overrides={"wholebody_qp": {"weight_arm_effort": _EFFORT}})),
     "backwards_turn_paper_sight": (
         "backwards_turn", "paper", "+ ours' line-of-sight rows", (pc.STRAIGHT, pc.TURN_ARMS),
-        dict(path="backwards_turn", controller="paper", overrides={"wholebody_qp": {"sight_clearance": 0.10}})),
+        dict(path="backwards_turn", controller="paper", overrides=_PAPER_SIGHT)),
     "backwards_turn_paper_ff": (
         "backwards_turn", "paper", "+ ours' feed-forward", (pc.STRAIGHT, pc.TURN_ARMS),
         dict(path="backwards_turn", controller="paper", feed_forward=True)),
