@@ -8,6 +8,7 @@
     bow-cloth bench NAME                a benchmark; its last line is one JSON object of figures
     bow-cloth reach                     where both arms hold the sheet's edge; a person turning in place
     bow-cloth transient                 the start spike of figs. 9 and 11 on the sheet alone
+    bow-cloth kinematic                 the controllers alone on the kinematic model, a person turning in place
     bow-cloth build-lookup              the optimal relative pose table of eq. 4
     bow-cloth plot-lookup               its pictures
 
@@ -124,6 +125,23 @@ def _transient(args: argparse.Namespace) -> int:
     print(f"the paper's x{fig['paper_ratio']}: a straight move into the pose in {fig['ramp_s_for_paper_ratio']} s "
           f"(the grippers start {fig['start_distance_m']} m from it)")
     print(json.dumps(fig))
+    return 0
+
+
+def _kinematic(args: argparse.Namespace) -> int:
+    loop = _module("kinematic_loop")
+    out = {}
+    for rate in args.rate:
+        r = loop.run_loop(loop.TurningPerson(math.radians(rate), math.radians(args.turn)), args.controller,
+                          False if args.no_predict else None)
+        s = r.summary()
+        out[f"{rate:g}"] = s
+        ended = "completed" if r.completed else f"stops at t = {r.stopped_at:g} s"
+        limits = ", ".join(f"{j} {t:g} s" for j, t in s["first_at_limit_s"].items()) or "none"
+        print(f"{rate:g} deg/s: {ended}, after {s['turned_deg']:g} deg of the turn; largest error "
+              f"{s['position_error_max_m']:g} m / {s['orientation_error_max_deg']:g} deg; joints at a limit: {limits}")
+    print(json.dumps({"controller": args.controller, "predict": not args.no_predict, "turn_deg": args.turn,
+                      "rates_deg_s": out}))
     return 0
 
 
@@ -328,6 +346,22 @@ def parser() -> argparse.ArgumentParser:
     transient.add_argument("--gain", type=_positive, default=None,
                            help="[1/s] K_t of the move (default: the shipped task controller's)")
     transient.set_defaults(func=_transient)
+
+    kinematic = sub.add_parser("kinematic", help="the controllers alone on the kinematic model, a person turning in "
+                               "place", description="The two controller nodes' arithmetic with their shipped "
+                               "parameters (feed-forward, the plan, the task law, the whole-body QP, the give-up "
+                               "rule) closed on integrated joints and an exact unicycle, the desired frame exactly "
+                               "that of a person turning in place: no sheet, camera, latency or ROS, ~1 s a run. "
+                               "Per rate: where the give-up rule stops the robot and which joints met a limit "
+                               "(last line JSON).")
+    kinematic.add_argument("--rate", type=_positive, nargs="+", default=[11.25], metavar="DEG_S",
+                           help="[deg/s] the person's turn rates (default 11.25, the paper's)")
+    kinematic.add_argument("--turn", type=_positive, default=180.0, metavar="DEG",
+                           help="[deg] how far the person turns (default 180)")
+    kinematic.add_argument("--controller", choices=("ours", "paper"), default="ours",
+                           help="the controller profile (default ours)")
+    kinematic.add_argument("--no-predict", action="store_true", help="the predictive layer off")
+    kinematic.set_defaults(func=_kinematic)
 
     lookup = sub.add_parser("build-lookup", help="optimise eq. 4 over the grid of human configurations",
                             description=build_lookup.DESCRIPTION)

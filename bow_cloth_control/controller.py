@@ -45,10 +45,11 @@ class WholeBodyController:
         if self.q_nominal is None:
             self.q_nominal = np.array(q, dtype=float)
 
-    def tick_task(self, q: np.ndarray, base, desired: TaskFrame):
+    def tick_task(self, q: np.ndarray, base, desired: TaskFrame, feed_forward: np.ndarray | None = None):
+        """(grippers, eqs. 5-7's command); ``feed_forward`` (7,): the desired frame's velocity, or None."""
         grippers = self.kin.grippers(q, base)
         (R_l, p_l, _), (R_r, p_r, _) = grippers
-        return grippers, self.task.command(R_l, p_l, R_r, p_r, desired)
+        return grippers, self.task.command(R_l, p_l, R_r, p_r, desired, feed_forward)
 
     def sight(self, q: np.ndarray, base, hands, head_pan: float = 0.0) -> Sight | None:
         """The line-of-sight input of the QP for the person's hands (2, 3) in odom (None: no hands known)."""
