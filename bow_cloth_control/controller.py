@@ -32,7 +32,7 @@ class WholeBodyController:
         self.weights = weights
         self.limits = limits or QpLimits(self.kin.lower, self.kin.upper, self.kin.velocity)
         self.q_nominal = None if q_nominal is None else np.asarray(q_nominal, dtype=float)
-        self.solver = QpSolver(6, N_INEQUALITY)
+        self.solver = QpSolver(0 if weights.gripper_orientation > 0 else 6, N_INEQUALITY)
         self.camera = HeadCamera(urdf_file)  # read from the URDF now: the first tick with hands must not wait for it
 
     def T_odom_torso(self, base) -> np.ndarray:

@@ -129,6 +129,41 @@ class TargetPredictor:
         return TaskFrame(newest.p + v[3:6] * dt, q / np.linalg.norm(q), newest.w + v[6] * dt), v
 
 
+@dataclass
+class GiveUpRule:
+    """The give-up latch (beyond the paper): an error beyond either limit (``position`` [m], ``orientation``
+    [deg]) for ``hold`` [s] latches a stop, until the error falls below half of its limits. :meth:`update` each tick
+    says whether the robot is stopped; ``reason`` says why while latched, ``released`` that it was let go."""
+
+    position: float
+    orientation: float
+    hold: float
+    reason: str = ""
+    since: float | None = None  # [s] when the error first went beyond a limit
+    released: bool = False
+
+    def update(self, now: float, position_error: float, orientation_error: float) -> bool:
+        """``position_error`` [m], ``orientation_error`` [rad] at time ``now`` [s]: True while stopped."""
+        ratio = max(position_error / self.position, np.degrees(orientation_error) / self.orientation)
+        self.released = False
+        if self.reason:
+            if ratio < 0.5:
+                self.reason, self.since, self.released = "", None, True
+                return False
+            return True
+        if ratio <= 1.0:
+            self.since = None
+            return False
+        if self.since is None:
+            self.since = now
+        if now - self.since < self.hold:
+            return False
+        self.reason = (f"cannot follow: task frame {position_error:.3f} m / {np.degrees(orientation_error):.1f} deg "
+                       f"from the desired one for {now - self.since:.2f} s (limits {self.position} m, "
+                       f"{self.orientation} deg)")
+        return True
+
+
 class TaskController:
     """Eqs. 5-7 with the orientation offsets of the grippers captured by :meth:`capture`."""
 

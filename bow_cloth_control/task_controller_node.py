@@ -38,7 +38,7 @@ from bow_cloth_control.reach import read_reach
 from bow_cloth_control.resources import config_file
 from bow_cloth_control.robot_model import URDF_PARAM, RobotModel
 from bow_cloth_control.robot_state import RobotStateInput, zero_twist_stamped
-from bow_cloth_control.task_controller import TargetPredictor, TaskController, TaskGains
+from bow_cloth_control.task_controller import GiveUpRule, TargetPredictor, TaskController, TaskGains
 from bow_cloth_control.task_frame import task_frame
 
 # [s] of wall time for the camera driver's first status: on the robot a renamed driver would switch the hold off
@@ -102,6 +102,28 @@ def clamp_norm(v: np.ndarray, limit: float) -> np.ndarray:
     return v if n <= limit else v * (limit / n)
 
 
+def task_gains(p) -> TaskGains:
+    """K_t and K_E from the task controller's parameters ``p`` (its parameters object, or any with their names)."""
+    return TaskGains(p.gain_orientation, p.gain_position, p.gain_width, p.gain_keep_orientation)
+
+
+def predictive_layer(p) -> PredictiveLayer:
+    """The predictive layer the parameters ``p`` describe (as :func:`task_gains`); a bad setting raises
+    ParameterError naming its parameter."""
+    if p.predict_step * 2 > p.predict_horizon:
+        raise ParameterError(f"parameter 'predict_horizon' = {p.predict_horizon}: cannot hold 2 steps of "
+                             f"predict_step {p.predict_step} s (allowed: at least twice predict_step)")
+    try:
+        reach = read_reach(p.reach_file or config_file("edge_reach.json"))
+    except (ValueError, FileNotFoundError) as err:
+        raise ParameterError(f"parameter 'reach_file' = {p.reach_file!r}: cannot load the reach ({err})") from None
+    settings = PlannerSettings(steps=int(round(p.predict_horizon / p.predict_step)), dt=p.predict_step,
+                               max_linear=p.predict_max_linear, max_angular=p.predict_max_angular,
+                               keep_out=p.predict_keep_out)
+    model = TwistModel(p.predict_window, max_residual=p.predict_max_residual)
+    return PredictiveLayer(reach, settings, p.predict_rate, model, p.predict_hands_ahead)
+
+
 class TaskControllerNode(Node):
     def __init__(self, *, context=None, node_name: str = "task_controller", **kwargs):
         super().__init__(node_name, context=context, **kwargs)
@@ -117,8 +139,7 @@ class TaskControllerNode(Node):
         self.counts = {"ticks": 0, "zero_outputs": 0, "rejected": 0, "wrong_frame": 0, "give_ups": 0}
         self.mode, self.reason, self.last = "waiting", "", None
         self.last_rejection = ""  # kept apart from `reason`, which the next zero output overwrites
-        self.t_error_since = None  # sim time the error first exceeded its give-up limit
-        self.gave_up = ""  # the reason while latched in "stopped"
+        self.give_up = GiveUpRule(p.give_up_position_error, p.give_up_orientation_error, p.give_up_time)
         self.t_rejected = -math.inf  # sim time of the last rejected desired frame
         self._tick_time = 0.0
         def sub(t, cb):
@@ -152,19 +173,7 @@ class TaskControllerNode(Node):
                                f"feed-forward {'on' if p.feed_forward else 'off'}")
 
     def _make_predictive(self) -> PredictiveLayer:
-        p = self.params
-        if p.predict_step * 2 > p.predict_horizon:
-            raise ParameterError(f"parameter 'predict_horizon' = {p.predict_horizon}: cannot hold 2 steps of "
-                                 f"predict_step {p.predict_step} s (allowed: at least twice predict_step)")
-        try:
-            reach = read_reach(p.reach_file or config_file("edge_reach.json"))
-        except (ValueError, FileNotFoundError) as err:
-            raise ParameterError(f"parameter 'reach_file' = {p.reach_file!r}: cannot load the reach ({err})") from None
-        settings = PlannerSettings(steps=int(round(p.predict_horizon / p.predict_step)), dt=p.predict_step,
-                                   max_linear=p.predict_max_linear, max_angular=p.predict_max_angular,
-                                   keep_out=p.predict_keep_out)
-        model = TwistModel(p.predict_window, max_residual=p.predict_max_residual)
-        return PredictiveLayer(reach, settings, p.predict_rate, model, p.predict_hands_ahead)
+        return predictive_layer(self.params)
 
     def _reject(self, reason: str) -> None:
         self.counts["rejected"] += 1
@@ -229,8 +238,7 @@ class TaskControllerNode(Node):
         orientation offsets (eq. 7) on it at its next tick."""
         p = self.params
         self.kin = BowKinematics(urdf_file)
-        self.controller = TaskController(TaskGains(p.gain_orientation, p.gain_position, p.gain_width,
-                                                   p.gain_keep_orientation))
+        self.controller = TaskController(task_gains(p))
 
     def _tick(self) -> None:
         t0 = time.perf_counter()
@@ -267,7 +275,7 @@ class TaskControllerNode(Node):
         if now < self.t_rejected + p.reject_hold:
             return self._zero(stamp, f"a desired frame was rejected {now - self.t_rejected:.2f} s ago")
         if self._give_up(now, cmd):
-            return self._zero(stamp, self.gave_up, mode="stopped")
+            return self._zero(stamp, self.give_up.reason, mode="stopped")
         self._publish_plan(now, stamp)
         for pub, v, w in ((self.pub_left, cmd.v_left, cmd.omega_left), (self.pub_right, cmd.v_right, cmd.omega_right)):
             msg = zero_twist_stamped(stamp, bow.FRAME_ODOM)
@@ -298,32 +306,17 @@ class TaskControllerNode(Node):
 
     def _give_up(self, now: float, cmd) -> bool:
         """Whether the error has been beyond its limit for give_up_time (latched until it halves)."""
-        p = self.params
-        if not p.give_up:
+        if not self.params.give_up:
             return False
-        ratio = max(cmd.position_error / p.give_up_position_error,
-                    math.degrees(cmd.orientation_error) / p.give_up_orientation_error)
-        if self.gave_up:
-            if ratio < 0.5:
-                self.get_logger().info("tracking error back within limits: following again")
-                self.gave_up, self.t_error_since = "", None
-                return False
-            return True
-        if ratio <= 1.0:
-            self.t_error_since = None
-            return False
-        if self.t_error_since is None:
-            self.t_error_since = now
-        if now - self.t_error_since < p.give_up_time:
-            return False
-        self.gave_up = (f"cannot follow: task frame {cmd.position_error:.3f} m / "
-                        f"{math.degrees(cmd.orientation_error):.1f} deg from the desired one for "
-                        f"{now - self.t_error_since:.2f} s (limits {p.give_up_position_error} m, "
-                        f"{p.give_up_orientation_error} deg)")
-        self.counts["give_ups"] += 1
-        self.last = cmd
-        self.get_logger().error(f"stopping the robot: {self.gave_up}")
-        return True
+        latched = bool(self.give_up.reason)
+        stopped = self.give_up.update(now, cmd.position_error, cmd.orientation_error)
+        if self.give_up.released:
+            self.get_logger().info("tracking error back within limits: following again")
+        elif stopped and not latched:
+            self.counts["give_ups"] += 1
+            self.last = cmd
+            self.get_logger().error(f"stopping the robot: {self.give_up.reason}")
+        return stopped
 
     def _zero(self, stamp, reason: str, mode: str = "holding") -> None:
         for pub in (self.pub_left, self.pub_right):

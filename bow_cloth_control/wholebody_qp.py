@@ -16,7 +16,8 @@ The orientation law (eq. 7) is an equality constraint, J_E u = omega_E^d, rather
 parameterisation: the same exact orientation whenever it is feasible, one QP over u with the limits
 written directly on u, and no pseudo-inverse near singularities. When the limits make it infeasible, the
 solver is asked again with the orientation as a heavily weighted cost (the closest feasible command),
-and the result says so.
+and the result says so. ``QpWeights.gripper_orientation`` > 0 makes it a cost of that weight from the start
+(no equality rows): the grippers may then turn from their grasp where holding it costs the task frame.
 
 Inequalities (eq. 11), each row  l <= C u <= u:
 - joint limits as barriers: -gamma (q - q_min - margin) <= u_i <= gamma (q_max - margin - q), within the
@@ -61,6 +62,9 @@ class QpWeights:
     posture_gain: float = 1.0  # k_p [1/s] of u_post
     damping: float = 1e-6  # eps
     relaxed_orientation: float = 1e3  # weight of |J_E u - omega_E^d|^2 when the equality is infeasible
+    # > 0: eq. 7 as this weight of |J_E u - omega_E^d|^2 instead of an equality, so that the grippers may turn
+    # from their grasp where holding it would cost the task frame (turning in place); 0: the equality
+    gripper_orientation: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -197,7 +201,12 @@ def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.nd
         f(q_nominal, dtype=float), f(T_odom_torso[:3, :3], dtype=float), f(T_odom_torso[:3, 3], dtype=float),
         np.concatenate([cmd.v_left, cmd.v_right]).astype(float), reg, internal, posture, *limits.packed, *view,
         SIGHT_SEGMENTS, UNBOUNDED)
-    return QpProblem(H, g, A, np.concatenate([cmd.omega_left, cmd.omega_right]), C, lower, upper, list(ROW_NAMES))
+    b = np.concatenate([cmd.omega_left, cmd.omega_right])
+    w = weights.gripper_orientation
+    if w > 0.0:  # eq. 7 as a cost: no equality rows
+        H, g = H + w * A.T @ A, g - w * A.T @ b
+        A, b = np.zeros((0, N_U)), np.zeros(0)
+    return QpProblem(H, g, A, b, C, lower, upper, list(ROW_NAMES))
 
 
 @dataclass(frozen=True)
@@ -271,6 +280,9 @@ class QpSolver:
             if violation < 1e-6:
                 return QpResult(r.x.copy(), "solved", r.info.iter, r.info.setup_time + r.info.solve_time,
                                 (time.perf_counter() - t0) * 1e6, violation, r.y.copy(), r.z.copy())
+        if not self.n_eq:  # nothing to relax: the orientation is a cost already
+            self.failures += 1
+            raise QpError(f"proxsuite: {r.info.status}", p)
         # infeasible with the orientation equality: keep the limits, make the orientation a heavy cost
         self.relaxations += 1
         w = self.relaxed_weight

@@ -51,6 +51,9 @@ SCHEMA = (
     Param("weight_base_plan", 1.0, "weight of the base's distance from the predictive layer's plan "
           "(/task_controller/base_plan, while fresh); 0: the plan is ignored", "", 0.0, 1e3),
     Param("posture_gain", 1.0, "k_p of the null-space posture velocity towards the start pose", "1/s", 0.0, 100.0),
+    Param("weight_gripper_orientation", 0.0, "> 0: eq. 7 (the grippers' orientation in the task frame) as a cost of "
+          "this weight instead of an equality, so the grippers may turn from their grasp; 0: the equality", "",
+          0.0, 1e3),
     Param("base_max_linear_velocity", 1.0, "|v| limit", "m/s", 0.0, 5.0),
     Param("base_max_angular_velocity", 1.0, "|omega| limit", "rad/s", 0.0, 10.0),
     Param("joint_margin", 0.05, "kept from every joint limit", "rad", 0.0, 0.5),
@@ -76,6 +79,20 @@ def twist_arrays(msg) -> tuple[np.ndarray, np.ndarray]:
     if not (np.all(np.isfinite(v)) and np.all(np.isfinite(w))):
         raise ros_io.RejectedInput("gripper twist holds NaN or inf")
     return v, w
+
+
+def build_controller(p, urdf_file: str | None = None) -> WholeBodyController:
+    """The whole-body controller the QP's parameters ``p`` describe (its parameters object, or any with their
+    names), on the robot model in ``urdf_file`` (None: the shipped one)."""
+    weights = QpWeights(p.weight_internal, p.weight_base, p.weight_arm_effort, p.posture_gain,
+                        gripper_orientation=p.weight_gripper_orientation)
+    controller = WholeBodyController(weights=weights, urdf_file=urdf_file)
+    kin = controller.kin
+    controller.limits = QpLimits(kin.lower, kin.upper, kin.velocity, p.base_max_linear_velocity,
+                                 p.base_max_angular_velocity, p.joint_margin, p.barrier_gain,
+                                 p.torso_clearance, gripper_clearance=p.gripper_clearance,
+                                 sight_clearance=p.sight_clearance)
+    return controller
 
 
 class WholeBodyQpNode(Node):
@@ -125,15 +142,7 @@ class WholeBodyQpNode(Node):
     def _build_controller(self, urdf_file: str) -> None:
         """The controller on the robot model in ``urdf_file`` (its limits, kinematics and head camera); it
         captures its posture target again at its next tick."""
-        p = self.params
-        controller = WholeBodyController(weights=QpWeights(p.weight_internal, p.weight_base, p.weight_arm_effort,
-                                                           p.posture_gain), urdf_file=urdf_file)
-        kin = controller.kin
-        controller.limits = QpLimits(kin.lower, kin.upper, kin.velocity, p.base_max_linear_velocity,
-                                     p.base_max_angular_velocity, p.joint_margin, p.barrier_gain,
-                                     p.torso_clearance, gripper_clearance=p.gripper_clearance,
-                                     sight_clearance=p.sight_clearance)
-        self.controller = controller
+        self.controller = build_controller(self.params, urdf_file)
 
     def _reject(self, reason: str, wrong_frame: bool = False) -> None:
         self.counts["rejected"] += 1

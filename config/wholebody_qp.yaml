@@ -12,6 +12,7 @@ wholebody_qp:
     weight_arm_effort: 0.04         # lambda_3, arm joint speeds: the base leads on straight motion
     weight_base_plan: 1.0           # the base follows the predictive layer's plan while fresh; 0: ignored
     posture_gain: 1.0               # [1/s]
+    weight_gripper_orientation: 0.0 # > 0: eq. 7 a cost of this weight; 0: an equality
     base_max_linear_velocity: 1.0   # [m/s]
     base_max_angular_velocity: 1.0  # [rad/s]
     joint_margin: 0.05              # [rad] kept from every joint limit

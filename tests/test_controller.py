@@ -10,7 +10,7 @@ from bow_cloth_control import reference
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.quaternions import R2q, q2R, quat_multiply
 from bow_cloth_control.reference import gripper_velocities, task_velocity
-from bow_cloth_control.task_controller import TaskController, TaskGains
+from bow_cloth_control.task_controller import GiveUpRule, TaskController, TaskGains
 from bow_cloth_control.task_frame import TaskFrame, task_frame
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
 from bow_sim_bridge.unicycle import Pose2D, integrate
@@ -289,3 +289,14 @@ def test_a_qp_holding_nan_or_inf_is_refused_without_solving():
         with pytest.raises(QpError, match="NaN or inf"):
             c.solver.solve(problem)
         assert c.solver.failures == failures + 1
+
+
+def test_the_give_up_rule_latches_after_its_hold_and_lets_go_below_half():
+    rule = GiveUpRule(0.35, 45.0, 1.0)
+    assert not rule.update(0.0, 0.36, 0.0)  # beyond, from t = 0
+    assert not rule.update(0.99, 0.10, math.radians(46.0)) and rule.since == 0.0  # beyond by orientation too
+    assert rule.update(1.0, 0.36, 0.0) and "cannot follow" in rule.reason
+    assert rule.update(5.0, 0.20, 0.0)  # latched: 0.20 m is above half the limit
+    assert not rule.update(5.01, 0.17, math.radians(20.0)) and rule.released and not rule.reason
+    assert not rule.update(5.02, 0.36, 0.0) and not rule.released  # beyond again: a new hold starts
+    assert not rule.update(5.5, 0.34, 0.0) and rule.since is None  # within: the hold restarts

@@ -299,3 +299,52 @@ def test_eq9_null_space_form_gives_the_same_command_as_the_equality_form():
         Cu = p.C @ ours.u
         with_active_limits += bool(np.any((Cu - p.l < 1e-7) | (p.u - Cu < 1e-7)))
     assert compared >= 30 and with_active_limits >= 10, (compared, with_active_limits)
+
+
+def test_eq7_as_a_cost_is_the_certified_optimum_and_tends_to_the_equality():
+    """weight_gripper_orientation > 0: no equality rows, H and g holding w |J_E u - omega_E^d|^2. The solutions
+    (w 0.01, 1) against the KKT certificate of that cost written here from the equality problem's rows; as w grows the
+    command tends to the equality's wherever that is feasible, and a small w leaves the grippers' angular
+    velocity off its demand, at a gain in the linear task."""
+    hard = WholeBodyController()
+    hard.capture(CARRY, (0.0, 0.0, 0.0))
+    rng = np.random.default_rng(23)
+    gaps, misses, compared = {1.0: [], 1e4: []}, [], 0
+    for _ in range(40):
+        q, base, desired, grippers, cmd = _random_state(hard, rng)
+        p0 = build_qp(grippers, q, hard.q_nominal, hard.T_odom_torso(base), cmd, hard.limits, hard.weights)
+        try:
+            u_hard = QpSolver(6, N_INEQUALITY).solve(p0)
+        except QpError:
+            continue
+        if u_hard.status != "solved":
+            continue
+        compared += 1
+        for w in (1e-2, 1.0, 1e4):
+            weights = QpWeights(gripper_orientation=w)
+            p = build_qp(grippers, q, hard.q_nominal, hard.T_odom_torso(base), cmd, hard.limits, weights)
+            assert p.A.shape == (0, N_U) and p.b.shape == (0,)
+            u = QpSolver(0, N_INEQUALITY).solve(p).u
+            x = _kkt_optimum(p0.H + w * p0.A.T @ p0.A, p0.g - w * p0.A.T @ p0.b, np.zeros((0, N_U)), np.zeros(0),
+                             p0.C, p0.l, p0.u, u)
+            if w < 1e2:  # at 1e4 the conditioning puts proxsuite's answer beyond MATCH: the trend only
+                # 10 x MATCH: without the 6 equality rows more directions are held only by the damping eps
+                assert x is not None and np.max(np.abs(u - x)) <= 10 * MATCH
+            if w in gaps:
+                gaps[w].append(float(np.max(np.abs(u - u_hard.u))))
+            else:
+                misses.append(float(np.linalg.norm(p0.A @ u - p0.b)))
+    assert compared >= 30
+    assert max(gaps[1e4]) < 1e-3 and np.median(gaps[1e4]) < 0.1 * np.median(gaps[1.0])
+    assert np.median(misses) > 1e-3  # a small weight does give way on the orientation
+
+
+def test_the_controller_solves_eq7_as_a_cost_without_equality_rows():
+    c = WholeBodyController(weights=QpWeights(gripper_orientation=0.01))
+    assert c.solver.n_eq == 0
+    c.capture(CARRY, (0.0, 0.0, 0.0))
+    (_, p_l, _), (_, p_r, _) = c.kin.grippers(CARRY, (0.0, 0.0, 0.0))
+    f = task_frame(p_l, p_r)
+    tick = c.tick(CARRY, (0.0, 0.0, 0.0), TaskFrame(f.p + [0.05, 0.0, 0.0], f.quat_wxyz, f.w))
+    assert tick.result.status == "solved" and c.solver.relaxations == 0
+    assert tick.result.u[14] > 0  # the base moves towards a frame straight ahead

@@ -14,6 +14,7 @@ wholebody_qp:
     weight_arm_effort: 0.0          # lambda_3: not in eq. 10
     weight_base_plan: 0.0           # no predictive layer in the paper
     posture_gain: 0.0               # [1/s] no posture target: lambda_1 penalises internal motion
+    weight_gripper_orientation: 0.0 # eq. 7 an equality, as written
     base_max_linear_velocity: 1.0   # [m/s]
     base_max_angular_velocity: 1.0  # [rad/s]
     joint_margin: 0.05              # [rad] kept from every joint limit
