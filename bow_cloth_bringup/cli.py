@@ -130,17 +130,22 @@ def _transient(args: argparse.Namespace) -> int:
 
 def _kinematic(args: argparse.Namespace) -> int:
     loop = _module("kinematic_loop")
+    overrides = {"wholebody_qp": {"weight_gripper_orientation": args.gripper_orientation}} \
+        if args.gripper_orientation is not None else {}
     out = {}
     for rate in args.rate:
         r = loop.run_loop(loop.TurningPerson(math.radians(rate), math.radians(args.turn)), args.controller,
-                          False if args.no_predict else None)
+                          False if args.no_predict else None, overrides=overrides)
         s = r.summary()
         out[f"{rate:g}"] = s
-        ended = "completed" if r.completed else f"stops at t = {r.stopped_at:g} s"
+        ended = ("followed to the end" if r.stopped_at is None else
+                 f"{'stops' if r.give_up else 'would stop (no give-up latch)'} at t = {r.stopped_at:g} s")
         limits = ", ".join(f"{j} {t:g} s" for j, t in s["first_at_limit_s"].items()) or "none"
         print(f"{rate:g} deg/s: {ended}, after {s['turned_deg']:g} deg of the turn; largest error "
-              f"{s['position_error_max_m']:g} m / {s['orientation_error_max_deg']:g} deg; joints at a limit: {limits}")
-    print(json.dumps({"controller": args.controller, "predict": not args.no_predict, "turn_deg": args.turn,
+              f"{s['position_error_max_m']:g} m / {s['orientation_error_max_deg']:g} deg; chair to person at least "
+              f"{s['person_clearance_min_m']:g} m{' (it ran into them)' if r.person_clearance_min < 0 else ''}; "
+              f"joints at a limit: {limits}")
+    print(json.dumps({"controller": args.controller, "turn_deg": args.turn, "overrides": overrides,
                       "rates_deg_s": out}))
     return 0
 
@@ -349,10 +354,11 @@ def parser() -> argparse.ArgumentParser:
 
     kinematic = sub.add_parser("kinematic", help="the controllers alone on the kinematic model, a person turning in "
                                "place", description="The two controller nodes' arithmetic with their shipped "
-                               "parameters (feed-forward, the plan, the task law, the whole-body QP, the give-up "
-                               "rule) closed on integrated joints and an exact unicycle, the desired frame exactly "
-                               "that of a person turning in place: no sheet, camera, latency or ROS, ~1 s a run. "
-                               "Per rate: where the give-up rule stops the robot and which joints met a limit "
+                               "parameters (the pose table, feed-forward, the plan, the task law, the whole-body "
+                               "QP, the give-up rule) closed on integrated joints and an exact unicycle, from a "
+                               "run's start, the person's true hands turning on the spot: no sheet, camera, "
+                               "latency or ROS; a second or a few a run. Per rate: where the give-up rule stops "
+                               "the robot, which joints met a limit and how close the chair came to the person "
                                "(last line JSON).")
     kinematic.add_argument("--rate", type=_positive, nargs="+", default=[11.25], metavar="DEG_S",
                            help="[deg/s] the person's turn rates (default 11.25, the paper's)")
@@ -361,6 +367,9 @@ def parser() -> argparse.ArgumentParser:
     kinematic.add_argument("--controller", choices=("ours", "paper"), default="ours",
                            help="the controller profile (default ours)")
     kinematic.add_argument("--no-predict", action="store_true", help="the predictive layer off")
+    kinematic.add_argument("--gripper-orientation", type=_non_negative, default=None, metavar="W",
+                           help="the QP's weight_gripper_orientation (> 0: eq. 7 a cost of this weight; 0: the "
+                           "equality; default the profile's)")
     kinematic.set_defaults(func=_kinematic)
 
     lookup = sub.add_parser("build-lookup", help="optimise eq. 4 over the grid of human configurations",

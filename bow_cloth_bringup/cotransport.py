@@ -176,12 +176,17 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
     reason = ending.reason
     if ending.completed and not sheet_held:
         reason = f"path '{config.path}' ran to its end but the sheet was pulled apart (max stretch {max_stretch:.2f})"
+    gap = figures["person_clearance_min_m"]
+    ran_into = gap is not None and gap < 0.0  # nothing in the simulation stops the base at the person
+    if ending.completed and sheet_held and ran_into:
+        reason = (f"path '{config.path}' ran to its end but the base ran into the person (clearance {gap:.2f} m "
+                  f"at t = {figures['person_clearance_min_at_s']:.1f} s)")
     qp = stopped.statuses.get("wholebody_qp: whole-body QP", (None, "", {}))[2]
     sim_time = float(j[-1, 0]) if len(j) else 0.0
     task_stopped = stopped.task_stopped
     summary = {
         "path": config.path,
-        "completed": ending.completed and bool(len(j)) and sheet_held,
+        "completed": ending.completed and bool(len(j)) and sheet_held and not ran_into,
         "stopped_safely": at_rest,
         "reason": reason + ("; then the robot came to rest on the fake BOW's command timeouts" if at_rest
                             else "; the robot did NOT come to rest after the controllers stopped"),

@@ -1,54 +1,63 @@
-"""The controllers alone on the kinematic model: a person turning in place, closed in ~1 s of arithmetic (pure).
+"""The controllers alone on the kinematic model: a person turning in place, closed in seconds of arithmetic (pure).
 
-What runs is the arithmetic of the two controller nodes with their shipped parameters (``config/``, either
-profile): the desired frame's feed-forward (``TargetPredictor``) and the plan (``PredictiveLayer``) fed at the
-camera's rate, the task law (eqs. 5-7), the whole-body QP (eqs. 8-11, line of sight included) following the plan,
-and the give-up rule. The loop closes on the commands themselves: arm joints integrated within their limits, the
-base as an exact unicycle. There is no sheet, no camera, no hand extraction, no latency and no ROS: the desired
-frame is the exact one of a person turning in place (``docs/control.md``, "Rotating in place": the desired edge
-``radius`` from the turning axis, facing it).
+What runs is the arithmetic of the two controller nodes built from their shipped parameters (``config/``, either
+profile, with overrides): the desired frame from the pose table for the person's true hands at the camera's rate,
+its feed-forward (``TargetPredictor``) and the plan (``PredictiveLayer``), the task law (eqs. 5-7) with the node's
+speed clamp, rejection and give-up rule, and the whole-body QP (eqs. 8-11, line of sight included) following the
+plan while it is fresh, its command clipped as the node clips it (a failed solve commands zero). The loop closes on
+the commands themselves: arm joints integrated within their limits, the base an exact unicycle, the head at its
+commanded pan at once. The robot and the person start where a run on the fake BOW starts them (the flat sheet's
+edge between the grippers of the carry posture and the person's hands), the robot moves into the table's pose
+while the person stands, then the person turns on the spot.
 
-So where the run on the fake BOW stops, this loop tells whether the control alone stops there too, in a second
-instead of minutes (``bow-cloth kinematic``).
+Left out: the sheet, the camera and hand extraction, every latency (the desired frame is exact when it comes),
+the robot's dynamics, ROS. So where a run on the fake BOW stops, this loop tells whether the control alone stops
+there too (``bow-cloth kinematic``). Nothing here stops the base at the person either: the gap between the chair
+and the person's torso (``clearance``) is measured, and a run that closes it has not completed.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
+from bow_cloth_bringup.clearance import chair_footprint, person_clearance
 from bow_cloth_bringup.shipped import shipped_parameters
-from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.interface import ARM_JOINTS
-from bow_cloth_control.predictive import PlannerSettings, PredictiveLayer, TwistModel, in_base, planar, rollout
-from bow_cloth_control.quaternions import R2q
-from bow_cloth_control.reach import read_reach, rot_z
-from bow_cloth_control.resources import config_file
-from bow_cloth_control.task_controller import TargetPredictor, TaskGains
-from bow_cloth_control.task_frame import TaskFrame, task_frame
-from bow_cloth_control.wholebody_qp import QpLimits, QpWeights
+from bow_cloth_control.predictive import in_base, planar, rollout
+from bow_cloth_control.resources import pose_table_path
+from bow_cloth_control.task_controller import GiveUpRule, TargetPredictor, TaskController
+from bow_cloth_control.task_controller_node import clamp_norm, predictive_layer, task_gains
+from bow_cloth_control.task_frame import task_frame
+from bow_cloth_control.wholebody_qp import QpError
+from bow_cloth_control.wholebody_qp_node import build_controller
+from bow_cloth_planner.table import PoseTable, desired_robot_frame
+from bow_sim_bridge.cloth import ClothSpec
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
+from bow_sim_bridge.person import TORSO_RADIUS, Hands, hand_positions
+from bow_sim_bridge.scene import SceneSpec
+from bow_sim_bridge.unicycle import Pose2D
 
 DT = 0.01  # [s] the controllers' 100 Hz tick
-CAMERA_EVERY = 7  # ticks between desired frames: the camera's ~15 Hz
-LIMIT_BAND = 0.01  # [rad] a joint this close to the QP's margin counts as at its limit
+CAMERA_PERIOD = 1.0 / 15.0  # [s] the fake BOW's camera: a desired frame this often
+LIMIT_BAND = 0.01  # [rad] a joint this close to the QP's joint margin counts as at its limit
+SETTLE = 3.0  # [s] the person stands this long first (a run's start_delay: the robot moves into the pose)
 
 
 @dataclass(frozen=True)
 class TurningPerson:
-    """A person turning on the spot at ``rate`` [rad/s] through ``angle`` [rad] after standing ``settle`` [s];
-    the desired edge ``radius`` [m] from their axis, facing it, and their hands ``hands_ahead`` [m] beyond it."""
+    """A person turning on the spot at ``rate`` [rad/s] through ``angle`` [rad] after standing ``settle`` [s]."""
 
     rate: float
     angle: float = math.pi
-    radius: float = 0.65
-    settle: float = 1.0
-    hands_ahead: float = 0.3
+    settle: float = SETTLE
 
     def __post_init__(self):
-        if not (self.rate > 0 and self.angle > 0 and self.radius > 0 and self.settle >= 0):
-            raise ValueError(f"a turn needs a positive rate, angle and radius: {self}")
+        if not (math.isfinite(self.rate) and self.rate > 0 and math.isfinite(self.angle) and self.angle > 0
+                and self.settle >= 0):
+            raise ValueError(f"a turn needs a finite positive rate and angle and a settle >= 0: {self}")
 
     @property
     def duration(self) -> float:
@@ -59,120 +68,171 @@ class TurningPerson:
         """[rad] how far the person has turned at time t [s]."""
         return min(max(t - self.settle, 0.0), self.angle / self.rate) * self.rate
 
-    def desired(self, t: float, start: TaskFrame) -> TaskFrame:
-        """The desired frame at t [s], ``start`` rotated about the vertical axis ``radius`` ahead of it."""
-        yaw0 = planar(start.p, start.R)[2]
-        axis = start.p[:2] + self.radius * np.array([math.cos(yaw0), math.sin(yaw0)])
-        a = yaw0 + self.turned(t)
-        p = np.array([axis[0] - self.radius * math.cos(a), axis[1] - self.radius * math.sin(a), start.p[2]])
-        return TaskFrame(p, R2q(rot_z(a - yaw0) @ start.R), start.w)
+    def body(self, t: float, start: Pose2D) -> Pose2D:
+        """The person's body pose at t [s]: ``start`` turned on the spot."""
+        return Pose2D(start.x, start.y, start.theta + self.turned(t))
 
-    def hands(self, frame: TaskFrame) -> np.ndarray:
-        """The person's hands (2, 3) [m] for a desired frame: ``hands_ahead`` beyond it along its x axis."""
-        return np.array(frame.hands()) + self.hands_ahead * frame.R[:, 0]
+
+@dataclass(frozen=True)
+class Layout:
+    """Where a run on the fake BOW starts the person (body pose, odom) and how they hold their hands."""
+
+    person: Pose2D
+    hands: Hands
+
+
+def start_layout(q: np.ndarray, kin) -> Layout:
+    """The fake BOW's start (``bow_sim_bridge.scene.initial_layout``) for the robot at the origin in posture ``q``:
+    the shipped sheet flat from the grippers' midpoint, the person's hands at its far edge, their body
+    ``hand_forward`` beyond, facing the robot."""
+    (_, p_l, _), (_, p_r, _) = kin.grippers(q, (0.0, 0.0, 0.0))
+    cloth, scene = ClothSpec(held_edge=shipped_parameters("fake_bow")["held_edge"]), SceneSpec()
+    origin = 0.5 * (p_l + p_r)
+    person = Pose2D(float(origin[0]) + cloth.span + scene.hand_forward, float(origin[1]), math.pi)
+    return Layout(person, Hands(scene.hand_forward, float(origin[2]), cloth.edge_held))
 
 
 @dataclass(frozen=True)
 class LoopResult:
-    """``stopped_at``: the time [s] the give-up rule stops the robot (None: the error stayed within its limits to
-    the end); with the rule off (the paper's profile) the loop runs on, and ``stopped_at`` is when it would have
-    stopped. ``turned_deg``: how far the person had turned by then; per second, ``samples`` of the task error
-    (m, deg), the base's yaw (deg) and the joints at their limits; ``first_at_limit``: joint -> first time [s];
-    the maxima of the errors [m], [deg] over the whole run."""
+    """One closed loop. ``completed``: the give-up rule never stopped the robot and the chair never touched the
+    person's torso. ``stopped_at``: when the rule stopped it [s] (with the rule off, the paper's profile, the loop
+    runs on and this is when it would have); ``turned_deg``: how far the person had turned by then (or at the end);
+    the largest task-frame errors [m], [deg] from the turn's start and the least chair-to-torso gap [m] (negative:
+    overlapping) over the whole loop; ``samples``: once a second the errors, the base's yaw [deg] and the joints at
+    their limits; ``first_at_limit``: joint -> first time [s] within ``LIMIT_BAND`` of the QP's joint margin;
+    ``predict``, ``give_up``: whether the plan ran and whether the rule stops the robot."""
 
     completed: bool
     stopped_at: float | None
     turned_deg: float
     position_error_max: float
     orientation_error_max_deg: float
+    person_clearance_min: float
+    predict: bool
+    give_up: bool
     samples: list = field(default_factory=list)
     first_at_limit: dict = field(default_factory=dict)
     qp_relaxed: int = 0
+    qp_failures: int = 0
     plans: int = 0
 
     def summary(self) -> dict:
-        return {"completed": self.completed, "stopped_at_s": self.stopped_at, "turned_deg": round(self.turned_deg, 1),
+        return {"completed": self.completed, "stopped_at_s": self.stopped_at,
+                "turned_deg": round(self.turned_deg, 1),
                 "position_error_max_m": round(self.position_error_max, 4),
                 "orientation_error_max_deg": round(self.orientation_error_max_deg, 1),
+                "person_clearance_min_m": round(self.person_clearance_min, 3), "predict": self.predict,
+                "give_up": self.give_up,
                 "first_at_limit_s": {k: round(v, 2) for k, v in self.first_at_limit.items()},
-                "qp_relaxed": self.qp_relaxed, "plans": self.plans}
+                "qp_relaxed": self.qp_relaxed, "qp_failures": self.qp_failures, "plans": self.plans}
 
 
-def controllers(profile: str = "ours", predict: bool | None = None):
-    """The shipped controllers of ``profile``: (WholeBodyController, PredictiveLayer or None, task parameters,
-    QP parameters); ``predict`` overrides the profile's ``predict``."""
-    tp, qp = shipped_parameters("task_controller", profile), shipped_parameters("wholebody_qp", profile)
-    c = WholeBodyController(gains=TaskGains(tp["gain_orientation"], tp["gain_position"], tp["gain_width"],
-                                            tp["gain_keep_orientation"]),
-                            weights=QpWeights(qp["weight_internal"], qp["weight_base"], qp["weight_arm_effort"],
-                                              qp["posture_gain"]))
-    k = c.kin
-    c.limits = QpLimits(k.lower, k.upper, k.velocity, qp["base_max_linear_velocity"], qp["base_max_angular_velocity"],
-                        qp["joint_margin"], qp["barrier_gain"], qp["torso_clearance"],
-                        gripper_clearance=qp["gripper_clearance"], sight_clearance=qp["sight_clearance"])
-    layer = None
-    if tp["predict"] if predict is None else predict:
-        settings = PlannerSettings(steps=int(round(tp["predict_horizon"] / tp["predict_step"])),
-                                   dt=tp["predict_step"], max_linear=tp["predict_max_linear"],
-                                   max_angular=tp["predict_max_angular"], keep_out=tp["predict_keep_out"])
-        layer = PredictiveLayer(read_reach(tp["reach_file"] or config_file("edge_reach.json")), settings,
-                                tp["predict_rate"], TwistModel(tp["predict_window"],
-                                                               max_residual=tp["predict_max_residual"]),
-                                tp["predict_hands_ahead"])
-    return c, layer, tp, qp
+def parameters(profile: str = "ours", overrides: dict | None = None) -> tuple[SimpleNamespace, SimpleNamespace]:
+    """(task controller, whole-body QP) parameters of ``profile`` with ``overrides`` (node -> {name: value})."""
+    overrides = overrides or {}
+    unknown = set(overrides) - {"task_controller", "wholebody_qp"}
+    if unknown:
+        raise ValueError(f"overrides for nodes the loop does not run: {sorted(unknown)}")
+    out = []
+    for node in ("task_controller", "wholebody_qp"):
+        values = shipped_parameters(node, profile)
+        bad = set(overrides.get(node, {})) - set(values)
+        if bad:
+            raise ValueError(f"{node} has no parameters {sorted(bad)}")
+        out.append(SimpleNamespace(**{**values, **overrides.get(node, {})}))
+    return out[0], out[1]
 
 
-def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None = None,
-             tail: float = 1.0) -> LoopResult:
-    """The closed loop from the carry posture through the person's turn and ``tail`` [s] after it, until the
-    give-up rule (the task controller's ``give_up_*`` parameters) would stop the robot."""
-    c, layer, tp, qp = controllers(profile, predict)
+def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None = None, tail: float = 1.0,
+             overrides: dict | None = None) -> LoopResult:
+    """The closed loop from the fake BOW's start through the person's turn and ``tail`` [s] after it (at least the
+    give-up time, so that an error at the end is judged), until the give-up rule stops the robot. ``predict``
+    overrides the profile's; ``overrides``: node -> {parameter: value} on top of the profile's files."""
+    tp, qp = parameters(profile, overrides)
+    if predict is not None:
+        tp.predict = bool(predict)
+    if not tail >= tp.give_up_time:
+        raise ValueError(f"tail {tail} s is shorter than the give-up time {tp.give_up_time} s")
+    c = build_controller(qp)
+    c.task = TaskController(task_gains(tp))
+    layer = predictive_layer(tp) if tp.predict else None
+    table = PoseTable.load(pose_table_path())
     q, base = np.array(CARRY_ARMS, dtype=float), np.zeros(3)
+    layout = start_layout(q, c.kin)
     c.capture(q, tuple(base))
-    start = task_frame(*[g[1] for g in c.kin.grippers(q, tuple(base))])
-    predictor = TargetPredictor(tp["feed_forward_window"], tp["target_timeout"])
-    lo, hi = c.kin.lower + c.limits.joint_margin + LIMIT_BAND, c.kin.upper - c.limits.joint_margin - LIMIT_BAND
-    limits_e, limits_a = tp["give_up_position_error"], math.radians(tp["give_up_orientation_error"])
-    plan_weight = qp["weight_base_plan"]
-    over, samples, first, e_max, a_max, stopped = 0.0, [], {}, 0.0, 0.0, None
-    desired = start
-    steps = int(round((person.duration + tail) / DT))
-    for k in range(steps + 1):
+    predictor = TargetPredictor(tp.feed_forward_window, tp.target_timeout)
+    rule = GiveUpRule(tp.give_up_position_error, tp.give_up_orientation_error, tp.give_up_time)
+    footprint = chair_footprint()
+    lo = c.kin.lower + c.limits.joint_margin + LIMIT_BAND
+    hi = c.kin.upper - c.limits.joint_margin - LIMIT_BAND
+    u_lim = np.concatenate([c.kin.velocity, [c.limits.base_linear, c.limits.base_angular]])
+    samples, first, e_max, a_max, gap, stopped = [], {}, 0.0, 0.0, math.inf, None
+    desired, t_frame, plan, t_plan, t_rejected = None, -math.inf, None, -math.inf, -math.inf
+    for k in range(int(round((person.duration + tail) / DT)) + 1):
         t = k * DT
         b = tuple(base)
-        if k % CAMERA_EVERY == 0:
-            desired = person.desired(t, start)
+        body = person.body(t, layout.person)
+        if t - t_frame >= CAMERA_PERIOD - 1e-9:  # a new desired frame, from the person's true hands
+            t_frame = t
+            desired, _ = desired_robot_frame(task_frame(*hand_positions(body, layout.hands)), table)
             predictor.add(t, desired)
             if layer is not None:
                 layer.add(t, desired)
         target, feed_forward = desired, None
-        if tp["feed_forward"] and (predicted := predictor.predict(t)) is not None:
+        if tp.feed_forward and (predicted := predictor.predict(t)) is not None:
             target, feed_forward = predicted
         grippers, cmd = c.tick_task(q, b, target, feed_forward)
-        hands = person.hands(desired)
-        pan = c.head_pan_towards(b, hands.mean(axis=0)) if qp["head_tracking"] else 0.0
-        sight = c.sight(q, b, hands, pan) if qp["sight_clearance"] > 0 else None
-        plan = layer.base_command(t) if layer is not None else None
-        u = c.tick_qp(q, b, grippers, cmd, sight, plan, plan_weight).u
+        if t >= person.settle:  # the turn's errors, not the move into the table's pose
+            e_max, a_max = max(e_max, cmd.position_error), max(a_max, cmd.orientation_error)
+        held = False
+        if cmd.position_error > tp.max_target_distance:  # the node rejects such a frame and holds
+            t_rejected = t
+        if t < t_rejected + tp.reject_hold:
+            held = True
+        elif tp.give_up:
+            held = rule.update(t, cmd.position_error, cmd.orientation_error)
+        else:  # the paper's profile: the rule only watches
+            rule.update(t, cmd.position_error, cmd.orientation_error)
+        if stopped is None and rule.reason:
+            stopped = round(t, 2)
+        if held and tp.give_up and rule.reason:
+            break
+        if layer is not None and (u_plan := layer.base_command(t)) is not None:
+            plan, t_plan = u_plan, t
+        fresh_plan = plan if t - t_plan <= qp.input_timeout else None  # the QP node's freshness rule
+        u = np.zeros(16)
+        if not held:
+            cmd = _clamped(cmd, tp.max_linear_speed, tp.max_angular_speed)
+            hands = np.array(hand_positions(body, layout.hands))
+            pan = c.head_pan_towards(b, hands.mean(axis=0)) if qp.head_tracking else 0.0
+            sight = c.sight(q, b, hands, pan) if qp.sight_clearance > 0 else None
+            try:
+                u = np.clip(c.tick_qp(q, b, grippers, cmd, sight, fresh_plan, qp.weight_base_plan).u, -u_lim, u_lim)
+            except QpError:
+                u = np.zeros(16)  # as the node: a failed solve commands zero
         if layer is not None and layer.due(t):  # as the node: re-plan after the tick's outputs
             frame = task_frame(grippers[0][1], grippers[1][1])
             layer.update(t, base, in_base(base, planar(frame.p, frame.R)))
-        q = np.clip(q + u[:14] * DT, c.kin.lower, c.kin.upper)
-        base = rollout(base, u[None, 14:], DT)[1]
-        e_max, a_max = max(e_max, cmd.position_error), max(a_max, cmd.orientation_error)
-        for i in np.flatnonzero((q <= lo) | (q >= hi)):
+        at_limit = np.flatnonzero((q <= lo) | (q >= hi))
+        for i in at_limit:
             first.setdefault(ARM_JOINTS[i], t)
+        gap = min(gap, float(person_clearance(base, np.array([body.x, body.y]), footprint, TORSO_RADIUS)[0]))
         if k % 100 == 0:
             samples.append({"t": round(t, 2), "position_error_m": round(cmd.position_error, 4),
                             "orientation_error_deg": round(math.degrees(cmd.orientation_error), 2),
                             "base_yaw_deg": round(math.degrees(base[2]), 2),
-                            "at_limit": [ARM_JOINTS[i] for i in np.flatnonzero((q <= lo) | (q >= hi))]})
-        beyond = cmd.position_error > limits_e or cmd.orientation_error > limits_a
-        over = over + DT if beyond else 0.0
-        if stopped is None and over >= tp["give_up_time"] - 1e-9:
-            stopped = round(t, 2)
-            if tp["give_up"]:
-                break
+                            "at_limit": [ARM_JOINTS[i] for i in at_limit]})
+        q = np.clip(q + u[:14] * DT, c.kin.lower, c.kin.upper)
+        base = rollout(base, u[None, 14:], DT)[1]
     end = stopped if stopped is not None else person.duration + tail
-    return LoopResult(stopped is None, stopped, math.degrees(person.turned(end)), e_max, math.degrees(a_max),
-                      samples, first, c.solver.relaxations, 0 if layer is None else layer.counts["plans"])
+    return LoopResult(stopped is None and gap >= 0.0, stopped, math.degrees(person.turned(end)), e_max,
+                      math.degrees(a_max), gap, layer is not None, bool(tp.give_up), samples, first,
+                      c.solver.relaxations,
+                      c.solver.failures, 0 if layer is None else layer.counts["plans"])
+
+
+def _clamped(cmd, max_linear: float, max_angular: float):
+    """The task command with each gripper's twist clamped as the task controller node publishes it."""
+    return type(cmd)(clamp_norm(cmd.v_left, max_linear), clamp_norm(cmd.v_right, max_linear),
+                     clamp_norm(cmd.omega_left, max_angular), clamp_norm(cmd.omega_right, max_angular),
+                     cmd.task_velocity, cmd.position_error, cmd.orientation_error, cmd.width_error)

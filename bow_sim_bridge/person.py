@@ -270,6 +270,9 @@ def load_path(name_or_file: str) -> PersonPath:
     return parse_path(data, str(path))
 
 
+TORSO_RADIUS = 0.17  # [m] the person's torso, a vertical cylinder about the body centre (drawn, not collided with)
+
+
 @dataclass(frozen=True)
 class Hands:
     """Where the person holds their hands relative to their body (person frame, metres)."""

@@ -23,7 +23,7 @@ import pybullet
 
 from bow_cloth_control.interface import LINK_LEFT_GRIPPER, LINK_RIGHT_GRIPPER
 from bow_sim_bridge.cloth import BulletCloth, ClothMesh, ClothSpec
-from bow_sim_bridge.person import Hands, PersonPath, hand_positions
+from bow_sim_bridge.person import TORSO_RADIUS, Hands, PersonPath, hand_positions
 from bow_sim_bridge.sheet_solver import SheetDiverged, SheetSolver
 from bow_sim_bridge.unicycle import Pose2D
 from bow_sim_bridge.world import BowWorld
@@ -60,7 +60,7 @@ class PersonBody:
         self.client = client
         def visual(**kw):
             return client.createVisualShape(**kw)
-        self.torso = client.createMultiBody(0, -1, visual(shapeType=pybullet.GEOM_CYLINDER, radius=0.17,
+        self.torso = client.createMultiBody(0, -1, visual(shapeType=pybullet.GEOM_CYLINDER, radius=TORSO_RADIUS,
                                                           length=1.0, rgbaColor=BODY_RGBA))
         self.head = client.createMultiBody(0, -1, visual(shapeType=pybullet.GEOM_SPHERE, radius=0.11,
                                                          rgbaColor=(0.85, 0.7, 0.6, 1.0)))

@@ -1,59 +1,122 @@
-"""The controllers alone on the kinematic model (`bow-cloth kinematic`): the person's path against its geometry,
-the loop against the give-up rule's limits and a path it must follow."""
+"""The controllers alone on the kinematic model (`bow-cloth kinematic`): the person's turn and start against the
+fake BOW's own scene, the loop against the give-up rule and the chair-to-person gap, and against a run on the
+fake BOW itself (ground-truth hands) as ground truth."""
+import json
 import math
 
+import domain_coordinator
 import numpy as np
 import pytest
 
-from bow_cloth_bringup.kinematic_loop import TurningPerson, run_loop
+from bow_cloth_bringup.cotransport import RunConfig, run
+from bow_cloth_bringup.kinematic_loop import TurningPerson, parameters, run_loop, start_layout
 from bow_cloth_bringup.shipped import shipped_parameters
-from bow_cloth_control.quaternions import R2q, quat_conj, quat_multiply
-from bow_cloth_control.task_frame import TaskFrame
+from bow_cloth_control.kinematics import BowKinematics
+from bow_cloth_control.resources import pose_table_path, urdf_path
+from bow_cloth_control.task_frame import task_frame
+from bow_cloth_planner.table import PoseTable, desired_robot_frame
+from bow_sim_bridge.cloth import ClothSpec
+from bow_sim_bridge.fake_bow_node import CARRY_ARMS
+from bow_sim_bridge.person import hand_positions
+from bow_sim_bridge.scene import SceneSpec, initial_layout
+from bow_sim_bridge.unicycle import Pose2D
+from bow_sim_bridge.world import BowWorld, new_client
+
+SOFT = {"wholebody_qp": {"weight_gripper_orientation": 0.03}}  # eq. 7 a light cost: the base runs into the person
 
 
-def test_the_desired_frame_circles_the_axis_facing_it():
-    person = TurningPerson(math.radians(10.0), math.radians(90.0), radius=0.65, settle=1.0)
-    start = TaskFrame(np.array([0.8, 0.1, 0.85]), R2q(np.eye(3)), 0.2)
-    axis = start.p + 0.65 * np.array([1.0, 0.0, 0.0])
+def test_the_start_is_the_fake_bow_s():
+    kin = BowKinematics()
+    layout = start_layout(np.array(CARRY_ARMS), kin)
+    client = new_client()  # pybullet's own forward kinematics of the robot, as the fake BOW places the sheet
+    try:
+        world = BowWorld(client, urdf_path(), 1 / 240, np.array(CARRY_ARMS))
+        spec = SceneSpec(ClothSpec(held_edge=shipped_parameters("fake_bow")["held_edge"]))
+        truth = initial_layout(world, spec)
+    finally:
+        client.disconnect()
+    assert (layout.person.x, layout.person.y) == pytest.approx((truth.person_start.x, truth.person_start.y), abs=1e-6)
+    assert math.cos(layout.person.theta - truth.person_start.theta) == pytest.approx(1.0)
+    assert (layout.hands.forward, layout.hands.separation) == (truth.hands.forward, truth.hands.separation)
+    assert layout.hands.height == pytest.approx(truth.hands.height, abs=1e-6)  # pybullet's poses are float32
+
+
+def test_the_person_turns_on_the_spot_and_the_desired_frame_turns_rigidly_with_them():
+    person = TurningPerson(math.radians(10.0), math.radians(90.0), settle=1.0)
+    start = Pose2D(2.0, 0.5, math.pi)
+    layout = start_layout(np.array(CARRY_ARMS), BowKinematics())
+    table = PoseTable.load(pose_table_path())
+    rel = []
     for t in (0.0, 1.0, 2.5, 5.0, 10.0, 12.0):
-        f = person.desired(t, start)
-        turned = math.radians(10.0) * min(max(t - 1.0, 0.0), 9.0)
-        assert f.p + 0.65 * f.R[:, 0] == pytest.approx(axis, abs=1e-12)  # faces the fixed axis at the radius
-        rel = quat_multiply(f.quat_wxyz, quat_conj(start.quat_wxyz))
-        assert 2 * math.atan2(rel[3], rel[0]) == pytest.approx(turned, abs=1e-12)  # about z, by the turn so far
-        assert f.w == start.w
+        body = person.body(t, start)
+        assert (body.x, body.y) == (2.0, 0.5)
+        assert body.theta - math.pi == pytest.approx(math.radians(10.0) * min(max(t - 1.0, 0.0), 9.0))
+        frame, _ = desired_robot_frame(task_frame(*hand_positions(body, layout.hands)), table)
+        c, s = math.cos(body.theta), math.sin(body.theta)
+        d = frame.p[:2] - (body.x, body.y)
+        yaw = math.atan2(frame.R[1, 0], frame.R[0, 0]) - body.theta
+        rel.append((c * d[0] + s * d[1], -s * d[0] + c * d[1], math.cos(yaw), math.sin(yaw)))
+    assert np.ptp(np.array(rel), axis=0) == pytest.approx(np.zeros(4), abs=1e-9)  # the same pose in the body frame
     assert person.duration == pytest.approx(10.0)
-    hands = person.hands(start)
-    assert hands[:, 0] == pytest.approx([0.8 + 0.3] * 2)
-    assert hands[0, 1] - hands[1, 1] == pytest.approx(0.2)  # left hand on +y
 
 
-@pytest.mark.parametrize("bad", [dict(rate=0.0), dict(rate=0.1, angle=-1.0), dict(rate=0.1, radius=0.0),
+@pytest.mark.parametrize("bad", [dict(rate=0.0), dict(rate=math.nan), dict(rate=0.1, angle=-1.0),
                                  dict(rate=0.1, settle=-1.0)])
-def test_a_turn_without_a_positive_rate_angle_or_radius_is_refused(bad):
+def test_a_turn_without_a_positive_rate_or_angle_is_refused(bad):
     with pytest.raises(ValueError):
         TurningPerson(**bad)
 
 
-def test_a_slow_short_turn_is_followed_within_the_give_up_limits():
+def test_bad_overrides_and_a_short_tail_are_refused():
+    with pytest.raises(ValueError, match="fake_bow"):
+        parameters(overrides={"fake_bow": {"cloth_rate": 60.0}})
+    with pytest.raises(ValueError, match="no parameters"):
+        parameters(overrides={"wholebody_qp": {"weight_nothing": 1.0}})
+    with pytest.raises(ValueError, match="tail"):
+        run_loop(TurningPerson(0.1, 0.1), tail=0.5)
+
+
+def test_a_slow_short_turn_is_followed_clear_of_the_person():
     r = run_loop(TurningPerson(math.radians(2.0), math.radians(6.0)))
-    limits = shipped_parameters("task_controller")
     assert r.completed and r.stopped_at is None and r.turned_deg == pytest.approx(6.0)
-    assert r.position_error_max < 0.05 and r.orientation_error_max_deg < 5.0
-    assert r.position_error_max < limits["give_up_position_error"]
-    assert r.samples[-1]["t"] == pytest.approx(5.0)  # 1 s settle, 3 s turning, 1 s after (sampled each second)
-    assert r.plans > 0 and r.qp_relaxed == 0
+    assert r.position_error_max < 0.05 and r.orientation_error_max_deg < 5.0 and r.person_clearance_min > 0.3
+    assert r.samples[-1]["t"] == pytest.approx(3.0 + 3.0 + 1.0)  # settle, turn, tail (sampled each second)
+    assert r.predict and r.plans > 0 and r.qp_relaxed == 0 and r.qp_failures == 0
 
 
-def test_the_rule_stops_the_loop_only_with_the_profile_s_give_up():
-    """At the paper's rate both profiles exceed the limits; ours stops there, the paper's (no latch) runs on."""
+def test_the_rule_stops_ours_and_only_watches_the_paper_s():
     ours = run_loop(TurningPerson(math.radians(11.25)))
     paper = run_loop(TurningPerson(math.radians(11.25)), profile="paper")
-    assert not ours.completed and not paper.completed
-    assert ours.samples[-1]["t"] <= ours.stopped_at < 1.0 + 16.0
-    assert paper.samples[-1]["t"] == pytest.approx(1.0 + 16.0 + 1.0)
     p = shipped_parameters("task_controller")
+    assert ours.give_up and not ours.completed and 45.0 < ours.turned_deg < 90.0
+    assert ours.samples[-1]["t"] <= ours.stopped_at  # the loop ended there
     assert ours.orientation_error_max_deg > p["give_up_orientation_error"] \
         or ours.position_error_max > p["give_up_position_error"]
-    assert ours.first_at_limit  # a joint at its limit before the stop
-    assert all(t <= ours.stopped_at for t in ours.first_at_limit.values())
+    assert not paper.give_up and not paper.predict and paper.plans == 0
+    assert paper.stopped_at is not None and paper.samples[-1]["t"] == pytest.approx(3.0 + 16.0 + 1.0)
+
+
+def test_a_run_through_the_person_has_not_completed():
+    r = run_loop(TurningPerson(math.radians(11.25)), predict=False, overrides=SOFT)
+    assert r.stopped_at is None and r.turned_deg == pytest.approx(180.0)  # the rule never stopped it
+    assert r.person_clearance_min < 0.0 and not r.completed
+
+
+@pytest.mark.slow
+def test_the_loop_moves_as_the_fake_bow_does(tmp_path):
+    """The same controllers on the fake BOW (ground-truth hands, pybullet's robot, the sheet): the joints meet
+    their limits at the same times and the chair comes as close to the person; the run, through the person, has
+    not completed either."""
+    loop = run_loop(TurningPerson(math.radians(11.25)), predict=False, overrides=SOFT)
+    with domain_coordinator.domain_id() as domain:
+        run(RunConfig(path="rotate_in_place", out=str(tmp_path), domain_id=domain, quiet=True,
+                      perception="ground_truth", predict=False, overrides=SOFT, keyframes=()))
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert not s["completed"] and "ran into the person" in s["reason"]
+    assert s["person_clearance_min_m"] == pytest.approx(loop.person_clearance_min, abs=0.02)
+    sim_first = {}
+    for contact in s["joint_limit_contacts"]:
+        sim_first.setdefault(contact["joint"], contact["from_s"])
+    assert set(sim_first) == set(loop.first_at_limit)
+    for joint, t in loop.first_at_limit.items():
+        assert sim_first[joint] == pytest.approx(t, abs=0.3), joint
