@@ -1,5 +1,6 @@
 """How close the robot's base comes to the person (pure): the horizontal gap between the person's torso, a vertical
-cylinder, and the chair's footprint, the chair's collision box in the URDF.
+cylinder, and the base's footprint, the rectangle around the collision shapes of the chair, its wheels and casters
+and Baxter's torso in the URDF (a plan view: the heights are not compared).
 
 Nothing in the simulation keeps the base off the person (the person's bodies are drawn, not collided with), so a
 controller that follows by driving through the person would go unseen; a run is judged on this gap instead.
@@ -17,7 +18,7 @@ from bow_cloth_control.resources import urdf_path
 
 @dataclass(frozen=True)
 class Footprint:
-    """An axis-aligned rectangle in ``base_link`` [m]: what of the robot stands on the floor."""
+    """An axis-aligned rectangle in ``base_link`` [m]: the plan view of what of the robot is fixed to its base."""
 
     x_lo: float
     x_hi: float
@@ -25,26 +26,61 @@ class Footprint:
     y_hi: float
 
 
-def _xyz(element, attribute: str = "xyz") -> np.ndarray:
-    return np.array([float(v) for v in (element.get(attribute) or "0 0 0").split()])
+def _vector(element, attribute: str) -> np.ndarray:
+    text = None if element is None else element.get(attribute)
+    return np.array([float(v) for v in (text or "0 0 0").split()])
 
 
-def chair_footprint(urdf_file: str | Path | None = None) -> Footprint:
-    """The chair link's collision box, placed by its joint on ``base_link`` (no rotation: the URDF's), as a
-    footprint; raises ``ValueError`` when the URDF has no such box."""
-    root = ET.parse(str(urdf_file or urdf_path())).getroot()
-    joint = next((j for j in root.iter("joint") if j.find("child") is not None
-                  and j.find("child").get("link") == "chair" and j.find("parent").get("link") == "base_link"), None)
-    link = next((lk for lk in root.iter("link") if lk.get("name") == "chair"), None)
-    box = None if link is None else link.find("collision/geometry/box")
-    if joint is None or box is None:
-        raise ValueError(f"{urdf_file or urdf_path()}: no chair link with a collision box on base_link")
-    centre = (_xyz(joint.find("origin")) if joint.find("origin") is not None else np.zeros(3))
-    origin = link.find("collision/origin")
-    centre = centre + (_xyz(origin) if origin is not None else np.zeros(3))
-    half = 0.5 * _xyz(box, "size")
-    return Footprint(float(centre[0] - half[0]), float(centre[0] + half[0]), float(centre[1] - half[1]),
-                     float(centre[1] + half[1]))
+def _transform(origin) -> np.ndarray:
+    """The (4, 4) transform of a URDF ``<origin xyz rpy>`` (fixed axes x, y, z: R = Rz Ry Rx)."""
+    (r, p, y), T = _vector(origin, "rpy"), np.eye(4)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    T[:3, :3] = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                 [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], [-sp, cp * sr, cp * cr]]
+    T[:3, 3] = _vector(origin, "xyz")
+    return T
+
+
+def _corners(geometry) -> np.ndarray | None:
+    """The 8 corners (8, 3) of a box around a URDF collision geometry in its own frame (None: a mesh)."""
+    if (box := geometry.find("box")) is not None:
+        half = 0.5 * _vector(box, "size")
+    elif (cyl := geometry.find("cylinder")) is not None:
+        r, h = float(cyl.get("radius")), 0.5 * float(cyl.get("length"))
+        half = np.array([r, r, h])
+    elif (sphere := geometry.find("sphere")) is not None:
+        half = np.full(3, float(sphere.get("radius")))
+    else:
+        return None
+    return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+
+
+def base_footprint(urdf_file: str | Path | None = None) -> Footprint:
+    """The plan view of every collision shape on a link fixed to ``base_link`` (through fixed joints only: the
+    chair, its wheels and casters, the torso; not the arms or the head, which turn), as the rectangle around them
+    all. Raises ``ValueError`` when there is none, or for a mesh (no extent read here)."""
+    where = urdf_file or urdf_path()
+    root = ET.parse(str(where)).getroot()
+    links = {lk.get("name"): lk for lk in root.iter("link")}
+    children: dict = {}
+    for j in root.iter("joint"):
+        parent, child = j.find("parent"), j.find("child")
+        if j.get("type") == "fixed" and parent is not None and child is not None:
+            children.setdefault(parent.get("link"), []).append((child.get("link"), _transform(j.find("origin"))))
+    points, todo = [], [("base_link", np.eye(4))]
+    while todo:
+        name, T = todo.pop()
+        for collision in links[name].findall("collision") if name in links else []:
+            corners = _corners(collision.find("geometry"))
+            if corners is None:
+                raise ValueError(f"{where}: link {name!r} has a collision shape without a box, cylinder or sphere")
+            Tc = T @ _transform(collision.find("origin"))
+            points.append(corners @ Tc[:3, :3].T + Tc[:3, 3])
+        todo.extend((child, T @ Tj) for child, Tj in children.get(name, []))
+    if not points:
+        raise ValueError(f"{where}: no collision shape on a link fixed to base_link")
+    xy = np.concatenate(points)[:, :2]
+    return Footprint(*(float(v) for v in (xy[:, 0].min(), xy[:, 0].max(), xy[:, 1].min(), xy[:, 1].max())))
 
 
 def person_clearance(base: np.ndarray, person: np.ndarray, footprint: Footprint, radius: float) -> np.ndarray:

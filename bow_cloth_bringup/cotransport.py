@@ -179,8 +179,8 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
     gap = figures["person_clearance_min_m"]
     ran_into = gap is not None and gap < 0.0  # nothing in the simulation stops the base at the person
     if ending.completed and sheet_held and ran_into:
-        reason = (f"path '{config.path}' ran to its end but the base ran into the person (clearance {gap:.2f} m "
-                  f"at t = {figures['person_clearance_min_at_s']:.1f} s)")
+        reason = (f"path '{config.path}' ran to its end but the robot's base and the person overlapped (clearance "
+                  f"{gap:.2f} m at t = {figures['person_clearance_min_at_s']:.1f} s)")
     qp = stopped.statuses.get("wholebody_qp: whole-body QP", (None, "", {}))[2]
     sim_time = float(j[-1, 0]) if len(j) else 0.0
     task_stopped = stopped.task_stopped

@@ -1,19 +1,22 @@
 """The controllers alone on the kinematic model: a person turning in place, closed in seconds of arithmetic (pure).
 
-What runs is the arithmetic of the two controller nodes built from their shipped parameters (``config/``, either
-profile, with overrides): the desired frame from the pose table for the person's true hands at the camera's rate,
-its feed-forward (``TargetPredictor``) and the plan (``PredictiveLayer``), the task law (eqs. 5-7) with the node's
-speed clamp, rejection and give-up rule, and the whole-body QP (eqs. 8-11, line of sight included) following the
-plan while it is fresh, its command clipped as the node clips it (a failed solve commands zero). The loop closes on
-the commands themselves: arm joints integrated within their limits, the base an exact unicycle, the head at its
-commanded pan at once. The robot and the person start where a run on the fake BOW starts them (the flat sheet's
-edge between the grippers of the carry posture and the person's hands), the robot moves into the table's pose
-while the person stands, then the person turns on the spot.
+What runs is the arithmetic of the two controller nodes, built from their shipped parameters (``config/``, either
+profile, with overrides) by the nodes' own functions: the desired frame from the pose table for the person's true
+hands on the fake BOW's camera grid (``camera_rate``), its feed-forward (``TargetPredictor``) and the plan
+(``PredictiveLayer``, dropped while the output holds, re-planned after the tick), the task law (eqs. 5-7) with the
+node's rejection, give-up rule and speed clamp, and the whole-body QP (eqs. 8-11, line of sight included)
+following the plan while it is fresh, its command clipped as the node clips it (a failed solve commands zero).
+The loop closes on the commands themselves at the controllers' ``control_rate``: arm joints integrated within
+their limits, the base an exact unicycle. The robot and the person start where a run on the fake BOW starts them
+(the flat sheet's edge between the grippers of the carry posture and the person's hands), the robot moves into
+the table's pose while the person stands, then the person turns on the spot.
 
-Left out: the sheet, the camera and hand extraction, every latency (the desired frame is exact when it comes),
-the robot's dynamics, ROS. So where a run on the fake BOW stops, this loop tells whether the control alone stops
-there too (``bow-cloth kinematic``). Nothing here stops the base at the person either: the gap between the chair
-and the person's torso (``clearance``) is measured, and a run that closes it has not completed.
+Left out: the sheet, the camera and hand extraction, every latency (the desired frame is exact when it comes), the
+robot's dynamics (the head is at its commanded pan at once), the sight rows' timeout and distance checks (the true
+hands are always known), and ROS. So where a run on the fake BOW with ground-truth hands stops, this loop tells
+whether the control alone stops there too (``bow-cloth kinematic``). Nothing here stops the base at the person
+either: the gap between the base and the person's torso (``clearance``) is measured, and a run that closes it has
+not completed.
 """
 from __future__ import annotations
 
@@ -23,7 +26,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from bow_cloth_bringup.clearance import chair_footprint, person_clearance
+from bow_cloth_bringup.clearance import base_footprint, person_clearance
+from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_control.interface import ARM_JOINTS
 from bow_cloth_control.predictive import in_base, planar, rollout
@@ -40,10 +44,8 @@ from bow_sim_bridge.person import TORSO_RADIUS, Hands, hand_positions
 from bow_sim_bridge.scene import SceneSpec
 from bow_sim_bridge.unicycle import Pose2D
 
-DT = 0.01  # [s] the controllers' 100 Hz tick
-CAMERA_PERIOD = 1.0 / 15.0  # [s] the fake BOW's camera: a desired frame this often
 LIMIT_BAND = 0.01  # [rad] a joint this close to the QP's joint margin counts as at its limit
-SETTLE = 3.0  # [s] the person stands this long first (a run's start_delay: the robot moves into the pose)
+SETTLE = RunConfig().start_delay  # [s] the person stands this long first, as in a run: the robot moves into the pose
 
 
 @dataclass(frozen=True)
@@ -162,18 +164,19 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
     c.capture(q, tuple(base))
     predictor = TargetPredictor(tp.feed_forward_window, tp.target_timeout)
     rule = GiveUpRule(tp.give_up_position_error, tp.give_up_orientation_error, tp.give_up_time)
-    footprint = chair_footprint()
+    footprint = base_footprint()
     lo = c.kin.lower + c.limits.joint_margin + LIMIT_BAND
     hi = c.kin.upper - c.limits.joint_margin - LIMIT_BAND
     u_lim = np.concatenate([c.kin.velocity, [c.limits.base_linear, c.limits.base_angular]])
+    dt, camera_period = 1.0 / tp.control_rate, 1.0 / shipped_parameters("fake_bow")["camera_rate"]
     samples, first, e_max, a_max, gap, stopped = [], {}, 0.0, 0.0, math.inf, None
-    desired, t_frame, plan, t_plan, t_rejected = None, -math.inf, None, -math.inf, -math.inf
-    for k in range(int(round((person.duration + tail) / DT)) + 1):
-        t = k * DT
+    desired, t_frame, plan, t_plan, t_rejected = None, 0.0, None, -math.inf, -math.inf
+    for k in range(int(round((person.duration + tail) / dt)) + 1):
+        t = k * dt
         b = tuple(base)
         body = person.body(t, layout.person)
-        if t - t_frame >= CAMERA_PERIOD - 1e-9:  # a new desired frame, from the person's true hands
-            t_frame = t
+        if t >= t_frame - 1e-9:  # a new desired frame, from the person's true hands, on the camera's grid
+            t_frame += camera_period
             desired, _ = desired_robot_frame(task_frame(*hand_positions(body, layout.hands)), table)
             predictor.add(t, desired)
             if layer is not None:
@@ -197,7 +200,9 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
             stopped = round(t, 2)
         if held and tp.give_up and rule.reason:
             break
-        if layer is not None and (u_plan := layer.base_command(t)) is not None:
+        if held and layer is not None:  # as the node: a plan made before a hold assumes a motion that did not happen
+            layer.drop("holding")
+        elif layer is not None and (u_plan := layer.base_command(t)) is not None:
             plan, t_plan = u_plan, t
         fresh_plan = plan if t - t_plan <= qp.input_timeout else None  # the QP node's freshness rule
         u = np.zeros(16)
@@ -210,7 +215,7 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
                 u = np.clip(c.tick_qp(q, b, grippers, cmd, sight, fresh_plan, qp.weight_base_plan).u, -u_lim, u_lim)
             except QpError:
                 u = np.zeros(16)  # as the node: a failed solve commands zero
-        if layer is not None and layer.due(t):  # as the node: re-plan after the tick's outputs
+        if layer is not None and not held and layer.due(t):  # as the node: re-plan after the tick's outputs
             frame = task_frame(grippers[0][1], grippers[1][1])
             layer.update(t, base, in_base(base, planar(frame.p, frame.R)))
         at_limit = np.flatnonzero((q <= lo) | (q >= hi))
@@ -222,8 +227,8 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
                             "orientation_error_deg": round(math.degrees(cmd.orientation_error), 2),
                             "base_yaw_deg": round(math.degrees(base[2]), 2),
                             "at_limit": [ARM_JOINTS[i] for i in at_limit]})
-        q = np.clip(q + u[:14] * DT, c.kin.lower, c.kin.upper)
-        base = rollout(base, u[None, 14:], DT)[1]
+        q = np.clip(q + u[:14] * dt, c.kin.lower, c.kin.upper)
+        base = rollout(base, u[None, 14:], dt)[1]
     end = stopped if stopped is not None else person.duration + tail
     return LoopResult(stopped is None and gap >= 0.0, stopped, math.degrees(person.turned(end)), e_max,
                       math.degrees(a_max), gap, layer is not None, bool(tp.give_up), samples, first,

@@ -22,7 +22,7 @@ import numpy as np
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 
-from bow_cloth_bringup.clearance import chair_footprint, person_clearance
+from bow_cloth_bringup.clearance import base_footprint, person_clearance
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.quaternions import quat_angle
@@ -225,7 +225,7 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
         out["joint_limit_margin_min_at"] = {"t_s": float(j[worst[0], 0]), "joint": int(worst[1])}
 
     out["joint_limit_contacts"] = joint_limit_contacts(j[:, 0], margin) if n else []
-    out.update(closest_to_person(o, a["gt_person"]))
+    out.update(closest_to_person(a["odom"], a["gt_person"]))
     out["initial_transient"] = initial_transient(series["t"], series["V"], start_delay)
     out["initial_transient"]["arms_first_move_s"] = first_arm_motion(j[:, 0], j[:, 15:29]) if n else None
 
@@ -305,9 +305,10 @@ REVERSAL_SPEED = 0.02  # [m/s]
 
 
 def closest_to_person(odom: np.ndarray, person: np.ndarray) -> dict:
-    """The least gap [m] between the chair's footprint and the person's torso over the run, and when (sim s):
-    ``person_clearance_min_m`` (negative: the base drove into the person), ``person_clearance_min_at_s``; None
-    without both series. ``odom`` (n, >= 4): t, x, y, theta; ``person`` (m, 4) the same of the person."""
+    """The least gap [m] between the base's footprint (``clearance.base_footprint``, the shipped URDF's) and the
+    person's torso over the stamps both series cover, and when (sim s): ``person_clearance_min_m`` (negative: they
+    overlap), ``person_clearance_min_at_s``; None without both series. ``odom`` (n, >= 4): t, x, y, theta;
+    ``person`` (m, 4) the same of the person, interpolated to the odometry's stamps."""
     if not len(odom) or not len(person):
         return {"person_clearance_min_m": None, "person_clearance_min_at_s": None}
     ok = (odom[:, 0] >= person[0, 0]) & (odom[:, 0] <= person[-1, 0])
@@ -315,7 +316,7 @@ def closest_to_person(odom: np.ndarray, person: np.ndarray) -> dict:
         return {"person_clearance_min_m": None, "person_clearance_min_at_s": None}
     o = odom[ok]
     at = _interp_rows(o[:, 0], person[:, 0], person[:, 1:3])
-    gap = person_clearance(o[:, 1:4], at, chair_footprint(), TORSO_RADIUS)
+    gap = person_clearance(o[:, 1:4], at, base_footprint(), TORSO_RADIUS)
     k = int(np.argmin(gap))
     return {"person_clearance_min_m": float(gap[k]), "person_clearance_min_at_s": float(o[k, 0])}
 

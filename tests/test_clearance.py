@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from bow_cloth_bringup.clearance import Footprint, chair_footprint, person_clearance
+from bow_cloth_bringup.clearance import Footprint, base_footprint, person_clearance
 from bow_cloth_bringup.metrics import closest_to_person
 from bow_sim_bridge.person import TORSO_RADIUS
 
@@ -13,25 +13,37 @@ URDF = """<robot name="r">
   <link name="base_link"/>
   <link name="chair"><collision><origin xyz="0.05 -0.02 0.1"/><geometry><box size="0.4 0.6 0.2"/></geometry>
   </collision></link>
-  <joint name="chair_joint" type="fixed"><parent link="base_link"/><child link="chair"/><origin xyz="0.1 0 0.14"/>
-  </joint>
+  <joint name="chair_joint" type="fixed"><parent link="base_link"/><child link="chair"/>
+    <origin xyz="0.1 0 0.14" rpy="0 0 1.5707963267948966"/></joint>
+  <link name="wheel"><collision><origin rpy="1.5707963267948966 0 0"/>
+    <geometry><cylinder radius="0.1" length="0.05"/></geometry></collision></link>
+  <joint name="wheel_joint" type="fixed"><parent link="chair"/><child link="wheel"/><origin xyz="0 0.5 0"/></joint>
+  <link name="arm"><collision><geometry><box size="3 3 3"/></geometry></collision></link>
+  <joint name="arm_joint" type="revolute"><parent link="chair"/><child link="arm"/><axis xyz="0 0 1"/></joint>
 </robot>"""
 
 
-def test_the_footprint_is_the_chair_box_placed_on_base_link(tmp_path):
+def test_the_footprint_holds_every_shape_fixed_to_base_link_turned_as_the_urdf_turns_it(tmp_path):
+    """The chair turned 90 deg on base_link (its box's x along base_link's y), a wheel on it with its cylinder's
+    axis along the chair's y; the arm's box on a revolute joint is left out."""
     f = tmp_path / "r.urdf"
     f.write_text(URDF)
-    fp = chair_footprint(f)
-    assert (fp.x_lo, fp.x_hi, fp.y_lo, fp.y_hi) == pytest.approx((-0.05, 0.35, -0.32, 0.28))
-    shipped = chair_footprint()
-    assert shipped.x_lo < 0.0 < shipped.x_hi and shipped.y_lo < 0.0 < shipped.y_hi
+    fp = base_footprint(f)
+    # chair: centre (0.1 + 0.02, 0.05), half (0.3, 0.2); wheel: centre (0.1 - 0.5, 0), half (0.025, 0.1)
+    assert (fp.x_lo, fp.x_hi, fp.y_lo, fp.y_hi) == pytest.approx((-0.425, 0.42, -0.15, 0.25))
+    shipped = base_footprint()  # the chair's box, its wheels (r 0.145) and casters, Baxter's torso
+    assert shipped.x_lo < -0.225 and shipped.x_hi > 0.225 and shipped.y_hi >= 0.275 + 0.025
 
 
-def test_a_urdf_without_a_chair_box_is_refused(tmp_path):
+def test_a_urdf_without_a_base_shape_or_with_a_mesh_is_refused(tmp_path):
     f = tmp_path / "r.urdf"
     f.write_text('<robot name="r"><link name="base_link"/></robot>')
-    with pytest.raises(ValueError, match="chair"):
-        chair_footprint(f)
+    with pytest.raises(ValueError, match="no collision shape"):
+        base_footprint(f)
+    f.write_text('<robot name="r"><link name="base_link"><collision><geometry><mesh filename="a.stl"/></geometry>'
+                 '</collision></link></robot>')
+    with pytest.raises(ValueError, match="without a box"):
+        base_footprint(f)
 
 
 def _brute_gap(base, point, fp, radius):
@@ -62,12 +74,18 @@ def test_the_gap_is_the_distance_to_the_footprint_less_the_radius():
 
 
 def test_the_run_s_least_gap_and_when():
-    t = np.linspace(0.0, 10.0, 101)
+    """The base drives along x at 0.1 m/s while the person walks across its path on a coarser grid of their own
+    (the metric interpolates their pose to the base's stamps); only the stamps both series cover count."""
+    t = np.linspace(0.0, 10.0, 1001)
     odom = np.column_stack([t, 0.1 * t, np.zeros_like(t), np.zeros_like(t), np.zeros((len(t), 2))])
-    person = np.array([[0.0, 2.0, 0.0, math.pi], [10.0, 2.0, 0.0, math.pi]])
-    fp = chair_footprint()
+    tp = np.linspace(0.0, 9.0, 37)  # the person's stamps: every 0.25 s, ending before the odometry does
+    person = np.column_stack([tp, np.full_like(tp, 2.0), 1.8 - 0.4 * tp, np.zeros_like(tp)])
+    fp = base_footprint()
     got = closest_to_person(odom, person)
-    assert got["person_clearance_min_m"] == pytest.approx(2.0 - 1.0 - fp.x_hi - TORSO_RADIUS)
-    assert got["person_clearance_min_at_s"] == pytest.approx(10.0)
+    ok = t <= 9.0
+    gap = [_brute_gap((0.1 * ti, 0.0, 0.0), np.array([2.0, 1.8 - 0.4 * ti]), fp, TORSO_RADIUS) for ti in t[ok]]
+    k = int(np.argmin(gap))
+    assert got["person_clearance_min_m"] == pytest.approx(gap[k], abs=1e-3)
+    assert got["person_clearance_min_at_s"] == pytest.approx(t[ok][k], abs=0.02)
     assert closest_to_person(odom, np.zeros((0, 4))) == {"person_clearance_min_m": None,
                                                          "person_clearance_min_at_s": None}

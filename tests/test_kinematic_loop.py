@@ -87,11 +87,8 @@ def test_a_slow_short_turn_is_followed_clear_of_the_person():
 def test_the_rule_stops_ours_and_only_watches_the_paper_s():
     ours = run_loop(TurningPerson(math.radians(11.25)))
     paper = run_loop(TurningPerson(math.radians(11.25)), profile="paper")
-    p = shipped_parameters("task_controller")
     assert ours.give_up and not ours.completed and 45.0 < ours.turned_deg < 90.0
-    assert ours.samples[-1]["t"] <= ours.stopped_at  # the loop ended there
-    assert ours.orientation_error_max_deg > p["give_up_orientation_error"] \
-        or ours.position_error_max > p["give_up_position_error"]
+    assert ours.samples[-1]["t"] > ours.stopped_at - 1.0  # the loop ended there, not at the path's end
     assert not paper.give_up and not paper.predict and paper.plans == 0
     assert paper.stopped_at is not None and paper.samples[-1]["t"] == pytest.approx(3.0 + 16.0 + 1.0)
 
@@ -100,6 +97,23 @@ def test_a_run_through_the_person_has_not_completed():
     r = run_loop(TurningPerson(math.radians(11.25)), predict=False, overrides=SOFT)
     assert r.stopped_at is None and r.turned_deg == pytest.approx(180.0)  # the rule never stopped it
     assert r.person_clearance_min < 0.0 and not r.completed
+
+
+@pytest.mark.slow
+def test_the_loop_stops_when_the_fake_bow_does(tmp_path):
+    """The shipped controllers on the fake BOW (ground-truth hands, pybullet's robot, the sheet) and in the loop: the
+    give-up rule stops both at the same time, after the same joint met its limit first."""
+    loop = run_loop(TurningPerson(math.radians(11.25)))
+    with domain_coordinator.domain_id() as domain:
+        run(RunConfig(path="rotate_in_place", out=str(tmp_path), domain_id=domain, quiet=True,
+                      perception="ground_truth", duration=7.0, keyframes=()))
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["task_controller_stopped"]["t_s"] == pytest.approx(loop.stopped_at, abs=0.3)
+    first_sim = min(s["joint_limit_contacts"], key=lambda c: c["from_s"])
+    first_loop = min(loop.first_at_limit, key=loop.first_at_limit.get)
+    assert first_sim["joint"] == first_loop
+    assert first_sim["from_s"] == pytest.approx(loop.first_at_limit[first_loop], abs=0.3)
+    assert s["person_clearance_min_m"] == pytest.approx(loop.person_clearance_min, abs=0.02)
 
 
 @pytest.mark.slow
@@ -112,7 +126,7 @@ def test_the_loop_moves_as_the_fake_bow_does(tmp_path):
         run(RunConfig(path="rotate_in_place", out=str(tmp_path), domain_id=domain, quiet=True,
                       perception="ground_truth", predict=False, overrides=SOFT, keyframes=()))
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert not s["completed"] and "ran into the person" in s["reason"]
+    assert not s["completed"] and "the person overlapped" in s["reason"]
     assert s["person_clearance_min_m"] == pytest.approx(loop.person_clearance_min, abs=0.02)
     sim_first = {}
     for contact in s["joint_limit_contacts"]:

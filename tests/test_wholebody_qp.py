@@ -346,5 +346,5 @@ def test_the_controller_solves_eq7_as_a_cost_without_equality_rows():
     (_, p_l, _), (_, p_r, _) = c.kin.grippers(CARRY, (0.0, 0.0, 0.0))
     f = task_frame(p_l, p_r)
     tick = c.tick(CARRY, (0.0, 0.0, 0.0), TaskFrame(f.p + [0.05, 0.0, 0.0], f.quat_wxyz, f.w))
-    assert tick.result.status == "solved" and c.solver.relaxations == 0
+    assert tick.result.status == "solved" and len(tick.result.y) == 0  # no equality rows, no multipliers
     assert tick.result.u[14] > 0  # the base moves towards a frame straight ahead
