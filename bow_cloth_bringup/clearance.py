@@ -97,3 +97,14 @@ def person_clearance(base: np.ndarray, person: np.ndarray, footprint: Footprint,
     outside = np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0))
     inside = np.minimum(np.maximum(qx, qy), 0.0)
     return outside + inside - radius
+
+
+def arm_clearance(points: np.ndarray, centre: np.ndarray, radius: float) -> float:
+    """The gap [m] between a torso of ``radius`` [m] about the vertical axis through ``centre`` (2,) and the arms'
+    skeletons ``points`` (arms, k, 3) (``BowKinematics.arm_skeletons_stacked``: the links' axes, shoulder to gripper
+    tip), in plan view: the least horizontal distance of a segment from the axis, less the radius. Negative: an
+    arm's axis passes through the torso."""
+    P = np.asarray(points, dtype=float)[..., :2]
+    a, ab = P[:, :-1], P[:, 1:] - P[:, :-1]
+    t = np.clip(np.einsum("ijk,ijk->ij", centre - a, ab) / np.maximum(np.einsum("ijk,ijk->ij", ab, ab), 1e-12), 0, 1)
+    return float(np.min(np.linalg.norm(a + t[..., None] * ab - centre, axis=-1))) - radius

@@ -52,11 +52,13 @@ class WholeBodyController:
         return grippers, self.task.command(R_l, p_l, R_r, p_r, desired, feed_forward)
 
     def sight(self, q: np.ndarray, base, hands, head_pan: float = 0.0) -> Sight | None:
-        """The line-of-sight input of the QP for the person's hands (2, 3) in odom (None: no hands known)."""
+        """The QP's input of the person's hands (2, 3) in odom, for its line-of-sight and person rows (None: no
+        hands known)."""
         if hands is None:
             return None
         camera, J_camera = point_in_odom(self.camera.origin(head_pan), base)
-        return Sight(camera, J_camera, np.asarray(hands, dtype=float), *self.kin.arm_skeletons_stacked(q, base))
+        return Sight(camera, J_camera, np.asarray(hands, dtype=float), *self.kin.arm_skeletons_stacked(q, base),
+                     np.asarray(base, dtype=float))
 
     def head_pan_towards(self, base, point: np.ndarray) -> float:
         """The head pan [rad] that turns the camera towards ``point`` (odom), within the URDF's limits less

@@ -82,6 +82,10 @@ class QpLimits:
     collision_gain: float = 5.0  # [1/s]
     max_recovery: float = 0.05  # [m/s] fastest escape demanded when a clearance is already violated
     sight_clearance: float = 0.10  # [m] arm skeleton to a camera->hand sight line (link radius + margin)
+    # the person (beyond the paper): 0 leaves the rows out
+    person_keep_out: float = 0.0  # [m] base_link at least this far from the person's hands' midpoint
+    person_clearance: float = 0.0  # [m] the arms' skeletons at least this far from the person's body axis
+    person_behind_hands: float = 0.35  # [m] the body axis this far behind the hands (away from the robot)
 
     @cached_property
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
@@ -97,22 +101,24 @@ LIMIT_SCALARS = ("base_linear", "base_angular", "joint_margin", "barrier_gain", 
 
 
 N_SIGHT_ROWS = 4  # (left, right arm) x (left, right hand)
+N_PERSON_ROWS = 1 + 2 * 3  # the base, and each arm's three segments (shoulder-elbow, elbow-wrist, wrist-tip)
 SIGHT_BAND = 0.05  # [m] within this of the clearance the posture target gives way to the line of sight
 SIGHT_SEGMENTS = 2  # upper arm and forearm: the wrist and gripper sit at the sheet's corner, in front of the person
-N_INEQUALITY = N_U + 5 + N_SIGHT_ROWS  # box, 2 x 2 torso/chair, grippers apart, line of sight
+N_INEQUALITY = N_U + 5 + N_SIGHT_ROWS + N_PERSON_ROWS  # box, 2 x 2 torso/chair, grippers apart, sight, person
 
 
 @dataclass(frozen=True)
 class Sight:
     """What the camera must keep seeing, in odom: its origin with its Jacobian (3, 16), the person's hands
     (2, 3), and the arms' skeletons, points (2, k, 3) and their Jacobians (2, k, 3, 16), arm first
-    (``BowKinematics.arm_skeletons_stacked``)."""
+    (``BowKinematics.arm_skeletons_stacked``); with the base's pose, also what must keep clear of the person."""
 
     camera: np.ndarray
     J_camera: np.ndarray
     hands: np.ndarray
     points: np.ndarray
     jacobians: np.ndarray
+    base: np.ndarray | None = None  # (3,) x, y [m], theta [rad] in odom: for the person's rows
 
     @property
     def skeletons(self) -> list:
@@ -139,6 +145,45 @@ def sight_rows(sight: Sight | None, limits: "QpLimits"):
                                float(limits.max_recovery), UNBOUNDED)
 
 
+def person_rows(sight: Sight | None, limits: "QpLimits"):
+    """The person's rows (beyond the paper, in eq. 11's barrier form): (C (7, 16), l (7,), u (7,)); each inactive
+    while its clearance is 0 or nothing is known (no hands, or no base pose). The person's body axis is taken
+    ``person_behind_hands`` behind their hands' midpoint, on the side of the hand line away from the robot (eq. 1's
+    outward axis points at the robot). Row 0: base_link's distance h from the hands' midpoint, less
+    ``person_keep_out``: dh/du u >= -gamma h (only v moves base_link towards them). Rows 1-6: per arm and segment
+    of its skeleton, the horizontal distance of the segment's nearest point from the body axis, less
+    ``person_clearance`` (a plan view: the torso spans the arms' heights). A violated row asks for at most
+    ``max_recovery`` of escape."""
+    C, lo, up = np.zeros((N_PERSON_ROWS, N_U)), np.full(N_PERSON_ROWS, -UNBOUNDED), np.full(N_PERSON_ROWS, UNBOUNDED)
+    if sight is None or sight.base is None or not (limits.person_keep_out > 0 or limits.person_clearance > 0):
+        return C, lo, up
+    gamma, cap = limits.collision_gain, limits.max_recovery
+    hands = np.asarray(sight.hands, dtype=float)
+    mid = hands.mean(axis=0)[:2]
+    line = hands[0, :2] - hands[1, :2]  # right to left hand
+    outward = np.array([line[1], -line[0]]) / max(float(np.linalg.norm(line)), 1e-9)  # eq. 1's x: p_rl x z
+    x, y, theta = (float(v) for v in sight.base)
+    if limits.person_keep_out > 0:
+        d = np.array([x, y]) - mid
+        dist = max(float(np.linalg.norm(d)), 1e-9)
+        # d(dist)/dt = (d / dist) . (cos, sin) v; keep it >= -gamma h
+        C[0, 14] = float(d @ (np.cos(theta), np.sin(theta))) / dist
+        lo[0] = min(-gamma * (dist - limits.person_keep_out), cap)
+    if limits.person_clearance > 0:
+        axis = mid - limits.person_behind_hands * outward
+        for a in range(2):
+            P, J = sight.points[a], sight.jacobians[a]
+            for i in range(3):
+                a0, ab = P[i, :2], P[i + 1, :2] - P[i, :2]
+                t = float(np.clip((axis - a0) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+                d = a0 + t * ab - axis
+                dist = max(float(np.linalg.norm(d)), 1e-9)
+                k = 1 + 3 * a + i
+                C[k] = (d / dist) @ (J[i, :2] + t * (J[i + 1, :2] - J[i, :2]))
+                lo[k] = min(-gamma * (dist - limits.person_clearance), cap)
+    return C, lo, up
+
+
 @dataclass
 class QpProblem:
     """min 1/2 u^T H u + g^T u  s.t.  A u = b,  l <= C u <= u_up; the rows of C are named in ``rows``."""
@@ -158,7 +203,10 @@ ROW_NAMES = tuple([f"joint {i}" for i in range(14)] + ["base v", "base omega"]
                      for what in ("ahead of the torso", "above the chair")]
                   + ["grippers apart"]
                   + [f"{arm} arm clear of the sight line to the {hand} hand" for arm in ("left", "right")
-                     for hand in ("left", "right")])  # the rows of C, in order
+                     for hand in ("left", "right")]
+                  + ["base clear of the person"]
+                  + [f"{arm} {segment} clear of the person" for arm in ("left", "right")
+                     for segment in ("upper arm", "forearm", "wrist")])  # the rows of C, in order
 
 
 def null_space(M: np.ndarray, tol: float = 1e-9) -> np.ndarray:
@@ -191,7 +239,7 @@ def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.nd
     (_, p_l, J_l), (_, p_r, J_r) = grippers
     f = np.ascontiguousarray
     reg, internal, posture = _weights(weights)
-    if sight is None:
+    if sight is None or limits.sight_clearance <= 0:  # the person's rows may still want the Sight
         view = (False, *_NO_SIGHT)
     else:
         view = (True, f(sight.camera, dtype=float), f(sight.J_camera, dtype=float), f(sight.hands, dtype=float),
@@ -201,6 +249,8 @@ def build_qp(grippers, q: np.ndarray, q_nominal: np.ndarray, T_odom_torso: np.nd
         f(q_nominal, dtype=float), f(T_odom_torso[:3, :3], dtype=float), f(T_odom_torso[:3, 3], dtype=float),
         np.concatenate([cmd.v_left, cmd.v_right]).astype(float), reg, internal, posture, *limits.packed, *view,
         SIGHT_SEGMENTS, UNBOUNDED)
+    C_p, l_p, u_p = person_rows(sight, limits)
+    C, lower, upper = np.vstack([C, C_p]), np.concatenate([lower, l_p]), np.concatenate([upper, u_p])
     b = np.concatenate([cmd.omega_left, cmd.omega_right])
     w = weights.gripper_orientation
     if w > 0.0:  # eq. 7 as a cost: no equality rows

@@ -63,6 +63,11 @@ SCHEMA = (
     Param("sight_clearance", 0.10, "arms stay this far from the camera's sight lines to the hands; 0: off", "m",
           0.0, 0.5),
     Param("head_tracking", True, "turn the head (camera) towards the person's hands"),
+    Param("person_keep_out", 0.0, "base_link stays this far from the person's hands' midpoint (beyond the paper; "
+          "0: off)", "m", 0.0, 5.0),
+    Param("person_clearance", 0.0, "the arms' skeletons stay this far from the person's body axis, taken "
+          "person_behind_hands behind their hands (beyond the paper; 0: off)", "m", 0.0, 2.0),
+    Param("person_behind_hands", 0.35, "the person's body axis this far behind their hands' midpoint", "m", 0.0, 1.0),
     Param("sight_timeout", 2.0, "hands older than this are not kept in view", "s", 0.01, 60.0),
     Param("sight_max_distance", 3.0, "hands farther than this from the robot are not believed (rejected)", "m",
           0.1, 100.0),
@@ -91,7 +96,8 @@ def build_controller(p, urdf_file: str | None = None) -> WholeBodyController:
     controller.limits = QpLimits(kin.lower, kin.upper, kin.velocity, p.base_max_linear_velocity,
                                  p.base_max_angular_velocity, p.joint_margin, p.barrier_gain,
                                  p.torso_clearance, gripper_clearance=p.gripper_clearance,
-                                 sight_clearance=p.sight_clearance)
+                                 sight_clearance=p.sight_clearance, person_keep_out=p.person_keep_out,
+                                 person_clearance=p.person_clearance, person_behind_hands=p.person_behind_hands)
     return controller
 
 
@@ -120,7 +126,7 @@ class WholeBodyQpNode(Node):
         if p.weight_base_plan > 0.0:
             sub(bow.BASE_PLAN, self._on_base_plan)
         self.hands, self.t_hands = None, -math.inf
-        if p.sight_clearance > 0.0 or p.head_tracking:
+        if max(p.sight_clearance, p.person_keep_out, p.person_clearance) > 0.0 or p.head_tracking:
             sub(bow.HUMAN_HANDS, self._on_hands)
         self.pub_head = self.create_publisher(Float64MultiArray, bow.HEAD_PAN_COMMAND.relative,
                                               ros_io.qos(bow.HEAD_PAN_COMMAND)) if p.head_tracking else None
@@ -205,7 +211,8 @@ class WholeBodyQpNode(Node):
         return None if self.hands is None or now - self.t_hands > self.params.sight_timeout else self.hands
 
     def _sight(self, now: float, q: np.ndarray, base):
-        hands = self._fresh_hands(now) if self.params.sight_clearance > 0.0 else None
+        p = self.params
+        hands = self._fresh_hands(now) if max(p.sight_clearance, p.person_keep_out, p.person_clearance) > 0.0 else None
         return None if hands is None else self.controller.sight(q, base, hands, self.state.head_pan)
 
     def _track_head(self, now: float, base) -> None:

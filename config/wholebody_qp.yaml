@@ -20,6 +20,9 @@ wholebody_qp:
     torso_clearance: 0.30           # [m] gripper x in the torso frame
     gripper_clearance: 0.10         # [m] between the grippers
     sight_clearance: 0.10           # [m] arms clear of the camera's sight lines to the hands; 0: off
+    person_keep_out: 0.0            # [m] base_link from the person's hands; 0: off
+    person_clearance: 0.0           # [m] arms from the person's body axis; 0: off
+    person_behind_hands: 0.35       # [m] the person's body axis behind their hands
     head_tracking: true             # the head (camera) turns towards the person's hands
     sight_timeout: 2.0              # [s] hands older than this are not kept in view
     sight_max_distance: 3.0         # [m] hands farther than this from the robot are rejected

@@ -6,10 +6,18 @@ import math
 import numpy as np
 import pytest
 
+from bow_cloth_bringup.clearance import arm_clearance
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.kinematics import BowKinematics, HeadCamera
 from bow_cloth_control.task_controller import TaskCommand
-from bow_cloth_control.wholebody_qp import N_SIGHT_ROWS, SIGHT_SEGMENTS, closest_points, sight_rows
+from bow_cloth_control.wholebody_qp import (
+    N_SIGHT_ROWS,
+    SIGHT_SEGMENTS,
+    QpLimits,
+    closest_points,
+    person_rows,
+    sight_rows,
+)
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
 from bow_sim_bridge.unicycle import Pose2D, integrate
 
@@ -128,3 +136,46 @@ def test_head_pan_points_the_camera_at_the_person():
     lo, hi = HeadCamera().limits
     behind = np.array([base[0] - 2 * math.cos(base[2]) + 0.01, base[1] - 2 * math.sin(base[2]), 0.9])
     assert c.head_pan_towards(base, behind) in (pytest.approx(lo + 0.05), pytest.approx(hi - 0.05))
+
+
+def test_the_person_rows_are_the_time_derivatives_of_their_distances():
+    """Each person row's C u against finite differences of the distance it bounds, the base driven as a unicycle
+    and the arms integrated; its bound against the barrier's formula."""
+    c = WholeBodyController()
+    limits = QpLimits(c.kin.lower, c.kin.upper, c.kin.velocity, person_keep_out=1.1, person_clearance=0.4)
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        q = np.clip(np.array(CARRY_ARMS) + rng.normal(scale=0.3, size=14), c.kin.lower, c.kin.upper)
+        base = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3)])
+        facing = base[2] + math.pi + rng.normal(scale=0.5)  # the person faces the robot, about
+        body = base[:2] + rng.uniform(1.2, 1.8) * np.array([math.cos(base[2]), math.sin(base[2])])
+        ahead = np.array([math.cos(facing), math.sin(facing)])
+        left = np.array([-ahead[1], ahead[0]])
+        hands = np.array([np.r_[body + 0.35 * ahead + 0.2 * left, 0.85], np.r_[body + 0.35 * ahead - 0.2 * left, 0.85]])
+        sight = c.sight(q, tuple(base), hands)
+        C, lo, up = person_rows(sight, limits)
+        u = rng.normal(scale=0.3, size=16)
+        dt = 1e-6
+
+        def distances(qq, bb):
+            d_base = float(np.linalg.norm(bb[:2] - hands.mean(axis=0)[:2]))
+            P = c.kin.arm_skeletons_stacked(qq, tuple(bb))[0]
+            arms = [arm_clearance(P[a:a + 1, i:i + 2], body, 0.0) for a in range(2) for i in range(3)]
+            return np.array([d_base] + arms)
+
+        after = base + dt * np.array([u[14] * math.cos(base[2]), u[14] * math.sin(base[2]), u[15]])
+        rate = (distances(q + dt * u[:14], after) - distances(q, base)) / dt
+        assert C @ u == pytest.approx(rate, abs=1e-4)
+        h = distances(q, base) - np.array([1.1] + [0.4] * 6)
+        assert lo == pytest.approx(np.minimum(-limits.collision_gain * h, limits.max_recovery))
+        assert np.all(up >= 1e19)
+
+
+def test_the_person_rows_are_inactive_without_hands_base_or_clearances():
+    c = WholeBodyController()
+    hands = np.array([[1.6, 0.2, 0.85], [1.6, -0.2, 0.85]])
+    sight = c.sight(np.array(CARRY_ARMS), (0.0, 0.0, 0.0), hands)
+    for limits, s in ((QpLimits(c.kin.lower, c.kin.upper, c.kin.velocity), sight),
+                      (QpLimits(c.kin.lower, c.kin.upper, c.kin.velocity, person_keep_out=1.0), None)):
+        C, lo, up = person_rows(s, limits)
+        assert not np.any(C) and np.all(lo <= -1e19) and np.all(up >= 1e19)

@@ -22,6 +22,9 @@ wholebody_qp:
     torso_clearance: 0.30           # [m] gripper x in the torso frame
     gripper_clearance: 0.10         # [m] between the grippers
     sight_clearance: 0.0            # [m] no line-of-sight rows
+    person_keep_out: 0.0            # [m] not in eq. 11
+    person_clearance: 0.0           # [m] not in eq. 11
+    person_behind_hands: 0.35       # [m] the person's body axis behind their hands
     head_tracking: true             # the head (camera) turns towards the person's hands
     sight_timeout: 2.0              # [s] hands older than this are not kept in view
     sight_max_distance: 3.0         # [m] hands farther than this from the robot are rejected
