@@ -24,10 +24,15 @@ import os
 import sys
 from pathlib import Path
 
+import yaml
+
 from bow_cloth_bringup.bench import BENCHMARKS
 from bow_cloth_bringup.middleware import prepare_environment
+from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_control.resources import config_dir, pose_table_path
 from bow_cloth_planner import build_lookup
+
+RUN_NODES = ("fake_bow", "hand_extraction", "ground_truth_hands", "pose_lookup", "task_controller", "wholebody_qp")
 
 
 def _module(name: str):
@@ -72,6 +77,34 @@ def _non_negative(text: str) -> float:
     return _finite(text, zero_ok=True)
 
 
+def parameter_overrides(items, nodes) -> dict:
+    """``NODE.PARAM=VALUE`` items (VALUE read as YAML: 0.03, true, 'text') as {node: {param: value}}, each naming
+    a node of ``nodes`` and a parameter of its shipped file with a value of that parameter's type; raises
+    ``ValueError`` saying which item is wrong."""
+    out: dict = {}
+    for item in items or ():
+        target, sep, text = item.partition("=")
+        node, dot, name = target.partition(".")
+        if not (sep and dot and node and name):
+            raise ValueError(f"--set {item!r}: expected NODE.PARAM=VALUE")
+        if node not in nodes:
+            raise ValueError(f"--set {item!r}: no node {node!r} (nodes: {', '.join(sorted(nodes))})")
+        try:
+            shipped = shipped_parameters(node)
+        except FileNotFoundError:
+            raise ValueError(f"--set {item!r}: node {node!r} has no parameter file") from None
+        if name not in shipped:
+            raise ValueError(f"--set {item!r}: {node} has no parameter {name!r}")
+        value = yaml.safe_load(text)
+        want = type(shipped[name])
+        if want is float and type(value) is int:
+            value = float(value)
+        if type(value) is not want:
+            raise ValueError(f"--set {item!r}: {node}.{name} takes a {want.__name__}, not {text!r}")
+        out.setdefault(node, {})[name] = value
+    return out
+
+
 def _run(args: argparse.Namespace) -> int:
     cotransport, person = _module("cotransport"), importlib.import_module("bow_sim_bridge.person")
     PATH_NAMES, RunConfig, run = cotransport.PATH_NAMES, cotransport.RunConfig, cotransport.run
@@ -83,6 +116,11 @@ def _run(args: argparse.Namespace) -> int:
         except PathError as err:
             print(f"bow-cloth run: {err}", file=sys.stderr)
             return 2
+    try:
+        overrides = parameter_overrides(args.set, RUN_NODES)
+    except ValueError as err:
+        print(f"bow-cloth run: {err}", file=sys.stderr)
+        return 2
     status = 0
     for p in paths:
         out = run_output_dir(p, args.out, args.all, PATH_NAMES)
@@ -93,7 +131,8 @@ def _run(args: argparse.Namespace) -> int:
                                predict=False if args.no_predict else None, processes=args.processes,
                                realtime_priority=args.rt_priority,
                                duration=args.duration, domain_id=args.domain_id, fault=args.fault or "",
-                               fault_start=args.fault_start, fault_duration=args.fault_duration)
+                               fault_start=args.fault_start, fault_duration=args.fault_duration,
+                               overrides=overrides)
         except ValueError as err:
             print(f"bow-cloth run: {err}", file=sys.stderr)
             return 2
@@ -130,8 +169,11 @@ def _transient(args: argparse.Namespace) -> int:
 
 def _kinematic(args: argparse.Namespace) -> int:
     loop = _module("kinematic_loop")
-    overrides = {"wholebody_qp": {"weight_gripper_orientation": args.gripper_orientation}} \
-        if args.gripper_orientation is not None else {}
+    try:
+        overrides = parameter_overrides(args.set, ("task_controller", "wholebody_qp"))
+    except ValueError as err:
+        print(f"bow-cloth kinematic: {err}", file=sys.stderr)
+        return 2
     out = {}
     for rate in args.rate:
         r = loop.run_loop(loop.TurningPerson(math.radians(rate), math.radians(args.turn)), args.controller,
@@ -142,8 +184,9 @@ def _kinematic(args: argparse.Namespace) -> int:
                  f"{'stops' if r.give_up else 'would stop (no give-up latch)'} at t = {r.stopped_at:g} s")
         limits = ", ".join(f"{j} {t:g} s" for j, t in s["first_at_limit_s"].items()) or "none"
         print(f"{rate:g} deg/s: {ended}, after {s['turned_deg']:g} deg of the turn; largest error "
-              f"{s['position_error_max_m']:g} m / {s['orientation_error_max_deg']:g} deg; chair to person at least "
-              f"{s['person_clearance_min_m']:g} m{' (it ran into them)' if r.person_clearance_min < 0 else ''}; "
+              f"{s['position_error_max_m']:g} m / {s['orientation_error_max_deg']:g} deg; base to person at least "
+              f"{s['person_clearance_min_m']:g} m, its arms {s['person_arm_clearance_min_m']:g} m"
+              f"{' (overlapping them)' if min(r.person_clearance_min, r.person_arm_clearance_min) < 0 else ''}; "
               f"joints at a limit: {limits}")
     print(json.dumps({"controller": args.controller, "turn_deg": args.turn, "overrides": overrides,
                       "rates_deg_s": out}))
@@ -246,6 +289,9 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--no-predict", action="store_true", help="without the predictive layer: the base moves by "
                      "the whole-body QP's reactive law alone (the rest ours)")
     run.add_argument("--duration", type=float, default=None, help="sim seconds of the path to run (default: all)")
+    run.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE",
+                     help="a node's parameter for this run, on top of the profile's files (repeatable), e.g. "
+                     "wholebody_qp.person_keep_out=1.1")
     pace = run.add_mutually_exclusive_group()
     pace.add_argument("--real-time-factor", type=_positive, default=None,
                       help="sim seconds per wall second at most (default: as fast as the graph allows; either way "
@@ -367,9 +413,8 @@ def parser() -> argparse.ArgumentParser:
     kinematic.add_argument("--controller", choices=("ours", "paper"), default="ours",
                            help="the controller profile (default ours)")
     kinematic.add_argument("--no-predict", action="store_true", help="the predictive layer off")
-    kinematic.add_argument("--gripper-orientation", type=_non_negative, default=None, metavar="W",
-                           help="the QP's weight_gripper_orientation (> 0: eq. 7 a cost of this weight; 0: the "
-                           "equality; default the profile's)")
+    kinematic.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE",
+                           help="a task_controller or wholebody_qp parameter on top of the profile's (repeatable)")
     kinematic.set_defaults(func=_kinematic)
 
     lookup = sub.add_parser("build-lookup", help="optimise eq. 4 over the grid of human configurations",

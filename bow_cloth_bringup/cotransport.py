@@ -176,11 +176,14 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
     reason = ending.reason
     if ending.completed and not sheet_held:
         reason = f"path '{config.path}' ran to its end but the sheet was pulled apart (max stretch {max_stretch:.2f})"
-    gap = figures["person_clearance_min_m"]
-    ran_into = gap is not None and gap < 0.0  # nothing in the simulation stops the base at the person
+    # nothing in the simulation stops the robot at the person: a run through them is judged here
+    gap, arm_gap = figures["person_clearance_min_m"], figures["person_arm_clearance_min_m"]
+    ran_into = (gap is not None and gap < 0.0) or (arm_gap is not None and arm_gap < 0.0)
     if ending.completed and sheet_held and ran_into:
-        reason = (f"path '{config.path}' ran to its end but the robot's base and the person overlapped (clearance "
-                  f"{gap:.2f} m at t = {figures['person_clearance_min_at_s']:.1f} s)")
+        part, g, at = (("base", gap, figures["person_clearance_min_at_s"]) if gap is not None and gap < 0.0 else
+                       ("arms", arm_gap, figures["person_arm_clearance_min_at_s"]))
+        reason = (f"path '{config.path}' ran to its end but the robot's {part} and the person overlapped "
+                  f"(clearance {g:.2f} m at t = {at:.1f} s)")
     qp = stopped.statuses.get("wholebody_qp: whole-body QP", (None, "", {}))[2]
     sim_time = float(j[-1, 0]) if len(j) else 0.0
     task_stopped = stopped.task_stopped

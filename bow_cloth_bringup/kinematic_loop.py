@@ -26,7 +26,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from bow_cloth_bringup.clearance import base_footprint, person_clearance
+from bow_cloth_bringup.clearance import arm_clearance, base_footprint, person_clearance
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_control.interface import ARM_JOINTS
@@ -96,13 +96,14 @@ def start_layout(q: np.ndarray, kin) -> Layout:
 
 @dataclass(frozen=True)
 class LoopResult:
-    """One closed loop. ``completed``: the give-up rule never stopped the robot and the chair never touched the
-    person's torso. ``stopped_at``: when the rule stopped it [s] (with the rule off, the paper's profile, the loop
-    runs on and this is when it would have); ``turned_deg``: how far the person had turned by then (or at the end);
-    the largest task-frame errors [m], [deg] from the turn's start and the least chair-to-torso gap [m] (negative:
-    overlapping) over the whole loop; ``samples``: once a second the errors, the base's yaw [deg] and the joints at
-    their limits; ``first_at_limit``: joint -> first time [s] within ``LIMIT_BAND`` of the QP's joint margin;
-    ``predict``, ``give_up``: whether the plan ran and whether the rule stops the robot."""
+    """One closed loop. ``completed``: the give-up rule never stopped the robot and neither its base nor its arms'
+    axes overlapped the person's torso (``clearance``). ``stopped_at``: when the rule stopped it [s] (with the rule
+    off, the paper's profile, the loop runs on and this is when it would have); ``turned_deg``: how far the person
+    had turned by then (or at the end); the largest task-frame errors [m], [deg] from the turn's start and the
+    least gaps [m] of the base and of the arms to the person's torso (negative: overlapping) over the whole loop;
+    ``samples``: once a second the errors, the base's yaw [deg] and the joints at their limits; ``first_at_limit``:
+    joint -> first time [s] within ``LIMIT_BAND`` of the QP's joint margin; ``predict``, ``give_up``: whether the
+    plan ran and whether the rule stops the robot."""
 
     completed: bool
     stopped_at: float | None
@@ -110,6 +111,7 @@ class LoopResult:
     position_error_max: float
     orientation_error_max_deg: float
     person_clearance_min: float
+    person_arm_clearance_min: float
     predict: bool
     give_up: bool
     samples: list = field(default_factory=list)
@@ -123,7 +125,8 @@ class LoopResult:
                 "turned_deg": round(self.turned_deg, 1),
                 "position_error_max_m": round(self.position_error_max, 4),
                 "orientation_error_max_deg": round(self.orientation_error_max_deg, 1),
-                "person_clearance_min_m": round(self.person_clearance_min, 3), "predict": self.predict,
+                "person_clearance_min_m": round(self.person_clearance_min, 3),
+                "person_arm_clearance_min_m": round(self.person_arm_clearance_min, 3), "predict": self.predict,
                 "give_up": self.give_up,
                 "first_at_limit_s": {k: round(v, 2) for k, v in self.first_at_limit.items()},
                 "qp_relaxed": self.qp_relaxed, "qp_failures": self.qp_failures, "plans": self.plans}
@@ -169,7 +172,7 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
     hi = c.kin.upper - c.limits.joint_margin - LIMIT_BAND
     u_lim = np.concatenate([c.kin.velocity, [c.limits.base_linear, c.limits.base_angular]])
     dt, camera_period = 1.0 / tp.control_rate, 1.0 / shipped_parameters("fake_bow")["camera_rate"]
-    samples, first, e_max, a_max, gap, stopped = [], {}, 0.0, 0.0, math.inf, None
+    samples, first, e_max, a_max, gap, arm_gap, stopped = [], {}, 0.0, 0.0, math.inf, math.inf, None
     desired, t_frame, plan, t_plan, t_rejected = None, 0.0, None, -math.inf, -math.inf
     for k in range(int(round((person.duration + tail) / dt)) + 1):
         t = k * dt
@@ -210,7 +213,8 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
             cmd = _clamped(cmd, tp.max_linear_speed, tp.max_angular_speed)
             hands = np.array(hand_positions(body, layout.hands))
             pan = c.head_pan_towards(b, hands.mean(axis=0)) if qp.head_tracking else 0.0
-            sight = c.sight(q, b, hands, pan) if qp.sight_clearance > 0 else None
+            sight = c.sight(q, b, hands, pan) if max(qp.sight_clearance, qp.person_keep_out, qp.person_clearance) > 0 \
+                else None
             try:
                 u = np.clip(c.tick_qp(q, b, grippers, cmd, sight, fresh_plan, qp.weight_base_plan).u, -u_lim, u_lim)
             except QpError:
@@ -221,7 +225,9 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
         at_limit = np.flatnonzero((q <= lo) | (q >= hi))
         for i in at_limit:
             first.setdefault(ARM_JOINTS[i], t)
-        gap = min(gap, float(person_clearance(base, np.array([body.x, body.y]), footprint, TORSO_RADIUS)[0]))
+        centre = np.array([body.x, body.y])
+        gap = min(gap, float(person_clearance(base, centre, footprint, TORSO_RADIUS)[0]))
+        arm_gap = min(arm_gap, arm_clearance(c.kin.arm_skeletons_stacked(q, b)[0], centre, TORSO_RADIUS))
         if k % 100 == 0:
             samples.append({"t": round(t, 2), "position_error_m": round(cmd.position_error, 4),
                             "orientation_error_deg": round(math.degrees(cmd.orientation_error), 2),
@@ -230,8 +236,8 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
         q = np.clip(q + u[:14] * dt, c.kin.lower, c.kin.upper)
         base = rollout(base, u[None, 14:], dt)[1]
     end = stopped if stopped is not None else person.duration + tail
-    return LoopResult(stopped is None and gap >= 0.0, stopped, math.degrees(person.turned(end)), e_max,
-                      math.degrees(a_max), gap, layer is not None, bool(tp.give_up), samples, first,
+    return LoopResult(stopped is None and gap >= 0.0 and arm_gap >= 0.0, stopped, math.degrees(person.turned(end)),
+                      e_max, math.degrees(a_max), gap, arm_gap, layer is not None, bool(tp.give_up), samples, first,
                       c.solver.relaxations,
                       c.solver.failures, 0 if layer is None else layer.counts["plans"])
 

@@ -22,7 +22,7 @@ import numpy as np
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 
-from bow_cloth_bringup.clearance import base_footprint, person_clearance
+from bow_cloth_bringup.clearance import arm_clearance, base_footprint, person_clearance
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.quaternions import quat_angle
@@ -226,6 +226,7 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
 
     out["joint_limit_contacts"] = joint_limit_contacts(j[:, 0], margin) if n else []
     out.update(closest_to_person(a["odom"], a["gt_person"]))
+    out.update(arms_closest_to_person(j, o, a["gt_person"], kinematics))
     out["initial_transient"] = initial_transient(series["t"], series["V"], start_delay)
     out["initial_transient"]["arms_first_move_s"] = first_arm_motion(j[:, 0], j[:, 15:29]) if n else None
 
@@ -319,6 +320,24 @@ def closest_to_person(odom: np.ndarray, person: np.ndarray) -> dict:
     gap = person_clearance(o[:, 1:4], at, base_footprint(), TORSO_RADIUS)
     k = int(np.argmin(gap))
     return {"person_clearance_min_m": float(gap[k]), "person_clearance_min_at_s": float(o[k, 0])}
+
+
+def arms_closest_to_person(joints: np.ndarray, odom: np.ndarray, person: np.ndarray, kinematics) -> dict:
+    """The least plan-view gap [m] between the arms' skeletons (``clearance.arm_clearance``) and the person's torso
+    over the joint states both series cover, and when: ``person_arm_clearance_min_m`` (negative: an arm's axis
+    passes through the torso), ``person_arm_clearance_min_at_s``. ``joints`` (n, >= 15): t, q (14); ``odom`` (n,
+    >= 4) at the same rows: t, x, y, theta; ``person`` (m, 4)."""
+    none = {"person_arm_clearance_min_m": None, "person_arm_clearance_min_at_s": None}
+    if not len(joints) or not len(person):
+        return none
+    ok = (joints[:, 0] >= person[0, 0]) & (joints[:, 0] <= person[-1, 0])
+    if not np.any(ok):
+        return none
+    at = _interp_rows(joints[ok, 0], person[:, 0], person[:, 1:3])
+    gaps = [arm_clearance(kinematics.arm_skeletons_stacked(q, tuple(b))[0], c, TORSO_RADIUS)
+            for q, b, c in zip(joints[ok, 1:15], odom[ok, 1:4], at)]
+    k = int(np.argmin(gaps))
+    return {"person_arm_clearance_min_m": float(gaps[k]), "person_arm_clearance_min_at_s": float(joints[ok][k, 0])}
 
 
 def joint_limit_contacts(t: np.ndarray, margin: np.ndarray) -> list[dict]:

@@ -5,8 +5,9 @@ import os
 
 import pytest
 
-from bow_cloth_bringup.cli import parser, run_output_dir
-from bow_cloth_bringup.run_config import PATH_NAMES
+from bow_cloth_bringup.cli import RUN_NODES, parameter_overrides, parser, run_output_dir
+from bow_cloth_bringup.graph import node_names
+from bow_cloth_bringup.run_config import PATH_NAMES, RunConfig
 from bow_cloth_planner.build_lookup import output_path
 
 
@@ -43,3 +44,29 @@ def test_build_lookup_writes_the_shipped_table_only_when_asked():
     assert output_path(parser().parse_args(["build-lookup", "--out", "t.json"])).as_posix() == "t.json"
     shipped = output_path(parser().parse_args(["build-lookup", "--update-shipped"]))
     assert shipped.name == "pose_lookup.json" and shipped.parent.name == "config"
+
+
+def test_set_takes_node_parameters_of_their_shipped_type():
+    got = parameter_overrides(["wholebody_qp.person_keep_out=1", "task_controller.predict=false",
+                               "task_controller.camera_status='kinect: other'"], RUN_NODES)
+    assert got == {"wholebody_qp": {"person_keep_out": 1.0}, "task_controller": {"predict": False,
+                                                                                "camera_status": "kinect: other"}}
+    assert isinstance(got["wholebody_qp"]["person_keep_out"], float)  # as the file's 0.0: ROS would refuse an int
+    assert parameter_overrides(None, RUN_NODES) == {}
+
+
+@pytest.mark.parametrize("item, says", [("wholebody_qp.person_keep_out", "NODE.PARAM=VALUE"),
+                                        ("person_keep_out=1.0", "NODE.PARAM=VALUE"),
+                                        ("nobody.x=1", "no node 'nobody'"),
+                                        ("wholebody_qp.nothing=1", "no parameter 'nothing'"),
+                                        ("wholebody_qp.person_keep_out=far", "takes a float"),
+                                        ("task_controller.predict=1", "takes a bool"),
+                                        ("ground_truth_hands.rate=30.0", "no parameter file")])
+def test_set_refuses_what_no_node_takes(item, says):
+    with pytest.raises(ValueError, match=says):
+        parameter_overrides([item], RUN_NODES)
+
+
+def test_set_names_every_node_a_run_can_start():
+    started = set(node_names(RunConfig())) | set(node_names(RunConfig(perception="ground_truth")))
+    assert started == set(RUN_NODES)

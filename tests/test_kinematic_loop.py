@@ -23,6 +23,7 @@ from bow_sim_bridge.unicycle import Pose2D
 from bow_sim_bridge.world import BowWorld, new_client
 
 SOFT = {"wholebody_qp": {"weight_gripper_orientation": 0.03}}  # eq. 7 a light cost: the base runs into the person
+AROUND = {"wholebody_qp": {"weight_gripper_orientation": 0.03, "person_keep_out": 1.1, "person_clearance": 0.4}}
 
 
 def test_the_start_is_the_fake_bow_s():
@@ -97,6 +98,15 @@ def test_a_run_through_the_person_has_not_completed():
     r = run_loop(TurningPerson(math.radians(11.25)), predict=False, overrides=SOFT)
     assert r.stopped_at is None and r.turned_deg == pytest.approx(180.0)  # the rule never stopped it
     assert r.person_clearance_min < 0.0 and not r.completed
+
+
+def test_with_the_person_rows_the_turn_is_followed_clear_of_the_person():
+    """The arms' rows keep their axes 0.4 m from the body axis the QP puts 0.35 m behind the hands: here the true
+    one, so the arms keep 0.4 - 0.17 m from the torso's surface; the base keeps clear too."""
+    r = run_loop(TurningPerson(math.radians(11.25)), predict=False, overrides=AROUND)
+    assert r.completed and r.stopped_at is None and r.turned_deg == pytest.approx(180.0)
+    assert r.person_arm_clearance_min >= 0.4 - 0.17 - 0.005 and r.person_clearance_min > 0.1
+    assert r.qp_failures == 0
 
 
 @pytest.mark.slow
