@@ -77,10 +77,11 @@ def _non_negative(text: str) -> float:
     return _finite(text, zero_ok=True)
 
 
-def parameter_overrides(items, nodes) -> dict:
-    """``NODE.PARAM=VALUE`` items (VALUE read as YAML: 0.03, true, 'text') as {node: {param: value}}, each naming
-    a node of ``nodes`` and a parameter of its shipped file with a value of that parameter's type; raises
-    ``ValueError`` saying which item is wrong."""
+def parameter_overrides(items, nodes, profile: str = "ours") -> dict:
+    """``NODE.PARAM=VALUE`` items (VALUE read as YAML: 0.03, true, 'text'; a number for a float parameter also as
+    Python reads it, 1e-3) as {node: {param: value}}, each naming a node of ``nodes`` and a parameter of its file in
+    the controller ``profile`` with a value of that parameter's type (the node checks its range when it starts);
+    raises ``ValueError`` saying which item is wrong."""
     out: dict = {}
     for item in items or ():
         target, sep, text = item.partition("=")
@@ -90,15 +91,18 @@ def parameter_overrides(items, nodes) -> dict:
         if node not in nodes:
             raise ValueError(f"--set {item!r}: no node {node!r} (nodes: {', '.join(sorted(nodes))})")
         try:
-            shipped = shipped_parameters(node)
+            shipped = shipped_parameters(node, profile)
         except FileNotFoundError:
             raise ValueError(f"--set {item!r}: node {node!r} has no parameter file") from None
         if name not in shipped:
-            raise ValueError(f"--set {item!r}: {node} has no parameter {name!r}")
+            raise ValueError(f"--set {item!r}: {name!r} is not in {node}'s parameter file")
         value = yaml.safe_load(text)
         want = type(shipped[name])
-        if want is float and type(value) is int:
-            value = float(value)
+        if want is float and type(value) in (int, str):
+            try:  # YAML 1.1 reads 1e-3 as text
+                value = float(value)
+            except ValueError:
+                pass
         if type(value) is not want:
             raise ValueError(f"--set {item!r}: {node}.{name} takes a {want.__name__}, not {text!r}")
         out.setdefault(node, {})[name] = value
@@ -117,7 +121,7 @@ def _run(args: argparse.Namespace) -> int:
             print(f"bow-cloth run: {err}", file=sys.stderr)
             return 2
     try:
-        overrides = parameter_overrides(args.set, RUN_NODES)
+        overrides = parameter_overrides(args.set, RUN_NODES, args.controller)
     except ValueError as err:
         print(f"bow-cloth run: {err}", file=sys.stderr)
         return 2
@@ -170,7 +174,7 @@ def _transient(args: argparse.Namespace) -> int:
 def _kinematic(args: argparse.Namespace) -> int:
     loop = _module("kinematic_loop")
     try:
-        overrides = parameter_overrides(args.set, ("task_controller", "wholebody_qp"))
+        overrides = parameter_overrides(args.set, ("task_controller", "wholebody_qp"), args.controller)
     except ValueError as err:
         print(f"bow-cloth kinematic: {err}", file=sys.stderr)
         return 2

@@ -226,7 +226,7 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
 
     out["joint_limit_contacts"] = joint_limit_contacts(j[:, 0], margin) if n else []
     out.update(closest_to_person(a["odom"], a["gt_person"]))
-    out.update(arms_closest_to_person(j, o, a["gt_person"], kinematics))
+    out.update(arms_closest_to_person(a["joints"], a["odom"], a["gt_person"], kinematics))
     out["initial_transient"] = initial_transient(series["t"], series["V"], start_delay)
     out["initial_transient"]["arms_first_move_s"] = first_arm_motion(j[:, 0], j[:, 15:29]) if n else None
 
@@ -324,20 +324,23 @@ def closest_to_person(odom: np.ndarray, person: np.ndarray) -> dict:
 
 def arms_closest_to_person(joints: np.ndarray, odom: np.ndarray, person: np.ndarray, kinematics) -> dict:
     """The least plan-view gap [m] between the arms' skeletons (``clearance.arm_clearance``) and the person's torso
-    over the joint states both series cover, and when: ``person_arm_clearance_min_m`` (negative: an arm's axis
-    passes through the torso), ``person_arm_clearance_min_at_s``. ``joints`` (n, >= 15): t, q (14); ``odom`` (n,
-    >= 4) at the same rows: t, x, y, theta; ``person`` (m, 4)."""
+    over the joint states the other series cover, and when: ``person_arm_clearance_min_m`` (negative: an arm's
+    axis passes through the torso), ``person_arm_clearance_min_at_s``. ``joints`` (n, >= 15): t, q (14);
+    ``odom`` (m, >= 4): t, x, y, theta; ``person`` (p, 4) the same of the person; both interpolated to the joint
+    states' stamps (theta unwrapped), so that a gap in one series does not shift the other."""
     none = {"person_arm_clearance_min_m": None, "person_arm_clearance_min_at_s": None}
-    if not len(joints) or not len(person):
+    if not len(joints) or not len(person) or not len(odom):
         return none
-    ok = (joints[:, 0] >= person[0, 0]) & (joints[:, 0] <= person[-1, 0])
+    t = joints[:, 0]
+    ok = (t >= max(person[0, 0], odom[0, 0])) & (t <= min(person[-1, 0], odom[-1, 0]))
     if not np.any(ok):
         return none
-    at = _interp_rows(joints[ok, 0], person[:, 0], person[:, 1:3])
+    base = _interp_rows(t[ok], odom[:, 0], np.column_stack([odom[:, 1:3], np.unwrap(odom[:, 3])]))
+    at = _interp_rows(t[ok], person[:, 0], person[:, 1:3])
     gaps = [arm_clearance(kinematics.arm_skeletons_stacked(q, tuple(b))[0], c, TORSO_RADIUS)
-            for q, b, c in zip(joints[ok, 1:15], odom[ok, 1:4], at)]
+            for q, b, c in zip(joints[ok, 1:15], base, at)]
     k = int(np.argmin(gaps))
-    return {"person_arm_clearance_min_m": float(gaps[k]), "person_arm_clearance_min_at_s": float(joints[ok][k, 0])}
+    return {"person_arm_clearance_min_m": float(gaps[k]), "person_arm_clearance_min_at_s": float(t[ok][k])}
 
 
 def joint_limit_contacts(t: np.ndarray, margin: np.ndarray) -> list[dict]:

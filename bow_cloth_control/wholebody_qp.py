@@ -29,6 +29,8 @@ Inequalities (eq. 11), each row  l <= C u <= u:
   ``sight_clearance`` away from the head camera's sight line to each of the person's hands,
   h = d(arm, camera->hand) - d_sight, so that the arms never hide the gloves the robot follows.
   Four rows (arm x hand), the nearest segment each; zero rows when no hands are known.
+- the person (beyond the paper, off by default): base_link kept from the person's hands and each arm's skeleton
+  from their body axis (:func:`person_rows`), seven rows.
 """
 from __future__ import annotations
 
@@ -85,7 +87,7 @@ class QpLimits:
     # the person (beyond the paper): 0 leaves the rows out
     person_keep_out: float = 0.0  # [m] base_link at least this far from the person's hands' midpoint
     person_clearance: float = 0.0  # [m] the arms' skeletons at least this far from the person's body axis
-    person_behind_hands: float = 0.35  # [m] the body axis this far behind the hands (away from the robot)
+    person_behind_hands: float = 0.35  # [m] the body axis this far behind the hands (as the person faces)
 
     @cached_property
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
@@ -145,15 +147,20 @@ def sight_rows(sight: Sight | None, limits: "QpLimits"):
                                float(limits.max_recovery), UNBOUNDED)
 
 
+PERSON_MIN_GAIN = 1e-6  # a row whose gradient is below this cannot move its distance: left inactive
+
+
 def person_rows(sight: Sight | None, limits: "QpLimits"):
     """The person's rows (beyond the paper, in eq. 11's barrier form): (C (7, 16), l (7,), u (7,)); each inactive
     while its clearance is 0 or nothing is known (no hands, or no base pose). The person's body axis is taken
-    ``person_behind_hands`` behind their hands' midpoint, on the side of the hand line away from the robot (eq. 1's
-    outward axis points at the robot). Row 0: base_link's distance h from the hands' midpoint, less
-    ``person_keep_out``: dh/du u >= -gamma h (only v moves base_link towards them). Rows 1-6: per arm and segment
-    of its skeleton, the horizontal distance of the segment's nearest point from the body axis, less
-    ``person_clearance`` (a plan view: the torso spans the arms' heights). A violated row asks for at most
-    ``max_recovery`` of escape."""
+    ``person_behind_hands`` behind their hands' midpoint, behind as the person faces: eq. 1's outward axis x
+    (p_rl x z, from the hands' left/right labels) points out of their front. Row 0: base_link's distance h from
+    the hands' midpoint, less ``person_keep_out`` (only v moves base_link); rows 1-6: per arm and segment of its
+    skeleton, the horizontal distance of the segment's nearest point from the body axis, less
+    ``person_clearance`` (a plan view: the torso spans the arms' heights). Each row: dh/du u >= -gamma h, and a
+    violated row asks for an escape of at most ``max_recovery`` times its gradient's norm, so that every row alone
+    is met within |u| <= max_recovery; a row whose gradient is below ``PERSON_MIN_GAIN`` (the base side-on to the
+    person, a segment through the axis) cannot move its distance and is left inactive."""
     C, lo, up = np.zeros((N_PERSON_ROWS, N_U)), np.full(N_PERSON_ROWS, -UNBOUNDED), np.full(N_PERSON_ROWS, UNBOUNDED)
     if sight is None or sight.base is None or not (limits.person_keep_out > 0 or limits.person_clearance > 0):
         return C, lo, up
@@ -162,13 +169,20 @@ def person_rows(sight: Sight | None, limits: "QpLimits"):
     mid = hands.mean(axis=0)[:2]
     line = hands[0, :2] - hands[1, :2]  # right to left hand
     outward = np.array([line[1], -line[0]]) / max(float(np.linalg.norm(line)), 1e-9)  # eq. 1's x: p_rl x z
+
+    def put(k: int, row: np.ndarray, h: float) -> None:
+        gain = float(np.linalg.norm(row))
+        if gain >= PERSON_MIN_GAIN:
+            C[k], lo[k] = row, min(-gamma * h, cap * gain)
+
     x, y, theta = (float(v) for v in sight.base)
     if limits.person_keep_out > 0:
         d = np.array([x, y]) - mid
-        dist = max(float(np.linalg.norm(d)), 1e-9)
-        # d(dist)/dt = (d / dist) . (cos, sin) v; keep it >= -gamma h
-        C[0, 14] = float(d @ (np.cos(theta), np.sin(theta))) / dist
-        lo[0] = min(-gamma * (dist - limits.person_keep_out), cap)
+        dist = float(np.linalg.norm(d))
+        if dist > 1e-9:  # d(dist)/dt = (d / dist) . (cos, sin) v
+            row = np.zeros(N_U)
+            row[14] = float(d @ (np.cos(theta), np.sin(theta))) / dist
+            put(0, row, dist - limits.person_keep_out)
     if limits.person_clearance > 0:
         axis = mid - limits.person_behind_hands * outward
         for a in range(2):
@@ -177,10 +191,10 @@ def person_rows(sight: Sight | None, limits: "QpLimits"):
                 a0, ab = P[i, :2], P[i + 1, :2] - P[i, :2]
                 t = float(np.clip((axis - a0) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
                 d = a0 + t * ab - axis
-                dist = max(float(np.linalg.norm(d)), 1e-9)
-                k = 1 + 3 * a + i
-                C[k] = (d / dist) @ (J[i, :2] + t * (J[i + 1, :2] - J[i, :2]))
-                lo[k] = min(-gamma * (dist - limits.person_clearance), cap)
+                dist = float(np.linalg.norm(d))
+                if dist > 1e-9:
+                    put(1 + 3 * a + i, (d / dist) @ (J[i, :2] + t * (J[i + 1, :2] - J[i, :2])),
+                        dist - limits.person_clearance)
     return C, lo, up
 
 

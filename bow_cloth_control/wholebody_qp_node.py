@@ -63,11 +63,12 @@ SCHEMA = (
     Param("sight_clearance", 0.10, "arms stay this far from the camera's sight lines to the hands; 0: off", "m",
           0.0, 0.5),
     Param("head_tracking", True, "turn the head (camera) towards the person's hands"),
-    Param("person_keep_out", 0.0, "base_link stays this far from the person's hands' midpoint (beyond the paper; "
-          "0: off)", "m", 0.0, 5.0),
-    Param("person_clearance", 0.0, "the arms' skeletons stay this far from the person's body axis, taken "
-          "person_behind_hands behind their hands (beyond the paper; 0: off)", "m", 0.0, 2.0),
-    Param("person_behind_hands", 0.35, "the person's body axis this far behind their hands' midpoint", "m", 0.0, 1.0),
+    Param("person_keep_out", 0.0, "a barrier keeps base_link this far from the person's hands' midpoint (beyond "
+          "the paper; 0: off)", "m", 0.0, 5.0),
+    Param("person_clearance", 0.0, "a barrier keeps the arms' skeletons this far from the person's body axis, "
+          "taken person_behind_hands behind their hands (beyond the paper; 0: off)", "m", 0.0, 2.0),
+    Param("person_behind_hands", 0.35, "the person's body axis this far behind their hands' midpoint, as they "
+          "face", "m", 0.0, 1.0),
     Param("sight_timeout", 2.0, "hands older than this are not kept in view", "s", 0.01, 60.0),
     Param("sight_max_distance", 3.0, "hands farther than this from the robot are not believed (rejected)", "m",
           0.1, 100.0),

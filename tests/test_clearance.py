@@ -5,8 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from bow_cloth_bringup.clearance import Footprint, base_footprint, person_clearance
-from bow_cloth_bringup.metrics import closest_to_person
+from bow_cloth_bringup.clearance import Footprint, arm_clearance, base_footprint, person_clearance
+from bow_cloth_bringup.metrics import arms_closest_to_person, closest_to_person
+from bow_cloth_control.kinematics import BowKinematics
+from bow_sim_bridge.fake_bow_node import CARRY_ARMS
 from bow_sim_bridge.person import TORSO_RADIUS
 
 URDF = """<robot name="r">
@@ -89,3 +91,31 @@ def test_the_run_s_least_gap_and_when():
     assert got["person_clearance_min_at_s"] == pytest.approx(t[ok][k], abs=0.02)
     assert closest_to_person(odom, np.zeros((0, 4))) == {"person_clearance_min_m": None,
                                                          "person_clearance_min_at_s": None}
+
+
+def test_the_arms_gap_is_the_least_distance_of_their_segments_to_the_axis():
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        P = rng.uniform(-1, 1, (2, 4, 3))
+        centre = rng.uniform(-1, 1, 2)
+        s = np.linspace(0.0, 1.0, 2001)[:, None]
+        dense = np.concatenate([P[a, i, :2] + s * (P[a, i + 1, :2] - P[a, i, :2]) for a in range(2) for i in range(3)])
+        want = float(np.min(np.linalg.norm(dense - centre, axis=1))) - 0.17
+        assert arm_clearance(P, centre, 0.17) == pytest.approx(want, abs=2e-3)
+
+
+def test_the_run_s_arms_gap_pairs_each_joint_state_with_the_base_at_its_own_stamp():
+    """The odometry on a coarser grid with a hole (a frozen topic): the base is interpolated to each joint state's
+    stamp, not paired by index; the base drives straight at a standing person, so the interpolation is exact."""
+    kin = BowKinematics()
+    t = np.linspace(0.0, 4.0, 401)
+    joints = np.column_stack([t, np.tile(CARRY_ARMS, (len(t), 1))])
+    to = np.concatenate([np.arange(0.0, 1.5, 0.02), np.arange(2.5, 4.01, 0.02)])  # no odometry 1.5-2.5 s
+    odom = np.column_stack([to, 0.2 * to, np.zeros_like(to), np.zeros_like(to)])
+    person = np.array([[0.0, 2.0, 0.0, math.pi], [4.0, 2.0, 0.0, math.pi]])
+    got = arms_closest_to_person(joints, odom, person, kin)
+    end = min(to[-1], 4.0)
+    want = arm_clearance(kin.arm_skeletons_stacked(np.array(CARRY_ARMS), (0.2 * end, 0.0, 0.0))[0],
+                         np.array([2.0, 0.0]), TORSO_RADIUS)
+    assert got["person_arm_clearance_min_m"] == pytest.approx(want, abs=1e-9)
+    assert got["person_arm_clearance_min_at_s"] == pytest.approx(t[t <= to[-1]][-1])

@@ -52,13 +52,15 @@ def test_set_takes_node_parameters_of_their_shipped_type():
     assert got == {"wholebody_qp": {"person_keep_out": 1.0}, "task_controller": {"predict": False,
                                                                                 "camera_status": "kinect: other"}}
     assert isinstance(got["wholebody_qp"]["person_keep_out"], float)  # as the file's 0.0: ROS would refuse an int
+    assert parameter_overrides(["wholebody_qp.weight_gripper_orientation=1e-3"], RUN_NODES, "paper") == {
+        "wholebody_qp": {"weight_gripper_orientation": 0.001}}  # YAML 1.1 reads 1e-3 as text
     assert parameter_overrides(None, RUN_NODES) == {}
 
 
 @pytest.mark.parametrize("item, says", [("wholebody_qp.person_keep_out", "NODE.PARAM=VALUE"),
                                         ("person_keep_out=1.0", "NODE.PARAM=VALUE"),
                                         ("nobody.x=1", "no node 'nobody'"),
-                                        ("wholebody_qp.nothing=1", "no parameter 'nothing'"),
+                                        ("wholebody_qp.nothing=1", "'nothing' is not in wholebody_qp's"),
                                         ("wholebody_qp.person_keep_out=far", "takes a float"),
                                         ("task_controller.predict=1", "takes a bool"),
                                         ("ground_truth_hands.rate=30.0", "no parameter file")])

@@ -1,4 +1,4 @@
-"""The line-of-sight rows of the whole-body QP (eq. 11's form) and the head's pan towards the person:
+"""The line-of-sight and person rows of the whole-body QP (eq. 11's form) and the head's pan towards the person:
 the segment distance against brute-force sampling, the skeleton Jacobians and the rows against finite
 differences, and the QP in closed loop moving an arm out of a sight line while the grippers hold still."""
 import math
@@ -10,10 +10,13 @@ from bow_cloth_bringup.clearance import arm_clearance
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.kinematics import BowKinematics, HeadCamera
 from bow_cloth_control.task_controller import TaskCommand
+from bow_cloth_control.task_frame import task_frame
 from bow_cloth_control.wholebody_qp import (
     N_SIGHT_ROWS,
     SIGHT_SEGMENTS,
     QpLimits,
+    Sight,
+    build_qp,
     closest_points,
     person_rows,
     sight_rows,
@@ -167,7 +170,8 @@ def test_the_person_rows_are_the_time_derivatives_of_their_distances():
         rate = (distances(q + dt * u[:14], after) - distances(q, base)) / dt
         assert C @ u == pytest.approx(rate, abs=1e-4)
         h = distances(q, base) - np.array([1.1] + [0.4] * 6)
-        assert lo == pytest.approx(np.minimum(-limits.collision_gain * h, limits.max_recovery))
+        escape = limits.max_recovery * np.linalg.norm(C, axis=1)
+        assert lo == pytest.approx(np.minimum(-limits.collision_gain * h, escape))
         assert np.all(up >= 1e19)
 
 
@@ -175,7 +179,34 @@ def test_the_person_rows_are_inactive_without_hands_base_or_clearances():
     c = WholeBodyController()
     hands = np.array([[1.6, 0.2, 0.85], [1.6, -0.2, 0.85]])
     sight = c.sight(np.array(CARRY_ARMS), (0.0, 0.0, 0.0), hands)
-    for limits, s in ((QpLimits(c.kin.lower, c.kin.upper, c.kin.velocity), sight),
-                      (QpLimits(c.kin.lower, c.kin.upper, c.kin.velocity, person_keep_out=1.0), None)):
+    on = QpLimits(c.kin.lower, c.kin.upper, c.kin.velocity, person_keep_out=1.0, person_clearance=0.4)
+    blind = Sight(sight.camera, sight.J_camera, sight.hands, sight.points, sight.jacobians)  # no base pose
+    for limits, s in ((QpLimits(c.kin.lower, c.kin.upper, c.kin.velocity), sight), (on, None), (on, blind)):
         C, lo, up = person_rows(s, limits)
         assert not np.any(C) and np.all(lo <= -1e19) and np.all(up >= 1e19)
+    arms_only = QpLimits(c.kin.lower, c.kin.upper, c.kin.velocity, person_clearance=0.4)
+    C, lo, _ = person_rows(sight, arms_only)
+    assert not np.any(C[0]) and lo[0] <= -1e19 and np.all(np.any(C[1:], axis=1))
+
+
+def test_a_person_side_on_to_the_base_inside_its_keep_out_leaves_the_qp_solvable():
+    """Side-on, only v moves base_link and it cannot move it from the person: the row is left out (a zero row
+    with a positive bound is infeasible, and near it proxsuite was seen not to return); just off side-on it asks
+    for an escape the base can give."""
+    c = WholeBodyController()
+    c.capture(np.array(CARRY_ARMS), (0.0, 0.0, 0.0))
+    limits = QpLimits(c.kin.lower, c.kin.upper, c.kin.velocity, person_keep_out=1.1)
+    for heading in (math.pi / 2, math.pi / 2 - 1e-9, math.pi / 2 - 0.05, 0.0):
+        hands = np.array([[0.2, 0.9, 0.85], [-0.2, 0.9, 0.85]])  # 0.9 m to the left of the base: inside 1.1
+        base = (0.0, 0.0, math.pi / 2 - heading)
+        sight = c.sight(np.array(CARRY_ARMS), base, hands)
+        C, lo, _ = person_rows(sight, limits)
+        gain = abs(C[0, 14])
+        assert (gain == 0.0 and lo[0] <= -1e19) if abs(math.cos(heading)) < 1e-6 else lo[0] == pytest.approx(
+            min(limits.collision_gain * 0.2, limits.max_recovery * gain))
+        grippers, cmd = c.tick_task(np.array(CARRY_ARMS), base, task_frame(*[g[1] for g in c.kin.grippers(
+            np.array(CARRY_ARMS), base)]))
+        problem = build_qp(grippers, np.array(CARRY_ARMS), c.q_nominal, c.T_odom_torso(base), cmd, limits, c.weights,
+                           sight)
+        u = c.solver.solve(problem).u  # raises QpError if infeasible
+        assert abs(u[14]) <= limits.max_recovery + 1e-6 and C[0] @ u >= lo[0] - 1e-6
