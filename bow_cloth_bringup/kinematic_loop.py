@@ -238,8 +238,7 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
     end = stopped if stopped is not None else person.duration + tail
     return LoopResult(stopped is None and gap >= 0.0 and arm_gap >= 0.0, stopped, math.degrees(person.turned(end)),
                       e_max, math.degrees(a_max), gap, arm_gap, layer is not None, bool(tp.give_up), samples, first,
-                      c.solver.relaxations,
-                      c.solver.failures, 0 if layer is None else layer.counts["plans"])
+                      c.solver.relaxations, c.solver.failures, 0 if layer is None else layer.counts["plans"])
 
 
 def _clamped(cmd, max_linear: float, max_angular: float):
