@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from bow_cloth_control.resources import urdf_path
+from bow_cloth_control.wholebody_qp import nearest_in_plan
 
 
 @dataclass(frozen=True)
@@ -104,7 +105,5 @@ def arm_clearance(points: np.ndarray, centre: np.ndarray, radius: float) -> floa
     skeletons ``points`` (arms, k, 3) (``BowKinematics.arm_skeletons_stacked``: the links' axes, shoulder to gripper
     tip), in plan view: the least horizontal distance of a segment from the axis, less the radius. Negative: an
     arm's axis passes through the torso."""
-    P = np.asarray(points, dtype=float)[..., :2]
-    a, ab = P[:, :-1], P[:, 1:] - P[:, :-1]
-    t = np.clip(np.einsum("ijk,ijk->ij", centre - a, ab) / np.maximum(np.einsum("ijk,ijk->ij", ab, ab), 1e-12), 0, 1)
-    return float(np.min(np.linalg.norm(a + t[..., None] * ab - centre, axis=-1))) - radius
+    _, d = nearest_in_plan(points, centre)
+    return float(np.min(np.linalg.norm(d, axis=-1))) - radius

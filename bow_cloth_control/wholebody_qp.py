@@ -147,6 +147,15 @@ def sight_rows(sight: Sight | None, limits: "QpLimits"):
                                float(limits.max_recovery), UNBOUNDED)
 
 
+def nearest_in_plan(points: np.ndarray, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each segment of the polylines ``points`` (n, k, >= 2), in plan view: where its point nearest to the
+    vertical axis through ``centre`` (2,) lies, t (n, k - 1) in [0, 1], and that point less the centre (n, k - 1, 2)."""
+    P = np.asarray(points, dtype=float)[..., :2]
+    a, ab = P[:, :-1], P[:, 1:] - P[:, :-1]
+    t = np.clip(np.einsum("ijk,ijk->ij", centre - a, ab) / np.maximum(np.einsum("ijk,ijk->ij", ab, ab), 1e-12), 0, 1)
+    return t, a + t[..., None] * ab - centre
+
+
 PERSON_MIN_GAIN = 1e-6  # a row whose gradient is below this cannot move its distance: left inactive
 
 
@@ -184,13 +193,11 @@ def person_rows(sight: Sight | None, limits: "QpLimits"):
             row[14] = float(d @ (np.cos(theta), np.sin(theta))) / dist
             put(0, row, dist - limits.person_keep_out)
     if limits.person_clearance > 0:
-        axis = mid - limits.person_behind_hands * outward
+        ts, ds = nearest_in_plan(sight.points, mid - limits.person_behind_hands * outward)
         for a in range(2):
-            P, J = sight.points[a], sight.jacobians[a]
+            J = sight.jacobians[a]
             for i in range(3):
-                a0, ab = P[i, :2], P[i + 1, :2] - P[i, :2]
-                t = float(np.clip((axis - a0) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
-                d = a0 + t * ab - axis
+                t, d = float(ts[a, i]), ds[a, i]
                 dist = float(np.linalg.norm(d))
                 if dist > 1e-9:
                     put(1 + 3 * a + i, (d / dist) @ (J[i, :2] + t * (J[i + 1, :2] - J[i, :2])),
