@@ -408,7 +408,7 @@ def parser() -> argparse.ArgumentParser:
                                "QP, the give-up rule) closed on integrated joints and an exact unicycle, from a "
                                "run's start, the person's true hands turning on the spot: no sheet, camera, "
                                "latency or ROS; a second or a few a run. Per rate: where the give-up rule stops "
-                               "the robot, which joints met a limit and how close the chair came to the person "
+                               "the robot, which joints met a limit and how close its base and arms came to the person "
                                "(last line JSON).")
     kinematic.add_argument("--rate", type=_positive, nargs="+", default=[11.25], metavar="DEG_S",
                            help="[deg/s] the person's turn rates (default 11.25, the paper's)")
