@@ -5,7 +5,8 @@ pairs whose stamps differ by at most ``sync_slop``), ``/odom`` and ``/joint_stat
 odom x URDF head mount at ``head_pan``). Publishes, stamped with the image time, in ``odom``:
 
 - ``/human/hands``  geometry_msgs/PoseArray: poses[0] left, poses[1] right (while both are tracked, or one is and
-  both were seen within ``pair_timeout``: the hidden hand keeps its last offset from the other)
+  both were seen within ``pair_timeout``: the hidden hand keeps its last offset from the other, turned at the
+  offset's yaw rate over the last ``pair_turn_window``; :mod:`pairing`)
 - ``/human/task_frame``  geometry_msgs/PoseStamped: p and q of eq. 1 (w = |left - right|)
 - ``/diagnostics``  detection rate, latency, dropouts, rejected input
 
@@ -37,6 +38,7 @@ from bow_cloth_control.robot_model import URDF_PARAM, RobotModel
 from bow_cloth_control.robot_state import planar_odom
 from bow_cloth_control.task_frame import TaskFrameError, load_kernels, task_frame
 from bow_cloth_perception.hands import DetectorParams, GloveColour, detect_hands
+from bow_cloth_perception.pairing import HandPair
 from bow_cloth_perception.tracking import HandTrack, TrackerParams
 
 COLOUR_ENCODINGS = ("rgb8", "bgr8")
@@ -57,6 +59,8 @@ SCHEMA = (
     Param("max_dropout", 0.5, "a hand unseen this long is lost", "s", 0.0, 10.0),
     Param("pair_timeout", 3.0, "a hidden hand is placed at its last seen offset from the other for this long "
           "after both were last measured; 0: off", "s", 0.0, 30.0),
+    Param("pair_turn_window", 1.0, "that offset keeps turning at its yaw rate fitted over this much of the "
+          "time both were seen; 0: kept fixed", "s", 0.0, 10.0),
     Param("gate", 0.3, "a measurement this far from the prediction is an outlier", "m", 0.01, 10.0),
     Param("measurement_noise", 0.005, "position noise of a detection", "m", 1e-5, 1.0),
     Param("accel_noise", 2.0, "hand acceleration noise of the constant-velocity model", "m/s^2", 1e-3, 100.0),
@@ -80,6 +84,7 @@ class HandExtractionParams:
     sync_slop: float
     max_dropout: float
     pair_timeout: float
+    pair_turn_window: float
     gate: float
     measurement_noise: float
     accel_noise: float
@@ -161,7 +166,7 @@ class HandExtraction(Node):
         self.head_pan = PoseHistory()
         self._colour, self._depth = deque(maxlen=8), deque(maxlen=8)
         self._info = None
-        self._pair = None  # (t, right - left) when both hands were last measured
+        self.pair = HandPair(p.pair_timeout, p.pair_turn_window)
         self.counts = {"paired": 0, "frames": 0, "detected_left": 0, "detected_right": 0, "published": 0, "rejected": 0,
                        "no_robot_state": 0, "wrong_frame": 0, "unpaired": 0}
         self.last_reason = ""
@@ -301,15 +306,10 @@ class HandExtraction(Node):
         left, right = self.tracks["left"].estimate(), self.tracks["right"].estimate()
         p_left, p_right = (None if e is None else e.position for e in (left, right))
         if p_left is not None and p_right is not None and not (left.bridged or right.bridged):
-            self._pair = (t, p_right - p_left)  # the hands' offset while both are seen
-        elif (p_left is None) != (p_right is None) and self._pair is not None \
-                and t - self._pair[0] <= self.params.pair_timeout:
-            # one glove hidden (an arm in front of it): the person holds the sheet with a steady grip, so the
-            # hidden hand keeps its last seen offset from the one still tracked
-            if p_left is None:
-                p_left = p_right - self._pair[1]
-            else:
-                p_right = p_left + self._pair[1]
+            self.pair.both_seen(t, p_left, p_right)
+        elif (placed := self.pair.place(t, p_left, p_right)) is not None:
+            # one glove hidden (an arm in front of it): the person holds the sheet with a steady grip
+            p_left, p_right = placed
             self.counts["paired"] += 1
         if p_left is None or p_right is None:
             return

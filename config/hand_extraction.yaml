@@ -15,7 +15,8 @@ hand_extraction:
     depth_max: 4.0                        # [m]
     sync_slop: 0.02                       # [s] colour/depth stamps must agree this well
     max_dropout: 0.5                      # [s] a hand unseen this long is lost
-    pair_timeout: 3.0                    # [s] a hidden hand keeps its last seen offset from the other this long
+    pair_timeout: 3.0                     # [s] a hidden hand keeps its last seen offset from the other this long
+    pair_turn_window: 1.0                 # [s] ... turned at the offset's yaw rate fitted over this much (0: fixed)
     gate: 0.3                             # [m] a detection this far from the prediction is an outlier
     measurement_noise: 0.005              # [m]
     accel_noise: 2.0                      # [m/s^2] constant-velocity model

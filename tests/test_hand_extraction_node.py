@@ -207,6 +207,46 @@ def test_a_glove_leaving_the_view_is_reported_lost(ros_context, executor, pair_t
     assert "hand lost: right" in status.message and status.level == status.WARN
 
 
+def turning_hands(t: float, deg_s: float):
+    """(left, right) [m] of a person 0.35 m behind LEFT/RIGHT's midpoint, turning in place at ``deg_s`` from t 0."""
+    axis = (LEFT + RIGHT) / 2 + np.array([0.35, 0.0, 0.0])
+    a = np.radians(deg_s) * t
+    R = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+    return [axis + R @ (p - axis) for p in (LEFT, RIGHT)]
+
+
+@pytest.mark.parametrize("pair_turn_window", [0.0, 1.0])
+def test_a_hidden_glove_turns_with_the_person(ros_context, executor, pair_turn_window):
+    """The person turns in place at 20 deg/s; after 1.5 s their right glove is hidden for 1 s. With the turn window
+    the placed right hand follows the true one (within a fitted rate's error); kept fixed, it misses by the chord of
+    the turn since the glove was last seen."""
+    ex, add = executor
+    node = add(HandExtraction(context=ros_context, parameter_overrides=[
+        Parameter("pair_turn_window", value=pair_turn_window)]))
+    cam = add(Camera(ros_context))
+    listener = add(Listener(ros_context))
+    assert spin_until(ex, lambda: cam.colour.get_subscription_count() > 0, 10.0)
+    t_hidden = 1.5  # [s] the right glove's last frame before it is hidden
+    while cam.t < t_hidden + 1.0 - 1e-9:
+        left, right = turning_hands(cam.t + 1 / 15, 20.0)
+        cam.send([(left, 0.045, GREEN)] + ([(right, 0.045, PURPLE)] if cam.t + 1 / 15 <= t_hidden + 1e-9 else []))
+        spin_until(ex, lambda: False, 0.03)
+    assert spin_until(ex, lambda: listener.hands and ros_io.time_from_msg(listener.hands[-1].header.stamp)
+                      >= cam.t - 1e-6, 5.0)
+    t = ros_io.time_from_msg(listener.hands[-1].header.stamp)
+    truth = turning_hands(t, 20.0)[1]
+    placed = ros_io.position_from_msg(listener.hands[-1].poses[1])
+    assert node.counts["paired"] >= 5  # after the filter has bridged max_dropout (0.5 s)
+    if pair_turn_window == 0.0:  # the offset of the last frame both were seen in
+        t_pair = max(s for s in np.arange(1, 40) / 15 if s <= t_hidden + 1e-9)
+        left_then, right_then = turning_hands(t_pair, 20.0)
+        kept = ros_io.position_from_msg(listener.hands[-1].poses[0]) + (right_then - left_then)
+        assert np.linalg.norm(placed - kept) < 0.01
+        assert np.linalg.norm(placed - truth) > 0.1
+    else:
+        assert np.linalg.norm(placed - truth) < 0.03
+
+
 GLOVES = [(LEFT, 0.045, GREEN), (RIGHT, 0.045, PURPLE)]
 
 
