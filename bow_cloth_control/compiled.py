@@ -181,6 +181,51 @@ def sight_rows(camera, J_camera, hands, P, J, n_segments, clearance, gain, max_r
 
 
 @_jit
+def person_rows(hands, P, J, x, y, theta, keep_out, clearance, behind, gain, max_recovery, min_gain, unbounded):
+    """The person's rows (:func:`bow_cloth_control.wholebody_qp.person_rows` says what they are): hands (2, 3)
+    left, right; the arms' skeletons P (2, 4, 3) with their Jacobians J (2, 4, 3, 16); the base pose x, y [m],
+    theta [rad]. A clearance of 0 leaves its rows out. Returns C (7, 16), l (7,)."""
+    C = np.zeros((7, N_U))
+    lo = np.full(7, -unbounded)
+    mx, my = 0.5 * (hands[0, 0] + hands[1, 0]), 0.5 * (hands[0, 1] + hands[1, 1])
+    lx, ly = hands[0, 0] - hands[1, 0], hands[0, 1] - hands[1, 1]  # right to left hand
+    n = max(math.sqrt(lx * lx + ly * ly), 1e-9)
+    ox, oy = ly / n, -lx / n  # eq. 1's x, out of the person's front
+    if keep_out > 0.0:
+        dx, dy = x - mx, y - my
+        dist = math.sqrt(dx * dx + dy * dy)
+        if dist > 1e-9:  # d(dist)/dt = (d / dist) . (cos, sin) v
+            r = (dx * math.cos(theta) + dy * math.sin(theta)) / dist
+            if abs(r) >= min_gain:
+                C[0, 14] = r
+                lo[0] = min(-gain * (dist - keep_out), max_recovery * abs(r))
+    if clearance > 0.0:
+        cx, cy = mx - behind * ox, my - behind * oy  # the body axis
+        for arm in range(2):
+            for i in range(3):
+                ax, ay = P[arm, i, 0], P[arm, i, 1]
+                bx, by = P[arm, i + 1, 0] - ax, P[arm, i + 1, 1] - ay
+                t = min(max(((cx - ax) * bx + (cy - ay) * by) / max(bx * bx + by * by, 1e-12), 0.0), 1.0)
+                dx, dy = ax + t * bx - cx, ay + t * by - cy
+                dist = math.sqrt(dx * dx + dy * dy)
+                if dist <= 1e-9:
+                    continue
+                k = 1 + 3 * arm + i
+                norm2 = 0.0
+                for col in range(N_U):  # (d / dist) . the nearest point's plan-view Jacobian
+                    jx = J[arm, i, 0, col] + t * (J[arm, i + 1, 0, col] - J[arm, i, 0, col])
+                    jy = J[arm, i, 1, col] + t * (J[arm, i + 1, 1, col] - J[arm, i, 1, col])
+                    C[k, col] = (dx * jx + dy * jy) / dist
+                    norm2 += C[k, col] * C[k, col]
+                g = math.sqrt(norm2)
+                if g >= min_gain:
+                    lo[k] = min(-gain * (dist - clearance), max_recovery * g)
+                else:
+                    C[k, :] = 0.0
+    return C, lo
+
+
+@_jit
 def null_projector(M, damping):
     """N N^T (n, n), the orthogonal projector onto the null space of M (m, n), as I - M^T (M M^T + d I)^-1 M."""
     MMt = M @ M.T
@@ -420,6 +465,8 @@ def warm_up() -> float:
         all_finite(H, A, C, g, z(6), lo, up)
         violation(C, lo, up, A, z(6), g, has_sight)
     sight_rows(p, z((3, N_U)), z((2, 3)), z((2, 4, 3)), z((2, 4, 3, N_U)), 2, 0.1, 1.0, 0.1, 1e20)
+    person_rows(np.ones((2, 3)), z((2, 4, 3)), z((2, 4, 3, N_U)), 0.0, 0.0, 0.0, 1.0, 0.4, 0.35, 5.0, 0.05, 1e-6,
+                1e20)
     null_projector(z((14, N_U)), 1e-10)
     R = np.eye(3)
     task_command(p, R, np.ones(3), R, p, np.ones(4), 0.5, np.ones(4), np.ones(4), np.ones(4), z(7), 1e-6)

@@ -170,38 +170,15 @@ def person_rows(sight: Sight | None, limits: "QpLimits"):
     violated row asks for an escape of at most ``max_recovery`` times its gradient's norm, so that every row alone
     is met within |u| <= max_recovery; a row whose gradient is below ``PERSON_MIN_GAIN`` (the base side-on to the
     person, a segment through the axis) cannot move its distance and is left inactive."""
-    C, lo, up = np.zeros((N_PERSON_ROWS, N_U)), np.full(N_PERSON_ROWS, -UNBOUNDED), np.full(N_PERSON_ROWS, UNBOUNDED)
+    up = np.full(N_PERSON_ROWS, UNBOUNDED)
     if sight is None or sight.base is None or not (limits.person_keep_out > 0 or limits.person_clearance > 0):
-        return C, lo, up
-    gamma, cap = limits.collision_gain, limits.max_recovery
-    hands = np.asarray(sight.hands, dtype=float)
-    mid = hands.mean(axis=0)[:2]
-    line = hands[0, :2] - hands[1, :2]  # right to left hand
-    outward = np.array([line[1], -line[0]]) / max(float(np.linalg.norm(line)), 1e-9)  # eq. 1's x: p_rl x z
-
-    def put(k: int, row: np.ndarray, h: float) -> None:
-        gain = float(np.linalg.norm(row))
-        if gain >= PERSON_MIN_GAIN:
-            C[k], lo[k] = row, min(-gamma * h, cap * gain)
-
+        return np.zeros((N_PERSON_ROWS, N_U)), np.full(N_PERSON_ROWS, -UNBOUNDED), up
+    f = np.ascontiguousarray
     x, y, theta = (float(v) for v in sight.base)
-    if limits.person_keep_out > 0:
-        d = np.array([x, y]) - mid
-        dist = float(np.linalg.norm(d))
-        if dist > 1e-9:  # d(dist)/dt = (d / dist) . (cos, sin) v
-            row = np.zeros(N_U)
-            row[14] = float(d @ (np.cos(theta), np.sin(theta))) / dist
-            put(0, row, dist - limits.person_keep_out)
-    if limits.person_clearance > 0:
-        ts, ds = nearest_in_plan(sight.points, mid - limits.person_behind_hands * outward)
-        for a in range(2):
-            J = sight.jacobians[a]
-            for i in range(3):
-                t, d = float(ts[a, i]), ds[a, i]
-                dist = float(np.linalg.norm(d))
-                if dist > 1e-9:
-                    put(1 + 3 * a + i, (d / dist) @ (J[i, :2] + t * (J[i + 1, :2] - J[i, :2])),
-                        dist - limits.person_clearance)
+    C, lo = compiled.person_rows(f(sight.hands, dtype=float), f(sight.points, dtype=float),
+                                 f(sight.jacobians, dtype=float), x, y, theta, float(limits.person_keep_out),
+                                 float(limits.person_clearance), float(limits.person_behind_hands),
+                                 float(limits.collision_gain), float(limits.max_recovery), PERSON_MIN_GAIN, UNBOUNDED)
     return C, lo, up
 
 
