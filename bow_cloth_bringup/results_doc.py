@@ -44,6 +44,7 @@ COMPARISONS = {"backwards_turn_no_ff": dict(path="backwards_turn", feed_forward=
 # the path of a claim one profile misses: which of them decides it.
 # name -> (path, profile changed, the change (words), the claims it is judged on, the run)
 _EFFORT = 0.04  # ours' lambda_3, as in config/wholebody_qp.yaml (a test holds them equal)
+_PLAN_WEIGHT = 0.1  # ours' weight_base_plan, as in config/wholebody_qp.yaml (a test holds them equal)
 _NO_ARM_TERMS = {"wholebody_qp": {"weight_arm_effort": 0.0, "posture_gain": 0.0}}
 ABLATIONS = {
     "backwards_turn_paper_effort": (
@@ -59,7 +60,7 @@ ABLATIONS = {
         "backwards_turn", "paper", "+ ours' predictive layer (the plan, and the QP following it)",
         (pc.TURN_ARMS, pc.TURN_LIMIT),
         dict(path="backwards_turn", controller="paper", predict=True,
-             overrides={"wholebody_qp": {"weight_base_plan": 1.0}})),
+             overrides={"wholebody_qp": {"weight_base_plan": _PLAN_WEIGHT}})),
     "backwards_turn_no_predict": (
         "backwards_turn", "ours", "without the predictive layer", (pc.TURN_ARMS, pc.TURN_LIMIT),
         dict(path="backwards_turn", predict=False)),

@@ -29,8 +29,8 @@ Inequalities (eq. 11), each row  l <= C u <= u:
   ``sight_clearance`` away from the head camera's sight line to each of the person's hands,
   h = d(arm, camera->hand) - d_sight, so that the arms never hide the gloves the robot follows.
   Four rows (arm x hand), the nearest segment each; zero rows when no hands are known.
-- the person (beyond the paper, off by default): base_link kept from the person's hands and each arm's skeleton
-  from their body axis (:func:`person_rows`), seven rows.
+- the person (beyond the paper; the node ships them on, these limits' own defaults leave them out): base_link kept
+  from the person's hands and each arm's skeleton from their body axis (:func:`person_rows`), seven rows.
 """
 from __future__ import annotations
 

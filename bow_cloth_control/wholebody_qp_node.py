@@ -48,10 +48,10 @@ SCHEMA = (
     Param("weight_internal", 1.0, "lambda_1: internal (null-space) motion, steered to the posture", "", 0.0, 1e3),
     Param("weight_base", 0.1, "lambda_2: base motion", "", 0.0, 1e3),
     Param("weight_arm_effort", 0.04, "lambda_3: arm joint speeds (makes the base lead straight ahead)", "", 0.0, 1e3),
-    Param("weight_base_plan", 1.0, "weight of the base's distance from the predictive layer's plan "
+    Param("weight_base_plan", 0.1, "weight of the base's distance from the predictive layer's plan "
           "(/task_controller/base_plan, while fresh); 0: the plan is ignored", "", 0.0, 1e3),
     Param("posture_gain", 1.0, "k_p of the null-space posture velocity towards the start pose", "1/s", 0.0, 100.0),
-    Param("weight_gripper_orientation", 0.0, "> 0: eq. 7 (the grippers' orientation in the task frame) as a cost of "
+    Param("weight_gripper_orientation", 0.03, "> 0: eq. 7 (the grippers' orientation in the task frame) as a cost of "
           "this weight instead of an equality, so the grippers may turn from their grasp; 0: the equality", "",
           0.0, 1e3),
     Param("base_max_linear_velocity", 1.0, "|v| limit", "m/s", 0.0, 5.0),
@@ -63,9 +63,9 @@ SCHEMA = (
     Param("sight_clearance", 0.10, "arms stay this far from the camera's sight lines to the hands; 0: off", "m",
           0.0, 0.5),
     Param("head_tracking", True, "turn the head (camera) towards the person's hands"),
-    Param("person_keep_out", 0.0, "a barrier keeps base_link this far from the person's hands' midpoint (beyond "
+    Param("person_keep_out", 1.1, "a barrier keeps base_link this far from the person's hands' midpoint (beyond "
           "the paper; 0: off)", "m", 0.0, 5.0),
-    Param("person_clearance", 0.0, "a barrier keeps the arms' skeletons this far from the person's body axis, "
+    Param("person_clearance", 0.4, "a barrier keeps the arms' skeletons this far from the person's body axis, "
           "taken person_behind_hands behind their hands (beyond the paper; 0: off)", "m", 0.0, 2.0),
     Param("person_behind_hands", 0.35, "the person's body axis this far behind their hands' midpoint, as they "
           "face", "m", 0.0, 1.0),

@@ -79,10 +79,11 @@ def test_a_profile_sets_every_parameter_and_changes_only_the_controller_terms(pa
 
 
 # what eqs. 5-11 as written leave out: feed-forward, the give-up latch (eq. 5), the predictive layer; the arm-effort
-# weight, the posture target, the line-of-sight rows, the base plan (eqs. 10-11)
+# weight, the posture target, the line-of-sight rows, the base plan, eq. 7 as a cost, the person rows (eqs. 10-11)
 PAPER_DIFFERS = {"task_controller": {"feed_forward": False, "give_up": False, "predict": False},
                  "wholebody_qp": {"weight_arm_effort": 0.0, "posture_gain": 0.0, "sight_clearance": 0.0,
-                                  "weight_base_plan": 0.0}}
+                                  "weight_base_plan": 0.0, "weight_gripper_orientation": 0.0, "person_keep_out": 0.0,
+                                  "person_clearance": 0.0}}
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)

@@ -22,8 +22,10 @@ from bow_sim_bridge.scene import SceneSpec, initial_layout
 from bow_sim_bridge.unicycle import Pose2D
 from bow_sim_bridge.world import BowWorld, new_client
 
-SOFT = {"wholebody_qp": {"weight_gripper_orientation": 0.03}}  # eq. 7 a light cost: the base runs into the person
-AROUND = {"wholebody_qp": {"weight_gripper_orientation": 0.03, "person_keep_out": 1.1, "person_clearance": 0.4}}
+NO_PERSON_ROWS = {"person_keep_out": 0.0, "person_clearance": 0.0}
+# eq. 7 an equality, no person rows, the base on the plan: the give-up rule stops the turn
+EQUALITY = {"wholebody_qp": {"weight_gripper_orientation": 0.0, "weight_base_plan": 1.0, **NO_PERSON_ROWS}}
+SOFT = {"wholebody_qp": {"weight_gripper_orientation": 0.03, **NO_PERSON_ROWS}}  # eq. 7 a cost: into the person
 
 
 def test_the_start_is_the_fake_bow_s():
@@ -85,8 +87,8 @@ def test_a_slow_short_turn_is_followed_clear_of_the_person():
     assert r.predict and r.plans > 0 and r.qp_relaxed == 0 and r.qp_failures == 0
 
 
-def test_the_rule_stops_ours_and_only_watches_the_paper_s():
-    ours = run_loop(TurningPerson(math.radians(11.25)))
+def test_the_rule_stops_ours_with_eq_7_an_equality_and_only_watches_the_paper_s():
+    ours = run_loop(TurningPerson(math.radians(11.25)), overrides=EQUALITY)
     paper = run_loop(TurningPerson(math.radians(11.25)), profile="paper")
     assert ours.give_up and not ours.completed and 45.0 < ours.turned_deg < 90.0
     assert ours.samples[-1]["t"] > ours.stopped_at - 1.0  # the loop ended there, not at the path's end
@@ -100,23 +102,27 @@ def test_a_run_through_the_person_has_not_completed():
     assert r.person_clearance_min < 0.0 and not r.completed
 
 
-def test_with_the_person_rows_the_turn_is_followed_clear_of_the_person():
-    """The arms' rows keep their axes 0.4 m from the body axis the QP puts 0.35 m behind the hands: here the true
-    one, so the arms keep 0.4 - 0.17 m from the torso's surface; the base keeps clear too."""
-    r = run_loop(TurningPerson(math.radians(11.25)), predict=False, overrides=AROUND)
+@pytest.mark.parametrize("predict", [True, False])
+def test_with_the_person_rows_the_turn_is_followed_clear_of_the_person(predict):
+    """The shipped settings, with the plan and without: the arms' rows keep their axes 0.4 m from the body axis the
+    QP puts 0.35 m behind the hands (here the true one), so the arms keep 0.4 - 0.17 m from the torso's surface;
+    the base keeps clear too."""
+    qp = shipped_parameters("wholebody_qp")
+    assert (qp["person_clearance"], qp["person_behind_hands"]) == (0.4, 0.35)
+    r = run_loop(TurningPerson(math.radians(11.25)), predict=predict)
     assert r.completed and r.stopped_at is None and r.turned_deg == pytest.approx(180.0)
     assert r.person_arm_clearance_min >= 0.4 - 0.17 - 0.005 and r.person_clearance_min > 0.1
-    assert r.qp_failures == 0
+    assert r.qp_failures == 0 and (r.plans > 0) == predict
 
 
 @pytest.mark.slow
 def test_the_loop_stops_when_the_fake_bow_does(tmp_path):
-    """The shipped controllers on the fake BOW (ground-truth hands, pybullet's robot, the sheet) and in the loop: the
-    give-up rule stops both at the same time, after the same joint met its limit first."""
-    loop = run_loop(TurningPerson(math.radians(11.25)))
+    """The controllers with eq. 7 an equality on the fake BOW (ground-truth hands, pybullet's robot, the sheet) and
+    in the loop: the give-up rule stops both at the same time, after the same joint met its limit first."""
+    loop = run_loop(TurningPerson(math.radians(11.25)), overrides=EQUALITY)
     with domain_coordinator.domain_id() as domain:
         run(RunConfig(path="rotate_in_place", out=str(tmp_path), domain_id=domain, quiet=True,
-                      perception="ground_truth", duration=7.0, keyframes=()))
+                      perception="ground_truth", duration=7.0, keyframes=(), overrides=EQUALITY))
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["task_controller_stopped"]["t_s"] == pytest.approx(loop.stopped_at, abs=0.3)
     first_sim = min(s["joint_limit_contacts"], key=lambda c: c["from_s"])
@@ -144,3 +150,20 @@ def test_the_loop_moves_as_the_fake_bow_does(tmp_path):
     assert set(sim_first) == set(loop.first_at_limit)
     for joint, t in loop.first_at_limit.items():
         assert sim_first[joint] == pytest.approx(t, abs=0.3), joint
+
+
+@pytest.mark.slow
+def test_the_shipped_controllers_follow_the_rotation_in_place_on_the_fake_bow(tmp_path):
+    """The paper's antagonistic path with the shipped settings (ground-truth hands): the fake BOW's run completes
+    within the sheet's bounds (V/V* at most 10, mean at most 3), no joint past its limit, the base and the arms
+    clear of the person, as the loop does; the arms' gap agrees with the loop's."""
+    loop = run_loop(TurningPerson(math.radians(11.25)))
+    with domain_coordinator.domain_id() as domain:
+        run(RunConfig(path="rotate_in_place", out=str(tmp_path), domain_id=domain, quiet=True,
+                      perception="ground_truth", keyframes=()))
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert loop.completed and s["completed"] and s["task_controller_stopped"] is None, s["reason"]
+    assert s["strain"]["ratio_to_optimum_mean"] <= 3.0 and s["strain"]["ratio_to_optimum_max"] <= 10.0
+    assert s["joint_limit_margin_min_rad"] > 0.0
+    assert min(s["person_clearance_min_m"], s["person_arm_clearance_min_m"]) > 0.1
+    assert s["person_arm_clearance_min_m"] == pytest.approx(loop.person_arm_clearance_min, abs=0.03)

@@ -207,11 +207,13 @@ def test_the_ablation_rows_judge_each_changed_run_beside_its_unchanged_profile(t
 
 def test_the_ablations_change_what_their_rows_say():
     """Each ablation's run differs from its profile exactly by the change its row names (ours' lambda_3 read from
-    the shipped file)."""
+    the shipped file, and the weight of ours' plan)."""
     ours = shipped_parameters("wholebody_qp")
     effort = results_doc.ABLATIONS["backwards_turn_paper_effort"][-1]["overrides"]["wholebody_qp"]
     assert effort == {"weight_arm_effort": ours["weight_arm_effort"]}
     assert shipped_parameters("wholebody_qp", "paper")["weight_arm_effort"] == 0.0
+    plan = results_doc.ABLATIONS["backwards_turn_paper_predict"][-1]["overrides"]["wholebody_qp"]
+    assert plan == {"weight_base_plan": ours["weight_base_plan"]}
     for name, (path, profile, _, _, kw) in results_doc.ABLATIONS.items():
         assert kw["path"] == path and kw.get("controller", "ours") == profile, name
         assert results_doc.COMPARISONS[name] == kw

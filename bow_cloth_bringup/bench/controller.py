@@ -4,30 +4,33 @@ from __future__ import annotations
 import math
 import statistics
 import time
+from types import SimpleNamespace
 
 import general_robotics_toolbox as rox
 import numpy as np
 
+from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_control import reference
-from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.predictive import PlannerSettings, PredictiveLayer, TwistModel, in_base, rollout
 from bow_cloth_control.reach import read_reach
 from bow_cloth_control.resources import config_file
 from bow_cloth_control.task_frame import TaskFrame, task_frame
 from bow_cloth_control.wholebody_qp import QpSolver, build_qp
+from bow_cloth_control.wholebody_qp_node import build_controller
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
 from bow_sim_bridge.unicycle import Pose2D, integrate
 
 
 def controller(seconds: float = 4.0) -> dict:
-    """One control step (FK + Jacobians + task law + line-of-sight rows + QP build + proxsuite solve), as the
-    two controller nodes run it, on a 60 s closed loop at 100 Hz over the kinematic model (a target walking
-    away and turning, the person's hands 0.6 m beyond it; the scenario's inputs are made outside the timed step),
+    """One control step (FK + Jacobians + task law + line-of-sight and person rows + QP build + proxsuite solve),
+    as the two controller nodes run it with their shipped parameters, on a 60 s closed loop at 100 Hz over the
+    kinematic model (a target walking away and turning, the person's hands 0.6 m beyond it; the scenario's inputs
+    are made outside the timed step),
     against a reference step in the same process: general-robotics-toolbox's own fwdkin/robotjacobian, the task
     law's readable Python version and an exact KKT solve of the same QP on proxsuite's active set.
     ``reference_ratio`` = our median step / the reference's."""
 
-    c = WholeBodyController()
+    c = build_controller(SimpleNamespace(**shipped_parameters("wholebody_qp")))
     q, base = np.array(CARRY_ARMS), Pose2D()
     c.capture(q, (0.0, 0.0, 0.0))
     f0 = task_frame(*[g[1] for g in c.kin.grippers(q, (0.0, 0.0, 0.0))])
