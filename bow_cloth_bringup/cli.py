@@ -141,10 +141,7 @@ def _run(args: argparse.Namespace) -> int:
             print(f"bow-cloth run: {err}", file=sys.stderr)
             return 2
         summary = run(config)
-        # on the rotations in place a safe stop is an expected outcome (docs/control.md, "Rotating in place")
-        stopped_safely = summary["task_controller_stopped"] is not None
-        expected = summary["completed"] or (p.startswith("rotate_in_place") and stopped_safely)
-        if not (expected and summary["stopped_safely"]):
+        if not (summary["completed"] and summary["stopped_safely"]):
             status = 1
     return status
 
@@ -287,8 +284,8 @@ def parser() -> argparse.ArgumentParser:
                      help="hands from the camera (default) or the person's true hands")
     run.add_argument("--controller", choices=("ours", "paper"), default="ours",
                      help="the controllers' profile: ours (default: config/*.yaml) or paper (eqs. 5-11 as "
-                     "written: no feed-forward, give-up latch, arm-effort weight, posture target or line-of-sight "
-                     "rows; config/paper/)")
+                     "written: no feed-forward, give-up latch, arm-effort weight, posture target, line-of-sight "
+                     "or person rows, predictive layer, and eq. 7 an equality; config/paper/)")
     run.add_argument("--no-feed-forward", action="store_true", help="eq. 5 without feed-forward (the rest ours)")
     run.add_argument("--no-predict", action="store_true", help="without the predictive layer: the base moves by "
                      "the whole-body QP's reactive law alone (the rest ours)")

@@ -194,7 +194,8 @@ def _claims_section(results: Path, pictures: Path, runs: dict) -> list[str]:
     and ours, one line each."""
     out = ["## The paper's controller beside ours, claim by claim", "",
            "`paper`: eqs. 5-11 as written (`bow-cloth run --controller paper`: no feed-forward, give-up latch, "
-           "arm-effort weight, posture target or line-of-sight rows; `docs/control.md`). `ours`: the default "
+           "arm-effort weight, posture target, line-of-sight or person rows, predictive layer, and eq. 7 an "
+           "equality; `docs/control.md`). `ours`: the default "
            "profile. Both on the authors' sheet with camera perception; the criteria are in "
            "`bow_cloth_bringup/paper_claims.py`.", "",
            "What a path asks of the arms (figs. 8 and 12): the share of the wanted grippers' planar motion (from the "

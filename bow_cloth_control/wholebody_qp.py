@@ -174,6 +174,9 @@ def person_rows(sight: Sight | None, limits: "QpLimits"):
     if sight is None or sight.base is None or not (limits.person_keep_out > 0 or limits.person_clearance > 0):
         return np.zeros((N_PERSON_ROWS, N_U)), np.full(N_PERSON_ROWS, -UNBOUNDED), up
     f = np.ascontiguousarray
+    if np.shape(sight.points) != (2, 4, 3) or np.shape(sight.hands) != (2, 3):  # the kernel indexes these shapes
+        raise ValueError(f"person rows need hands (2, 3) and skeletons (2, 4, 3), got {np.shape(sight.hands)}, "
+                         f"{np.shape(sight.points)}")
     x, y, theta = (float(v) for v in sight.base)
     C, lo = compiled.person_rows(f(sight.hands, dtype=float), f(sight.points, dtype=float),
                                  f(sight.jacobians, dtype=float), x, y, theta, float(limits.person_keep_out),

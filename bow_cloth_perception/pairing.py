@@ -3,8 +3,8 @@
 The person holds the sheet with a steady grip, so while one glove is hidden (an arm in front of it) the hands keep
 their offset up to a turn about the vertical. While both are measured, :class:`HandPair` records the offset
 (right - left, in ``odom``) and fits its yaw rate over the last ``turn_window`` seconds; the hidden hand is then the
-seen one plus the last offset turned by that rate times the time since. A person turning in place hides a glove
-because they turn, so a fixed offset (``turn_window`` 0) stops the hand line turning just then.
+seen one plus the last offset turned by that rate times the time since (at most ``MAX_TURN``). A person turning in
+place hides a glove because they turn, so a fixed offset (``turn_window`` 0) stops the hand line turning just then.
 """
 from __future__ import annotations
 
@@ -14,6 +14,9 @@ from collections import deque
 import numpy as np
 
 MAX_TURN_RATE = math.radians(90.0)  # [rad/s] a fitted rate beyond a person's brisk turn is clipped to this
+# [rad] the most the offset is turned, however long the hide: a person who stops turning meanwhile costs at most
+# this much of the hand line (at 22.5 deg/s it is 2.7 s of turning)
+MAX_TURN = math.radians(60.0)
 MIN_FIT_SPAN = 0.5  # share of the window the both-seen samples must span before a rate is fitted (else 0)
 
 
@@ -62,9 +65,10 @@ class HandPair:
             return None
         t_last, offset = self._seen[-1]
         dt = t - t_last
-        if dt < 0 or dt > self.timeout:
+        if self.timeout <= 0 or dt < 0 or dt > self.timeout:
             return None
-        c, s = math.cos(self.rate * dt), math.sin(self.rate * dt)
+        turn = float(np.clip(self.rate * dt, -MAX_TURN, MAX_TURN))
+        c, s = math.cos(turn), math.sin(turn)
         turned = np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1], offset[2]])
         if p_left is None:
             return np.asarray(p_right, dtype=float) - turned, np.asarray(p_right, dtype=float)

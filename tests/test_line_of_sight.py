@@ -187,6 +187,9 @@ def test_the_person_rows_are_inactive_without_hands_base_or_clearances():
     arms_only = QpLimits(c.kin.lower, c.kin.upper, c.kin.velocity, person_clearance=0.4)
     C, lo, _ = person_rows(sight, arms_only)
     assert not np.any(C[0]) and lo[0] <= -1e19 and np.all(np.any(C[1:], axis=1))
+    short = Sight(sight.camera, sight.J_camera, sight.hands, sight.points[:, :3], sight.jacobians[:, :3], sight.base)
+    with pytest.raises(ValueError, match="skeletons"):  # the compiled rows index four points an arm
+        person_rows(short, on)
 
 
 def test_a_person_side_on_to_the_base_inside_its_keep_out_leaves_the_qp_solvable():

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from bow_cloth_perception.pairing import MAX_TURN_RATE, HandPair
+from bow_cloth_perception.pairing import MAX_TURN, MAX_TURN_RATE, HandPair
 
 RATE = 15.0  # [Hz] the camera's
 WIDTH = 0.5  # [m] between the hands
@@ -14,9 +14,10 @@ BEHIND = 0.35  # [m] the body axis behind the hands' midpoint
 NOISE = 0.005  # [m] a detection's
 
 
-def hands(t: float, turn: float, walk=(0.0, 0.0)):
-    """(left, right) [m] at ``t`` of a person at the origin plus ``walk`` * t facing +x at ``turn`` * t [rad]."""
-    yaw = turn * t
+def hands(t: float, turn: float, walk=(0.0, 0.0), yaw0: float = 0.0):
+    """(left, right) [m] at ``t`` of a person at the origin plus ``walk`` * t facing +x turned by yaw0 + turn * t
+    [rad]."""
+    yaw = yaw0 + turn * t
     c, s = math.cos(yaw), math.sin(yaw)
     centre = np.array([walk[0] * t, walk[1] * t, 1.0])
     out = []
@@ -26,11 +27,11 @@ def hands(t: float, turn: float, walk=(0.0, 0.0)):
     return out
 
 
-def seen_for(pair: HandPair, t0: float, t1: float, turn: float, rng, walk=(0.0, 0.0)) -> float:
+def seen_for(pair: HandPair, t0: float, t1: float, turn: float, rng, walk=(0.0, 0.0), yaw0: float = 0.0) -> float:
     """Feed both hands (with detection noise) from t0 to t1 [s]; returns the last stamp."""
     t = t0
     for t in np.arange(t0, t1, 1.0 / RATE):
-        left, right = hands(t, turn, walk)
+        left, right = hands(t, turn, walk, yaw0)
         pair.both_seen(t, left + rng.normal(0, NOISE, 3), right + rng.normal(0, NOISE, 3))
     return float(t)
 
@@ -95,11 +96,28 @@ def test_a_short_or_thin_history_fits_no_rate():
     assert pair.rate == pytest.approx(turn, abs=math.radians(3.0))
 
 
-def test_a_flipping_offset_is_clipped_and_time_going_back_starts_afresh():
+def test_a_turn_through_the_offsets_half_turn_is_unwrapped():
+    """The offset's heading (right - left: the person's yaw - 90 deg) crosses +-180 deg inside the window."""
     pair = HandPair(3.0, 1.0)
-    for k, t in enumerate(np.arange(0.0, 1.0, 1 / RATE)):  # left and right swapped every frame: no real turn
-        left, right = hands(t, 0.0)
-        pair.both_seen(t, *((left, right) if k % 2 else (right, left)))
-    assert abs(pair.rate) <= MAX_TURN_RATE
+    seen_for(pair, 0.0, 2.0, math.radians(-22.5), np.random.default_rng(6), yaw0=math.radians(-56.25))
+    assert pair.rate == pytest.approx(math.radians(-22.5), abs=math.radians(1.5))
+
+
+def test_a_person_who_stops_turning_while_a_glove_is_hidden_costs_at_most_the_capped_turn():
+    turn = math.radians(22.5)
+    pair = HandPair(3.0, 1.0)
+    t_last = seen_for(pair, 0.0, 2.0, turn, np.random.default_rng(7))
+    for dt in (1.0, 2.0, 3.0):  # the person stood still from t_last on
+        left, right = hands(t_last, turn)
+        placed_left, _ = pair.place(t_last + dt, None, right)
+        wrong = min(abs(pair.rate) * dt, MAX_TURN)  # what the model turned the hidden hand by
+        assert np.linalg.norm(placed_left - left) == pytest.approx(2 * WIDTH * math.sin(wrong / 2), abs=0.02)
+    assert abs(pair.rate) * 3.0 > MAX_TURN  # the cap acted on the last one
+
+
+def test_a_rate_beyond_a_persons_turn_is_clipped_and_time_going_back_starts_afresh():
+    pair = HandPair(3.0, 1.0)
+    seen_for(pair, 0.0, 1.0, math.radians(180.0), np.random.default_rng(5))
+    assert pair.rate == MAX_TURN_RATE
     seen_for(pair, 0.0, 1.0, math.radians(10.0), np.random.default_rng(5))  # the sim restarted
     assert pair.rate == pytest.approx(math.radians(10.0), abs=math.radians(1.5))
