@@ -283,6 +283,7 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
             "base_reversals": base_reversals(o[mr, 4]),
             "base_speed_max": ({"v_m_s": _f(np.max(np.abs(o[mr, 4]))), "omega_rad_s": _f(np.max(np.abs(o[mr, 5])))}
                                if np.any(mr) else None),
+            "arms_from_path_start_rad": arms_from_path_start(j[:, 0], j[:, 1:15], start_delay, t0, t1),
         }
 
     t_end = max(series["t"][-1] if len(series["t"]) else 0.0, series["t_robot"][-1] if n else 0.0)
@@ -341,6 +342,19 @@ def arms_closest_to_person(joints: np.ndarray, odom: np.ndarray, person: np.ndar
             for q, b, c in zip(joints[ok, 1:15], base, at)]
     k = int(np.argmin(gaps))
     return {"person_arm_clearance_min_m": float(gaps[k]), "person_arm_clearance_min_at_s": float(t[ok][k])}
+
+
+def arms_from_path_start(t: np.ndarray, q: np.ndarray, path_start: float, t0: float, t1: float) -> list | None:
+    """How far the arms' joints ``q`` (n, 14) [rad] at stamps ``t`` (n,) [s] are from the first ones at or after
+    ``path_start`` (2-norm), at the first and last stamp in [t0, t1): whether they come back towards where they
+    started the path (relax) or go on from it; None without joint states there."""
+    t, q = np.asarray(t, dtype=float), np.asarray(q, dtype=float)
+    m = (t >= t0) & (t < t1)
+    if not len(t) or not np.any(m):
+        return None
+    ref = q[min(int(np.searchsorted(t, path_start)), len(t) - 1)]
+    inside = q[m]
+    return [_f(np.linalg.norm(inside[0] - ref)), _f(np.linalg.norm(inside[-1] - ref))]
 
 
 def joint_limit_contacts(t: np.ndarray, margin: np.ndarray) -> list[dict]:

@@ -170,6 +170,17 @@ def backwards_turn(s: dict) -> list[Claim]:
               f"V mean {' / '.join(_fmt(v) for v in V)} (back up / turn / back up)")]
 
 
+def _relax_text(phase: dict) -> str:
+    """How far the arms' joints were from where they started the path at the phase's start and end (metrics'
+    ``arms_from_path_start_rad``): arms that relax come back towards it."""
+    offsets = phase.get("arms_from_path_start_rad")
+    if not offsets or None in offsets:
+        return ""
+    went = "towards it" if offsets[1] < offsets[0] else "further from it"
+    return (f"; the arms' joints {offsets[0]:.2f} -> {offsets[1]:.2f} rad from where they started the path "
+            f"({went})")
+
+
 def forward_park(s: dict) -> list[Claim]:
     rotate = (_phases(s, "rotate") or [None])[0]
     forward = (_phases(s, "forward") or [None])[0]
@@ -183,7 +194,7 @@ def forward_park(s: dict) -> list[Claim]:
                             _contact_text(at) + f"; base share {_fmt(_share(rotate))}"))
     claims.append(Claim("10b", DRIVING, None if _share(forward) is None else _share(forward) >= BASE_LEADS,
                         _not_reached(s) if forward is None else f"base share {_fmt(_share(forward))}"
-                        + _shortfall_text(forward, None)))
+                        + _shortfall_text(forward, None) + _relax_text(forward)))
     if back is None:
         claims.append(Claim("10c", FINAL_ROTATION, None, _not_reached(s)))
     else:

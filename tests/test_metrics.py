@@ -11,6 +11,7 @@ from bow_cloth_bringup.metrics import (
     CONTACT_GAP,
     JOINT_MARGIN,
     REVERSAL_SPEED,
+    arms_from_path_start,
     base_alone,
     base_fit,
     base_reversals,
@@ -149,3 +150,14 @@ def test_motion_by_second_sums_each_whole_second_from_the_phase_start():
     assert np.allclose(rows.sum(axis=0), base_arm.sum(axis=0))
     assert np.allclose(rows[0], [0.0 + 0.25 + 0.5 + 0.75, 4.0]) and np.allclose(rows[3], [3.0 + 3.25, 2.0])
     assert motion_by_second(np.zeros(0), np.zeros((0, 2)), 0.0) == []
+
+
+def test_the_arms_offset_from_their_path_start_at_a_phases_ends():
+    t = np.arange(0.0, 10.0, 0.01)
+    q = np.zeros((len(t), 14))
+    q[:, 3] = np.where(t < 5.0, 0.1 * np.maximum(t - 2.0, 0.0), 0.3 - 0.05 * (t - 5.0))  # out from 2 s, back from 5
+    q[:, 10] = 0.2  # a joint that stays where it started
+    away = arms_from_path_start(t, q, 2.0, 3.0, 5.0)
+    back = arms_from_path_start(t, q, 2.0, 5.0, 9.0)
+    assert away == pytest.approx([0.1, 0.299], abs=1e-9) and back == pytest.approx([0.3, 0.1005], abs=1e-9)
+    assert arms_from_path_start(t, q, 2.0, 20.0, 30.0) is None

@@ -106,6 +106,19 @@ def test_forward_park_names_the_right_shoulder():
         "in the final rotation the arms turn until the right shoulder's joint limit"]
 
 
+def test_the_drive_says_whether_the_arms_came_back_towards_their_start():
+    phases = [_phase("settle", 0, 3, 0.5), _phase("rotate", 3, 13, 0.6), _phase("forward", 15, 29, 0.82)]
+    measured = {}
+    for offsets, went in (([1.03, 1.85], "further from it"), ([1.03, 0.4], "towards it"), (None, None)):
+        phases[2]["arms_from_path_start_rad"] = offsets
+        (drive,) = [c for c in pc.judge("forward_park", _summary(phases)) if c.paper == pc.DRIVING]
+        assert drive.verdict is False  # the base share alone decides the verdict
+        measured[went] = drive.measured
+        if went:
+            assert f"{offsets[0]:.2f} -> {offsets[1]:.2f} rad" in drive.measured and f"({went})" in drive.measured
+    assert "rad from where they started" not in measured[None]
+
+
 def test_a_phase_a_final_hold_cut_short_is_not_judged():
     """A run that ended on a hold (the robot stood, its input untrustworthy) says nothing of the motion of the phase
     the hold began in; the phases before it are judged."""
