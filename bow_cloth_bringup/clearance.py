@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from bow_cloth_control.resources import urdf_path
-from bow_cloth_control.wholebody_qp import nearest_in_plan
 
 
 @dataclass(frozen=True)
@@ -98,6 +97,15 @@ def person_clearance(base: np.ndarray, person: np.ndarray, footprint: Footprint,
     outside = np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0))
     inside = np.minimum(np.maximum(qx, qy), 0.0)
     return outside + inside - radius
+
+
+def nearest_in_plan(points: np.ndarray, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each segment of the polylines ``points`` (n, k, >= 2), in plan view: where its point nearest to the
+    vertical axis through ``centre`` (2,) lies, t (n, k - 1) in [0, 1], and that point less the centre (n, k - 1, 2)."""
+    P = np.asarray(points, dtype=float)[..., :2]
+    a, ab = P[:, :-1], P[:, 1:] - P[:, :-1]
+    t = np.clip(np.einsum("ijk,ijk->ij", centre - a, ab) / np.maximum(np.einsum("ijk,ijk->ij", ab, ab), 1e-12), 0, 1)
+    return t, a + t[..., None] * ab - centre
 
 
 def arm_clearance(points: np.ndarray, centre: np.ndarray, radius: float) -> float:

@@ -147,15 +147,6 @@ def sight_rows(sight: Sight | None, limits: "QpLimits"):
                                float(limits.max_recovery), UNBOUNDED)
 
 
-def nearest_in_plan(points: np.ndarray, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For each segment of the polylines ``points`` (n, k, >= 2), in plan view: where its point nearest to the
-    vertical axis through ``centre`` (2,) lies, t (n, k - 1) in [0, 1], and that point less the centre (n, k - 1, 2)."""
-    P = np.asarray(points, dtype=float)[..., :2]
-    a, ab = P[:, :-1], P[:, 1:] - P[:, :-1]
-    t = np.clip(np.einsum("ijk,ijk->ij", centre - a, ab) / np.maximum(np.einsum("ijk,ijk->ij", ab, ab), 1e-12), 0, 1)
-    return t, a + t[..., None] * ab - centre
-
-
 PERSON_MIN_GAIN = 1e-6  # a row whose gradient is below this cannot move its distance: left inactive
 
 
