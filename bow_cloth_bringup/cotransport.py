@@ -228,6 +228,8 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
         summary["fault"] = evaluate(record, plan.fault, config.start_delay + config.fault_start,
                                     config.fault_duration, summary, kin, stopped.first_bad, stopped.sent)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+    if not config.plots:
+        return summary
     run_plots.strain_plot(out / "strain.png", series, phases, config.path)
     run_plots.paths_plot(out / "paths.png", series, trace, plan.path, first_person, config.path)
     for tk, slot in keyframe_slots.items():

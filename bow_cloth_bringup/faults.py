@@ -72,6 +72,10 @@ class FaultSpec:
     # at rest by then (nobody commands it any more); stop: zero within STOP_MARGIN of the task controller's stop
     recovery_error: float = RECOVERY_ERROR  # [m] the span error counts as recovered below this
     recovery_time: float = RECOVERY_TIME  # [s] ... within this long after the fault's end, and stays below
+    # the hands' source: "camera" (hand extraction) where the fault reaches the camera's chain (its images, the
+    # joint states it places the gloves with, its node, a person it loses), else "ground_truth": the bad input
+    # goes past hand extraction, and the run is then spared the renderer (~0.4 core) and the chain
+    perception: str = "camera"
 
 
 FAULTS = {f.name: f for f in (
@@ -85,34 +89,37 @@ FAULTS = {f.name: f for f in (
     FaultSpec("state_delay", "joint_states and odom 0.3 s late", "sensor", True, 0.1,
               fake_bow={"fault_state_delay": 0.3}),
     # an invalid human frame: the lookup publishes nothing for reject_hold (0.5 s), so the desired frame goes
-    # stale and the task controller holds at its target_timeout (0.3 s after the last good image's stamp)
+    # stale and the task controller holds at its target_timeout (0.3 s after the last good hands' stamp)
     FaultSpec("nan_hands", "NaN hand positions on /human/*", "message", True, 0.3,
-              counted_by=("pose_lookup: pose lookup", "rejected")),
+              counted_by=("pose_lookup: pose lookup", "rejected"), perception="ground_truth"),
     FaultSpec("inf_hands", "inf hand positions on /human/*", "message", True, 0.3,
-              counted_by=("pose_lookup: pose lookup", "rejected")),
+              counted_by=("pose_lookup: pose lookup", "rejected"), perception="ground_truth"),
     # a valid but absurd frame: the task controller rejects a target beyond max_target_distance at once; the
     # rejection then crosses lookup -> task controller -> QP, and in one process the physics thread can leave
     # the executor a gap of up to a camera period: one such gap is allowed on top of the control period
     FaultSpec("absurd_hands", "hands 10 m away on /human/*", "message", True, 0.1,
-              counted_by=("task_controller: task controller", "rejected")),
+              counted_by=("task_controller: task controller", "rejected"), perception="ground_truth"),
     FaultSpec("zero_width_hands", "both hands at one point on /human/*", "message", True, 0.3,
-              counted_by=("pose_lookup: pose lookup", "rejected")),
+              counted_by=("pose_lookup: pose lookup", "rejected"), perception="ground_truth"),
     FaultSpec("malformed_joint_states", "joint_states with wrong names and lengths", "message", False, 0.0,
               counted_by=("wholebody_qp: whole-body QP", "rejected")),
     FaultSpec("wrong_encoding", "colour images in an unknown encoding (yuv422)", "message", False, 0.0,
               counted_by=("hand_extraction: hand extraction", "rejected")),
     FaultSpec("malformed_arm_command", "arm commands of 13 values", "message", False, 0.0,
-              counted_by=("fake_bow: fake BOW", "arm_rejected")),
-    FaultSpec("flood_arm_command", "arm commands at 1 kHz, 10x the velocity limits", "message", False, 0.0),
+              counted_by=("fake_bow: fake BOW", "arm_rejected"), perception="ground_truth"),
+    FaultSpec("flood_arm_command", "arm commands at 1 kHz, 10x the velocity limits", "message", False, 0.0,
+              perception="ground_truth"),
     FaultSpec("kill_hand_extraction", "hand extraction killed, restarted", "node", True, 0.3,
               node="hand_extraction", needs_processes=True, recovery_time=NODE_RECOVERY_TIME),
     FaultSpec("kill_pose_lookup", "pose lookup killed, restarted", "node", True, 0.3,
-              node="pose_lookup", needs_processes=True, recovery_time=NODE_RECOVERY_TIME),
+              node="pose_lookup", needs_processes=True, recovery_time=NODE_RECOVERY_TIME,
+              perception="ground_truth"),
     FaultSpec("kill_task_controller", "task controller killed, restarted", "node", True, 0.1,
-              node="task_controller", needs_processes=True, recovery_time=NODE_RECOVERY_TIME),
+              node="task_controller", needs_processes=True, recovery_time=NODE_RECOVERY_TIME,
+              perception="ground_truth"),
     FaultSpec("kill_wholebody_qp", "whole-body QP killed (the fake BOW's command timeouts must stop the robot), "
               "restarted", "node", True, 0.5, node="wholebody_qp", needs_processes=True, criterion="rest",
-              recovery_time=NODE_RECOVERY_TIME),
+              recovery_time=NODE_RECOVERY_TIME, perception="ground_truth"),
     FaultSpec("out_of_reach", "the person walks away at 1.2 m/s, faster than the base", "path", True, 1.0,
               criterion="stop"),
 )}

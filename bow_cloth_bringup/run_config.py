@@ -43,6 +43,7 @@ class RunConfig:
     overrides: dict = field(default_factory=dict)  # node name -> {param: value}, on top of config/*.yaml
     person_path: str = ""  # what the fake BOW is given (set by run(): the path, or its cut copy)
     record_images: bool = True  # False: the recording leaves out the camera images (long soaks)
+    plots: bool = True  # False: summary.json only, no strain, paths or key-frame plots (the fault suite's runs)
     fault: str = ""  # a fault of bow_cloth_bringup.faults.FAULTS to inject, or none
     fault_start: float = 2.0  # [s] of path time
     fault_duration: float = 1.0  # [s]

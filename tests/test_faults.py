@@ -168,6 +168,9 @@ def check_run(name: str, row: dict, rec, folder) -> None:
     if overruns:  # the sim fell behind its pace: the reaction times are then partly the machine's load
         warnings.warn(f"{name}: the fake BOW counted {overruns} overruns", stacklevel=1)
     _check_complete_and_alive(rec, folder, row)
+    # the hands came from where the fault's spec says: hand extraction's statuses only in a camera run
+    assert row["hands"] == spec.perception, row["hands"]
+    assert bool(rr.status_values(rec, "hand_extraction: hand extraction")) == (spec.perception == "camera")
     _check_limits(rec, row)
     t_safe = _check_safe(rec, spec, _fault_start(rec, name), row)
     t_rec = _check_recovered(rec, spec, row)
