@@ -172,26 +172,50 @@ def _kinematic(args: argparse.Namespace) -> int:
     loop = _module("kinematic_loop")
     try:
         overrides = parameter_overrides(args.set, ("task_controller", "wholebody_qp"), args.controller)
-    except ValueError as err:
+        if args.path and args.turn is not None:
+            raise ValueError("--turn is the turning person's; a --path is walked as it is")
+        walk = loop.WalkingPerson.named(args.path) if args.path else None
+    except ValueError as err:  # a PathError is one too
         print(f"bow-cloth kinematic: {err}", file=sys.stderr)
         return 2
-    out = {}
+    predict = False if args.no_predict else None
+    if walk is not None:
+        r = loop.run_loop(walk, args.controller, predict, overrides=overrides)
+        print(f"{args.path}: {_loop_line(r)}")
+        for ph in r.phases:
+            print(f"  {ph['phase'] or '-'} {ph['t_s'][0]:g}-{ph['t_s'][1]:g} s: base yaw {ph['base_yaw_deg'][0]:g} -> "
+                  f"{ph['base_yaw_deg'][1]:g} deg, travelling {_deg(ph['base_travel_deg'])}, the person "
+                  f"{_deg(ph['person_travel_deg'])}; the grippers' sideways speed from the base's rotation "
+                  f"{ph['sideways_from_base_rotation_m_s']:g} m/s, from the arms {ph['sideways_from_arms_m_s']:g} m/s")
+        print(json.dumps({"controller": args.controller, "path": args.path, "overrides": overrides,
+                          "result": r.summary()}))
+        return 0
+    out, turn = {}, 180.0 if args.turn is None else args.turn
     for rate in args.rate:
-        r = loop.run_loop(loop.TurningPerson(math.radians(rate), math.radians(args.turn)), args.controller,
-                          False if args.no_predict else None, overrides=overrides)
-        s = r.summary()
-        out[f"{rate:g}"] = s
-        ended = ("followed to the end" if r.stopped_at is None else
-                 f"{'stops' if r.give_up else 'would stop (no give-up latch)'} at t = {r.stopped_at:g} s")
-        limits = ", ".join(f"{j} {t:g} s" for j, t in s["first_at_limit_s"].items()) or "none"
-        print(f"{rate:g} deg/s: {ended}, after {s['turned_deg']:g} deg of the turn; largest error "
-              f"{s['position_error_max_m']:g} m / {s['orientation_error_max_deg']:g} deg; base to person at least "
-              f"{s['person_clearance_min_m']:g} m, its arms {s['person_arm_clearance_min_m']:g} m"
-              f"{' (overlapping them)' if min(r.person_clearance_min, r.person_arm_clearance_min) < 0 else ''}; "
-              f"joints at a limit: {limits}")
-    print(json.dumps({"controller": args.controller, "turn_deg": args.turn, "overrides": overrides,
+        r = loop.run_loop(loop.TurningPerson(math.radians(rate), math.radians(turn)), args.controller, predict,
+                          overrides=overrides)
+        out[f"{rate:g}"] = r.summary()
+        print(f"{rate:g} deg/s: {_loop_line(r)}")
+    print(json.dumps({"controller": args.controller, "turn_deg": turn, "overrides": overrides,
                       "rates_deg_s": out}))
     return 0
+
+
+def _loop_line(r) -> str:
+    """One kinematic loop's outcome in words."""
+    s = r.summary()
+    ended = ("followed to the end" if r.stopped_at is None else
+             f"{'stops' if r.give_up else 'would stop (no give-up latch)'} at t = {r.stopped_at:g} s")
+    limits = ", ".join(f"{j} {t:g} s" for j, t in s["first_at_limit_s"].items()) or "none"
+    return (f"{ended}, after {s['turned_deg']:g} deg of turning; largest error "
+            f"{s['position_error_max_m']:g} m / {s['orientation_error_max_deg']:g} deg; base to person at least "
+            f"{s['person_clearance_min_m']:g} m, its arms {s['person_arm_clearance_min_m']:g} m"
+            f"{' (overlapping them)' if min(r.person_clearance_min, r.person_arm_clearance_min) < 0 else ''}; "
+            f"joints at a limit: {limits}")
+
+
+def _deg(x) -> str:
+    return "-" if x is None else f"{x:g} deg"
 
 
 def _faults(args: argparse.Namespace) -> int:
@@ -406,10 +430,15 @@ def parser() -> argparse.ArgumentParser:
                                "run's start, the person's true hands turning on the spot: no sheet, camera, "
                                "latency or ROS; a second or a few a run. Per rate: where the give-up rule stops "
                                "the robot, which joints met a limit and how close its base and arms came to the person "
-                               "(last line JSON).")
-    kinematic.add_argument("--rate", type=_positive, nargs="+", default=[11.25], metavar="DEG_S",
-                           help="[deg/s] the person's turn rates (default 11.25, the paper's)")
-    kinematic.add_argument("--turn", type=_positive, default=180.0, metavar="DEG",
+                               "(last line JSON). With --path, the person walks one of the fake BOW's paths "
+                               "instead, and each of its phases says how the base turned and travelled and where "
+                               "the grippers' sideways motion came from.")
+    person = kinematic.add_mutually_exclusive_group()
+    person.add_argument("--rate", type=_positive, nargs="+", default=[11.25], metavar="DEG_S",
+                        help="[deg/s] the person's turn rates (default 11.25, the paper's)")
+    person.add_argument("--path", default=None, metavar="NAME_OR_FILE",
+                        help="the person walks this path (a shipped name or a YAML file) instead of turning")
+    kinematic.add_argument("--turn", type=_positive, default=None, metavar="DEG",
                            help="[deg] how far the person turns (default 180)")
     kinematic.add_argument("--controller", choices=("ours", "paper"), default="ours",
                            help="the controller profile (default ours)")

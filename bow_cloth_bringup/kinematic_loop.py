@@ -1,4 +1,5 @@
-"""The controllers alone on the kinematic model: a person turning in place, closed in seconds of arithmetic (pure).
+"""The controllers alone on the kinematic model: a person turning in place, or walking one of the fake BOW's paths,
+closed in seconds of arithmetic (pure).
 
 What runs is the arithmetic of the two controller nodes, built from their shipped parameters (``config/``, either
 profile, with overrides) by the nodes' own functions: the desired frame from the pose table for the person's true
@@ -9,7 +10,8 @@ following the plan while it is fresh, its command clipped as the node clips it (
 The loop closes on the commands themselves at the controllers' ``control_rate``: arm joints integrated within
 their limits, the base an exact unicycle. The robot and the person start where a run on the fake BOW starts them
 (the flat sheet's edge between the grippers of the carry posture and the person's hands), the robot moves into
-the table's pose while the person stands, then the person turns on the spot.
+the table's pose while the person stands, then the person turns on the spot (:class:`TurningPerson`) or walks a
+path as the fake BOW walks it (:class:`WalkingPerson`).
 
 Left out: the sheet, the camera and hand extraction, every latency (the desired frame is exact when it comes), the
 robot's dynamics (the head is at its commanded pan at once), the sight rows' timeout and distance checks (the true
@@ -40,7 +42,7 @@ from bow_cloth_control.wholebody_qp_node import build_controller
 from bow_cloth_planner.table import PoseTable, desired_robot_frame
 from bow_sim_bridge.cloth import ClothSpec
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
-from bow_sim_bridge.person import TORSO_RADIUS, Hands, hand_positions
+from bow_sim_bridge.person import TORSO_RADIUS, Hands, PersonPath, hand_positions, load_path
 from bow_sim_bridge.scene import SceneSpec
 from bow_sim_bridge.unicycle import Pose2D
 
@@ -74,6 +76,46 @@ class TurningPerson:
         """The person's body pose at t [s]: ``start`` turned on the spot."""
         return Pose2D(start.x, start.y, start.theta + self.turned(t))
 
+    def phases(self) -> list[tuple[str, float, float]]:
+        """(phase, start, end) [s]: the turn."""
+        return [("turn", self.settle, self.duration)]
+
+
+@dataclass(frozen=True)
+class WalkingPerson:
+    """A person walking ``path`` after standing ``settle`` [s], as the fake BOW's scene walks it (path time is
+    ``t - settle``)."""
+
+    path: PersonPath
+    settle: float = SETTLE
+
+    @classmethod
+    def named(cls, name_or_file: str) -> "WalkingPerson":
+        """The shipped path ``name_or_file`` (or a YAML file), walked after the run's settle."""
+        return cls(load_path(name_or_file))
+
+    def __post_init__(self):
+        if not (self.path.segments and math.isfinite(self.settle) and self.settle >= 0):
+            raise ValueError(f"a walk needs a path with segments and a settle >= 0: {self.path.name}, {self.settle}")
+
+    @property
+    def duration(self) -> float:
+        """[s] standing, then walking."""
+        return self.settle + self.path.duration
+
+    def turned(self, t: float) -> float:
+        """[rad] how far the person has turned at time t [s] (the segments' turns summed, not wrapped)."""
+        tp = t - self.settle
+        return sum(s.turn * min(max(tp - s.start, 0.0), s.end - s.start) for s in self.path.segments)
+
+    def body(self, t: float, start: Pose2D) -> Pose2D:
+        """The person's body pose at t [s], walked from ``start``."""
+        return self.path.pose_at(t - self.settle, start) if t > self.settle else start
+
+    def phases(self) -> list[tuple[str, float, float]]:
+        """(phase, start, end) [s] of each segment of the path, on the loop's clock."""
+        return [(s.phase, self.settle + s.start, self.settle + s.end) for s in self.path.segments]
+
 
 @dataclass(frozen=True)
 class Layout:
@@ -101,7 +143,8 @@ class LoopResult:
     off, the paper's profile, the loop runs on and this is when it would have); ``turned_deg``: how far the person
     had turned by then (or at the end); the largest task-frame errors [m], [deg] from the turn's start and the
     least gaps [m] of the base and of the arms to the person's torso (negative: overlapping) over the whole loop;
-    ``samples``: once a second the errors, the base's yaw [deg] and the joints at their limits; ``first_at_limit``:
+    ``samples``: once a second the errors, the base's yaw [deg] and the joints at their limits; ``phases``: per phase
+    of the person's motion, how the base and the grippers moved (:func:`phase_motion`); ``first_at_limit``:
     joint -> first time [s] within ``LIMIT_BAND`` of the QP's joint margin; ``predict``, ``give_up``: whether the
     plan ran and whether the rule stops the robot."""
 
@@ -115,6 +158,7 @@ class LoopResult:
     predict: bool
     give_up: bool
     samples: list = field(default_factory=list)
+    phases: list = field(default_factory=list)
     first_at_limit: dict = field(default_factory=dict)
     qp_relaxed: int = 0
     qp_failures: int = 0
@@ -128,7 +172,7 @@ class LoopResult:
                 "person_clearance_min_m": round(self.person_clearance_min, 3),
                 "person_arm_clearance_min_m": round(self.person_arm_clearance_min, 3), "predict": self.predict,
                 "give_up": self.give_up,
-                "first_at_limit_s": {k: round(v, 2) for k, v in self.first_at_limit.items()},
+                "first_at_limit_s": {k: round(v, 2) for k, v in self.first_at_limit.items()}, "phases": self.phases,
                 "qp_relaxed": self.qp_relaxed, "qp_failures": self.qp_failures, "plans": self.plans}
 
 
@@ -148,11 +192,11 @@ def parameters(profile: str = "ours", overrides: dict | None = None) -> tuple[Si
     return out[0], out[1]
 
 
-def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None = None, tail: float = 1.0,
-             overrides: dict | None = None) -> LoopResult:
-    """The closed loop from the fake BOW's start through the person's turn and ``tail`` [s] after it (at least the
-    give-up time, so that an error at the end is judged), until the give-up rule stops the robot. ``predict``
-    overrides the profile's; ``overrides``: node -> {parameter: value} on top of the profile's files."""
+def run_loop(person: TurningPerson | WalkingPerson, profile: str = "ours", predict: bool | None = None,
+             tail: float = 1.0, overrides: dict | None = None) -> LoopResult:
+    """The closed loop from the fake BOW's start through the person's turn or walk and ``tail`` [s] after it (at
+    least the give-up time, so that an error at the end is judged), until the give-up rule stops the robot.
+    ``predict`` overrides the profile's; ``overrides``: node -> {parameter: value} on top of the profile's files."""
     tp, qp = parameters(profile, overrides)
     if predict is not None:
         tp.predict = bool(predict)
@@ -173,6 +217,7 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
     u_lim = np.concatenate([c.kin.velocity, [c.limits.base_linear, c.limits.base_angular]])
     dt, camera_period = 1.0 / tp.control_rate, 1.0 / shipped_parameters("fake_bow")["camera_rate"]
     samples, first, e_max, a_max, gap, arm_gap, stopped = [], {}, 0.0, 0.0, math.inf, math.inf, None
+    motion = []  # per tick: t, the base (x, y, yaw), the person (x, y), the grippers' sideways speed by source
     desired, t_frame, plan, t_plan, t_rejected = None, 0.0, None, -math.inf, -math.inf
     for k in range(int(round((person.duration + tail) / dt)) + 1):
         t = k * dt
@@ -222,6 +267,7 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
         if layer is not None and not held and layer.due(t):  # as the node: re-plan after the tick's outputs
             frame = task_frame(grippers[0][1], grippers[1][1])
             layer.update(t, base, in_base(base, planar(frame.p, frame.R)))
+        motion.append((t, *b, body.x, body.y, *sideways_by_source(grippers, b, u)))
         at_limit = np.flatnonzero((q <= lo) | (q >= hi))
         for i in at_limit:
             first.setdefault(ARM_JOINTS[i], t)
@@ -237,8 +283,44 @@ def run_loop(person: TurningPerson, profile: str = "ours", predict: bool | None 
         base = rollout(base, u[None, 14:], dt)[1]
     end = stopped if stopped is not None else person.duration + tail
     return LoopResult(stopped is None and gap >= 0.0 and arm_gap >= 0.0, stopped, math.degrees(person.turned(end)),
-                      e_max, math.degrees(a_max), gap, arm_gap, layer is not None, bool(tp.give_up), samples, first,
+                      e_max, math.degrees(a_max), gap, arm_gap, layer is not None, bool(tp.give_up), samples,
+                      phase_motion(np.array(motion), person.phases()), first,
                       c.solver.relaxations, c.solver.failures, 0 if layer is None else layer.counts["plans"])
+
+
+def sideways_by_source(grippers, base: tuple, u: np.ndarray) -> tuple[float, float]:
+    """The grippers' midpoint's speed [m/s] along the base's left axis under the command ``u`` (16,), split into
+    what the base's rotation gives (the grippers sit ahead of the wheels, so turning the chair swings them
+    sideways) and what the arms' joints give; the base's forward speed gives none. ``grippers``: per gripper
+    (R, p, J (6, 16)), J rows [omega; v] in odom."""
+    J = 0.5 * (grippers[0][2][3:6] + grippers[1][2][3:6])  # (3, 16) the midpoint's linear velocity
+    left = np.array([-math.sin(base[2]), math.cos(base[2]), 0.0])
+    return float(left @ J[:, 15] * u[15]), float(left @ (J[:, :14] @ u[:14]))
+
+
+def phase_motion(motion: np.ndarray, phases: list) -> list[dict]:
+    """Per phase (name, start, end [s]) that the loop reached: the base's yaw at its start and end [deg], the
+    directions [deg] in which the base and the person travelled over it (None below 5 cm), and the mean sideways
+    speeds of the grippers' midpoint
+    from the base's rotation and from the arms [m/s] (:func:`sideways_by_source`). ``motion``: rows (t, base x,
+    y, yaw, person x, y, sideways from rotation, from arms)."""
+    out = []
+    for name, t0, t1 in phases:
+        rows = motion[(motion[:, 0] >= t0 - 1e-9) & (motion[:, 0] <= t1 + 1e-9)]
+        if len(rows) < 2:
+            continue
+        a, b = rows[0], rows[-1]
+        out.append({"phase": name, "t_s": [round(float(a[0]), 2), round(float(b[0]), 2)],
+                    "base_yaw_deg": [round(math.degrees(a[3]), 1), round(math.degrees(b[3]), 1)],
+                    "base_travel_deg": _direction(b[1:3] - a[1:3]), "person_travel_deg": _direction(b[4:6] - a[4:6]),
+                    "sideways_from_base_rotation_m_s": round(float(rows[:, 6].mean()), 4),
+                    "sideways_from_arms_m_s": round(float(rows[:, 7].mean()), 4)})
+    return out
+
+
+def _direction(d: np.ndarray) -> float | None:
+    """[deg] the direction of the planar displacement d (2,), None below 5 cm."""
+    return round(math.degrees(math.atan2(d[1], d[0])), 1) if np.hypot(*d) >= 0.05 else None
 
 
 def _clamped(cmd, max_linear: float, max_angular: float):

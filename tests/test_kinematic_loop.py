@@ -8,16 +8,26 @@ import domain_coordinator
 import numpy as np
 import pytest
 
+from bow_cloth_bringup import cli
 from bow_cloth_bringup.cotransport import RunConfig, run
-from bow_cloth_bringup.kinematic_loop import TurningPerson, parameters, run_loop, start_layout
+from bow_cloth_bringup.kinematic_loop import (
+    TurningPerson,
+    WalkingPerson,
+    parameters,
+    phase_motion,
+    run_loop,
+    sideways_by_source,
+    start_layout,
+)
 from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_control.kinematics import BowKinematics
+from bow_cloth_control.predictive import rollout
 from bow_cloth_control.resources import pose_table_path, urdf_path
 from bow_cloth_control.task_frame import task_frame
 from bow_cloth_planner.table import PoseTable, desired_robot_frame
 from bow_sim_bridge.cloth import ClothSpec
 from bow_sim_bridge.fake_bow_node import CARRY_ARMS
-from bow_sim_bridge.person import hand_positions
+from bow_sim_bridge.person import PersonPath, hand_positions, parse_path
 from bow_sim_bridge.scene import SceneSpec, initial_layout
 from bow_sim_bridge.unicycle import Pose2D
 from bow_sim_bridge.world import BowWorld, new_client
@@ -113,6 +123,76 @@ def test_with_the_person_rows_the_turn_is_followed_clear_of_the_person(predict):
     assert r.completed and r.stopped_at is None and r.turned_deg == pytest.approx(180.0)
     assert r.person_arm_clearance_min >= 0.4 - 0.17 - 0.005 and r.person_clearance_min > 0.1
     assert r.qp_failures == 0 and (r.plans > 0) == predict
+
+
+def test_a_path_of_one_turn_is_walked_as_the_turning_person_turns():
+    """The same turn given as a path of one segment (the fake BOW's form) and as a turn on the spot: one loop."""
+    rate = math.radians(11.25)
+    walk = WalkingPerson(parse_path({"name": "turn", "segments": [{"until": 4.0, "turn_deg_s": 11.25}]}))
+    turn = TurningPerson(rate, 4.0 * rate)
+    assert walk.duration == pytest.approx(turn.duration)
+    for t in (0.0, 2.0, 4.5, 7.0, 9.0):
+        assert walk.turned(t) == pytest.approx(turn.turned(t))
+    a, b = run_loop(walk), run_loop(turn)
+    assert a.samples == b.samples and a.first_at_limit == b.first_at_limit and a.stopped_at == b.stopped_at
+    assert a.phases[0]["base_yaw_deg"] == b.phases[0]["base_yaw_deg"]
+
+
+def test_a_walk_reports_each_phase_and_refuses_what_it_cannot_walk(capsys):
+    """`bow-cloth kinematic --path`: a line per phase of the path and the loop's summary as the last line."""
+    walk = WalkingPerson.named("forward_park")
+    assert cli.main(["kinematic", "--path", "forward_park"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    phases = json.loads(lines[-1])["result"]["phases"]
+    assert [p["phase"] for p in phases] == [s.phase for s in walk.path.segments]
+    assert len([line for line in lines if line.startswith("  ")]) == len(phases)
+    drive = next(p for p in phases if p["phase"] == "forward")
+    start = start_layout(np.array(CARRY_ARMS), BowKinematics()).person
+    a, b = walk.body(drive["t_s"][0], start), walk.body(drive["t_s"][1], start)
+    assert drive["person_travel_deg"] == pytest.approx(math.degrees(math.atan2(b.y - a.y, b.x - a.x)), abs=0.1)
+    for argv in (["--path", "forward_park", "--turn", "90"], ["--path", "nowhere"]):
+        assert cli.main(["kinematic", *argv]) == 2
+        assert capsys.readouterr().err.startswith("bow-cloth kinematic: ")
+    with pytest.raises(SystemExit):
+        cli.main(["kinematic", "--path", "forward_park", "--rate", "5"])
+    for path, settle in ((PersonPath("still", ()), 3.0), (walk.path, -1.0)):
+        with pytest.raises(ValueError, match="segments and a settle"):
+            WalkingPerson(path, settle)
+
+
+def test_the_grippers_sideways_speed_splits_into_the_base_s_rotation_and_the_arms():
+    """Against finite differences of the kinematics: the two parts sum to the midpoint's sideways speed, the
+    rotation's part is the base's alone and the forward speed gives none."""
+    kin, rng = BowKinematics(), np.random.default_rng(3)
+    q = np.array(CARRY_ARMS) + rng.uniform(-0.2, 0.2, 14)
+    base, dt = (0.4, -0.2, 0.6), 1e-6
+
+    def midpoint(q, base):
+        (_, p_l, _), (_, p_r, _) = kin.grippers(q, base)
+        return 0.5 * (p_l + p_r)
+
+    left = np.array([-math.sin(base[2]), math.cos(base[2]), 0.0])
+    for u in (rng.uniform(-0.3, 0.3, 16), np.r_[np.zeros(14), 0.0, 0.4], np.r_[rng.uniform(-0.3, 0.3, 14), 0.5, 0.0]):
+        rotation, arms = sideways_by_source(kin.grippers(q, base), base, u)
+        moved = rollout(np.array(base), u[None, 14:], dt)[1]
+        fd = left @ (midpoint(q + u[:14] * dt, tuple(moved)) - midpoint(q, base)) / dt
+        assert rotation + arms == pytest.approx(fd, abs=1e-5)
+        if not u[:14].any():
+            assert arms == 0.0 and rotation == pytest.approx(fd, abs=1e-5)
+        if u[15] == 0.0:
+            assert rotation == 0.0
+
+
+def test_phase_motion_measures_each_phase_on_its_own_rows():
+    t = np.arange(0.0, 4.0, 0.01)
+    rows = np.column_stack([t, -0.1 * t, 0.1 * t, 0.05 * t, 0.2 * t, np.zeros_like(t), np.where(t < 2, 0.01, 0.03),
+                            np.full_like(t, -0.02)])
+    first, second = phase_motion(rows, [("a", 0.0, 2.0), ("b", 2.0, 3.99), ("never", 5.0, 6.0)])
+    assert first["base_travel_deg"] == pytest.approx(135.0) and first["person_travel_deg"] == pytest.approx(0.0)
+    assert first["base_yaw_deg"] == [0.0, pytest.approx(math.degrees(0.1), abs=0.05)]
+    assert second["sideways_from_base_rotation_m_s"] == pytest.approx(0.03)
+    assert second["sideways_from_arms_m_s"] == -0.02
+    assert phase_motion(rows[:1], [("a", 0.0, 2.0)]) == []  # a phase the loop did not reach
 
 
 @pytest.mark.slow
