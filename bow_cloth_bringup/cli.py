@@ -130,7 +130,7 @@ def _run(args: argparse.Namespace) -> int:
         out = run_output_dir(p, args.out, args.all, PATH_NAMES)
         try:
             config = RunConfig(path=p, out=out, real_time_factor=args.real_time_factor, real_time=args.real_time,
-                               perception=args.perception,
+                               perception=args.perception or _fault_perception(args.fault),
                                controller=args.controller, feed_forward=False if args.no_feed_forward else None,
                                predict=False if args.no_predict else None, processes=args.processes,
                                realtime_priority=args.rt_priority,
@@ -201,13 +201,20 @@ def _kinematic(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fault_perception(fault: str | None) -> str:
+    """The hands' source of a run: the fault suite's for ``fault`` (an unknown one is refused later), else the
+    camera."""
+    spec = _module("faults").FAULTS.get(fault) if fault else None
+    return spec.perception if spec is not None else "camera"
+
+
 def _loop_line(r) -> str:
     """One kinematic loop's outcome in words."""
     s = r.summary()
     ended = ("followed to the end" if r.stopped_at is None else
              f"{'stops' if r.give_up else 'would stop (no give-up latch)'} at t = {r.stopped_at:g} s")
     limits = ", ".join(f"{j} {t:g} s" for j, t in s["first_at_limit_s"].items()) or "none"
-    return (f"{ended}, after {s['turned_deg']:g} deg of turning; largest error "
+    return (f"{ended}, the person's net turn {s['turned_deg']:g} deg; largest error "
             f"{s['position_error_max_m']:g} m / {s['orientation_error_max_deg']:g} deg; base to person at least "
             f"{s['person_clearance_min_m']:g} m, its arms {s['person_arm_clearance_min_m']:g} m"
             f"{' (overlapping them)' if min(r.person_clearance_min, r.person_arm_clearance_min) < 0 else ''}; "
@@ -215,6 +222,7 @@ def _loop_line(r) -> str:
 
 
 def _deg(x) -> str:
+    """A direction [deg] from the loop's figures, or '-' where there was none."""
     return "-" if x is None else f"{x:g} deg"
 
 
@@ -304,8 +312,9 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="results folder (default: results/PATH)")
     run.add_argument("--processes", action="store_true",
                      help="start every node as its own process, as `ros2 run` does (default: one process)")
-    run.add_argument("--perception", choices=("camera", "ground_truth"), default="camera",
-                     help="hands from the camera (default) or the person's true hands")
+    run.add_argument("--perception", choices=("camera", "ground_truth"), default=None,
+                     help="hands from the camera or the person's true hands (default: the camera; with --fault, "
+                          "the fault suite's choice for that fault)")
     run.add_argument("--controller", choices=("ours", "paper"), default="ours",
                      help="the controllers' profile: ours (default: config/*.yaml) or paper (eqs. 5-11 as "
                      "written: no feed-forward, give-up latch, arm-effort weight, posture target, line-of-sight "

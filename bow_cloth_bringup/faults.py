@@ -72,18 +72,22 @@ class FaultSpec:
     # at rest by then (nobody commands it any more); stop: zero within STOP_MARGIN of the task controller's stop
     recovery_error: float = RECOVERY_ERROR  # [m] the span error counts as recovered below this
     recovery_time: float = RECOVERY_TIME  # [s] ... within this long after the fault's end, and stays below
-    # the hands' source: "camera" (hand extraction) where the fault reaches the camera's chain (its images, the
-    # joint states it places the gloves with, its node, a person it loses), else "ground_truth": the bad input
-    # goes past hand extraction, and the run is then spared the renderer (~0.4 core) and the chain
+    # the hands' source in the fault suite: "camera" (hand extraction) where the fault reaches the camera's chain
+    # (its images, the joint states and odometry it places the gloves with, its node, arms thrashing in its view,
+    # a person it loses), else "ground_truth": the bad input goes past hand extraction, and the run is spared the
+    # renderer (~0.4 core) and the chain. A killed controller's hold, during which the person walks on in the
+    # camera's view, is then followed on true hands; kill_hand_extraction keeps that part on the camera
     perception: str = "camera"
+    on_camera: bool = False  # the fault acts on the camera or hand extraction itself: nothing to act on without
 
 
 FAULTS = {f.name: f for f in (
     FaultSpec("camera_drop", "half the camera frames dropped", "sensor", False, 0.0,
-              fake_bow={"fault_camera_drop": 0.5}),
+              fake_bow={"fault_camera_drop": 0.5}, on_camera=True),
     FaultSpec("camera_freeze", "camera images and camera_info frozen", "sensor", True, 0.3,
               fake_bow={"fault_freeze": "/head_camera/color/image_raw,/head_camera/depth/image_raw,"
-                                        "/head_camera/color/camera_info,/head_camera/depth/camera_info"}),
+                                        "/head_camera/color/camera_info,/head_camera/depth/camera_info"},
+              on_camera=True),
     FaultSpec("joint_states_freeze", "/joint_states frozen", "sensor", True, 0.1,
               fake_bow={"fault_freeze": "/joint_states"}),
     FaultSpec("state_delay", "joint_states and odom 0.3 s late", "sensor", True, 0.1,
@@ -96,7 +100,8 @@ FAULTS = {f.name: f for f in (
               counted_by=("pose_lookup: pose lookup", "rejected"), perception="ground_truth"),
     # a valid but absurd frame: the task controller rejects a target beyond max_target_distance at once; the
     # rejection then crosses lookup -> task controller -> QP, and in one process the physics thread can leave
-    # the executor a gap of up to a camera period: one such gap is allowed on top of the control period
+    # the executor a gap of up to a camera period in a camera run: one such gap is allowed on top of the control
+    # period
     FaultSpec("absurd_hands", "hands 10 m away on /human/*", "message", True, 0.1,
               counted_by=("task_controller: task controller", "rejected"), perception="ground_truth"),
     FaultSpec("zero_width_hands", "both hands at one point on /human/*", "message", True, 0.3,
@@ -104,13 +109,14 @@ FAULTS = {f.name: f for f in (
     FaultSpec("malformed_joint_states", "joint_states with wrong names and lengths", "message", False, 0.0,
               counted_by=("wholebody_qp: whole-body QP", "rejected")),
     FaultSpec("wrong_encoding", "colour images in an unknown encoding (yuv422)", "message", False, 0.0,
-              counted_by=("hand_extraction: hand extraction", "rejected")),
+              counted_by=("hand_extraction: hand extraction", "rejected"), on_camera=True),
     FaultSpec("malformed_arm_command", "arm commands of 13 values", "message", False, 0.0,
               counted_by=("fake_bow: fake BOW", "arm_rejected"), perception="ground_truth"),
-    FaultSpec("flood_arm_command", "arm commands at 1 kHz, 10x the velocity limits", "message", False, 0.0,
-              perception="ground_truth"),
+    # the thrashing arms cross the camera's view of the gloves (the sheet's max stretch 2.1-3.6 in camera runs,
+    # some of them past the 3 at which it counts as pulled apart; 1.9-2.4 on true hands)
+    FaultSpec("flood_arm_command", "arm commands at 1 kHz, 10x the velocity limits", "message", False, 0.0),
     FaultSpec("kill_hand_extraction", "hand extraction killed, restarted", "node", True, 0.3,
-              node="hand_extraction", needs_processes=True, recovery_time=NODE_RECOVERY_TIME),
+              node="hand_extraction", needs_processes=True, recovery_time=NODE_RECOVERY_TIME, on_camera=True),
     FaultSpec("kill_pose_lookup", "pose lookup killed, restarted", "node", True, 0.3,
               node="pose_lookup", needs_processes=True, recovery_time=NODE_RECOVERY_TIME,
               perception="ground_truth"),

@@ -68,5 +68,7 @@ class RunConfig:
                 raise ValueError(f"unknown fault {self.fault!r} (known: {', '.join(FAULTS)})")
             if FAULTS[self.fault].needs_processes and not self.processes:
                 raise ValueError(f"fault {self.fault!r} kills a node's process: it needs --processes")
+            if FAULTS[self.fault].on_camera and self.perception != "camera":
+                raise ValueError(f"fault {self.fault!r} acts on the camera's chain: it needs camera perception")
             if self.fault_start < 0 or self.fault_duration <= 0:
                 raise ValueError("fault_start must be >= 0 and fault_duration > 0")

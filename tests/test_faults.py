@@ -148,7 +148,7 @@ def _check_no_bad_motion(rec, spec, bad):
         during = err[(err[:, 0] >= bad[0]) & (err[:, 0] <= bad[-1] + 0.5), 1]
         assert np.max(during) < spec.recovery_error, f"span error {np.max(during):.3f} m during the fault"
     if spec.name in ("nan_hands", "inf_hands", "zero_width_hands"):  # the lookup passed on no frame meanwhile
-        # (but one of a good image already on its way when the first bad frame came: 50 ms for that)
+        # (but one of good hands already on their way when the first bad frame came: 50 ms for that)
         passed = [t for t, _ in rec.desired if bad[0] + 0.05 < t <= bad[-1]]
         assert passed == [], f"desired frames at {passed[:5]} while invalid human frames came"
     if spec.name == "malformed_arm_command":  # the 13 values (0.1 rad/s) never reached the joints
@@ -185,3 +185,20 @@ def test_unknown_or_impossible_faults_are_refused():
         RunConfig(fault="gremlins")
     with pytest.raises(ValueError, match="needs --processes"):
         RunConfig(fault="kill_wholebody_qp")
+    for name in ("camera_drop", "camera_freeze", "wrong_encoding"):  # nothing to act on without the camera
+        with pytest.raises(ValueError, match="needs camera perception"):
+            RunConfig(fault=name, perception="ground_truth")
+    with pytest.raises(ValueError, match="needs camera perception"):
+        RunConfig(fault="kill_hand_extraction", processes=True, perception="ground_truth")
+    assert RunConfig(fault="joint_states_freeze", perception="ground_truth").perception == "ground_truth"
+
+
+def test_a_fault_run_takes_the_suite_s_hands_unless_told():
+    """`bow-cloth run --fault NAME` without --perception runs the fault as its row in docs/reliability.md."""
+    from bow_cloth_bringup import cli
+
+    for name, spec in FAULTS.items():
+        assert cli._fault_perception(name) == spec.perception
+    assert {spec.perception for spec in FAULTS.values()} == {"camera", "ground_truth"}
+    assert cli._fault_perception(None) == "camera" and cli._fault_perception("gremlins") == "camera"
+    assert cli.parser().parse_args(["run", "--fault", "nan_hands"]).perception is None  # so the fault decides
