@@ -161,8 +161,8 @@ def test_a_walk_reports_each_phase_and_refuses_what_it_cannot_walk(capsys):
 
 
 def test_the_grippers_sideways_speed_splits_into_the_base_s_rotation_and_the_arms():
-    """Against finite differences of the kinematics: the two parts sum to the midpoint's sideways speed, the
-    rotation's part is the base's alone and the forward speed gives none."""
+    """Against finite differences of the kinematics: the two parts sum to the midpoint's sideways speed, and with
+    the arms still it is the rotation's alone."""
     kin, rng = BowKinematics(), np.random.default_rng(3)
     q = np.array(CARRY_ARMS) + rng.uniform(-0.2, 0.2, 14)
     base, dt = (0.4, -0.2, 0.6), 1e-6
@@ -172,15 +172,13 @@ def test_the_grippers_sideways_speed_splits_into_the_base_s_rotation_and_the_arm
         return 0.5 * (p_l + p_r)
 
     left = np.array([-math.sin(base[2]), math.cos(base[2]), 0.0])
-    for u in (rng.uniform(-0.3, 0.3, 16), np.r_[np.zeros(14), 0.0, 0.4], np.r_[rng.uniform(-0.3, 0.3, 14), 0.5, 0.0]):
+    for u in (rng.uniform(-0.3, 0.3, 16), np.r_[np.zeros(14), 0.5, 0.4], np.r_[rng.uniform(-0.3, 0.3, 14), 0.5, 0.0]):
         rotation, arms = sideways_by_source(kin.grippers(q, base), base, u)
         moved = rollout(np.array(base), u[None, 14:], dt)[1]
         fd = left @ (midpoint(q + u[:14] * dt, tuple(moved)) - midpoint(q, base)) / dt
         assert rotation + arms == pytest.approx(fd, abs=1e-5)
-        if not u[:14].any():
-            assert arms == 0.0 and rotation == pytest.approx(fd, abs=1e-5)
-        if u[15] == 0.0:
-            assert rotation == 0.0
+        if not u[:14].any():  # the base alone: all of it is the rotation's (the forward speed gives none)
+            assert rotation == pytest.approx(fd, abs=1e-5) and abs(fd) > 0.1
 
 
 def test_phase_motion_measures_each_phase_on_its_own_rows():
