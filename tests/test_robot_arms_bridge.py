@@ -197,7 +197,12 @@ def test_shut_down_zeroes_the_arms_and_holds_them(ros_context, hosts):
     g.command(_u(5, 0.5), 0.5)
     assert velocities(host)[5] == pytest.approx(0.5)
     g.close()  # while the command is still fresh
+    # the host's own loop (100 Hz, at nice 10) shows the new command at its next tick; without the zero it would
+    # go on re-sending 0.5 rad/s
+    deadline = time.monotonic() + 0.5
+    while not np.all(velocities(host) == 0.0) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert np.all(velocities(host) == 0.0), velocities(host)
     q = np.asarray(host.joint_positions)
-    assert np.all(velocities(host) == 0.0)
     time.sleep(0.3)
     np.testing.assert_allclose(np.asarray(host.joint_positions), q, atol=1e-9)  # position mode, holding
