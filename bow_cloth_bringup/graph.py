@@ -1,8 +1,9 @@
 """The graph of a co-transport run: its nodes in this process or as ``ros2 run`` processes, the monitor that
 records every topic, and the executor that spins them.
 
-:class:`RunningGraph` brings a run's graph up and shuts it down: the controllers first, so that the fake
-BOW's own command timeouts must bring the robot to rest, then the fake BOW and the monitor.
+:class:`RunningGraph` brings a run's graph up and shuts it down: the controllers first, so that the robot must
+come to rest without them (as processes on the fake BOW's own command timeouts; in one process the fake BOW is
+told they left), then the fake BOW and the monitor.
 """
 from __future__ import annotations
 
@@ -109,6 +110,10 @@ def _parameters(values: dict):
 RESTART_WAIT = 30.0  # [s] of wall time a restarted node may take to come up while the simulation is held
 RESTART_SETTLE = 1.0  # [s] of wall time for the other nodes to match its endpoints, once this process sees them
 
+# [s] of wall time the lock-step keeps holding once the controllers leave the executor, so that what they sent
+# before still lands at its tick's sim time; then the fake BOW runs on without waiting for them (it waited its
+# lock_step_wait_wall, 1 s, in vain before)
+RELEASE_GRACE = 0.1
 TF_RATE = 30.0  # [Hz] of sim time: the recording's /tf (a 3-D view's robot), a quarter of the joint states' rate
 
 
@@ -572,8 +577,9 @@ class RunningGraph:
         return None
 
     def shut_down(self) -> Stopped:
-        """Stop the controllers, wait (0.8 s of sim time, 1.3 s on the wall clock) for the robot to come to rest on
-        the fake BOW's own command timeouts, then stop the fake BOW, the executor and the monitor."""
+        """Stop the controllers, wait (0.8 s of sim time, 1.3 s on the wall clock) for the robot to come to rest
+        (as processes on the fake BOW's own command timeouts; in one process the fake BOW, told they left, stops
+        it at once), then stop the fake BOW, the executor and the monitor."""
         t_stop, statuses = self.sim_time, dict(self.monitor.status)
         now, cpu_now = time.monotonic(), cpu_seconds(self.processes)
         cpu = cpu_share(self._cpu0, cpu_now, now - self.wall0)
@@ -588,6 +594,8 @@ class RunningGraph:
         else:  # the executor stops running them, as if their processes had died (replacing the executor
             # sometimes left the monitor unspun, and the run waited out its deadline with no sim time recorded)
             self.spinner.remove([self.nodes[n] for n in controllers])
+            time.sleep(RELEASE_GRACE)
+            self.nodes["fake_bow"].release_lock_step()
         deadline = time.monotonic() + 30.0
         # on the wall clock the fake BOW's stamps may lag the wall by up to its 0.25-s overrun limit
         rest_wait = 0.8 + (0.5 if self.config.real_time else 0.0)

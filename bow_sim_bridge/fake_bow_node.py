@@ -221,6 +221,7 @@ class FakeBow(Node):
         self._arm_arrived = threading.Event()  # an arm or a base command arrived (the lock-step's wake-up)
         self._base_commanded = False  # a base command has arrived (and none was waited for in vain since)
         self._lock_released = False  # lock-step waited lock_step_wait_wall in vain: runs on until a command
+        self._controllers_gone = False  # release_lock_step(): no more lock-step waits of any kind
         self._synced_tick = 0  # the last multiple of lock_step_period the lock-step waited at (timers first fire at 1)
         self._commanded = False  # an arm command has arrived (the first may take the controllers' start-up)
         self.urdf_file = p.urdf_path or str(urdf_path())
@@ -436,6 +437,21 @@ class FakeBow(Node):
             self.get_logger().info(f"waiting for {', '.join(missing)} before starting the clock",
                                    throttle_duration_sec=5.0)
 
+    def release_lock_step(self) -> None:
+        """The controllers are gone (a run ending in this process): stop the arms and the base now, and from now on
+        run without waiting lock_step_wait_wall and perception_wait_wall for commands and answers that cannot come
+        (a wait under way ends too; not counted as in vain). The stop is what the wall-clock watchdog did before
+        at the first step after such a wait in vain (the wait outlasts command_watchdog_wall), so the run's end
+        is the same at any pace, only sooner."""
+        with self._lock:
+            self._controllers_gone = True
+            self._arm.set(self._arm.zero, -np.inf)
+            self._base.set(self._base.zero, -np.inf)
+            self._was_fresh["arm"] = self._was_fresh["base"] = False  # stopped here, not timed out
+        self.get_logger().info("the controllers left: stopping the arms and the base, running on without them")
+        self._arm_arrived.set()
+        self._answered.set()
+
     def stop(self) -> None:
         """Stop stepping (the robot holds still); idempotent."""
         self._stop.set()
@@ -547,14 +563,15 @@ class FakeBow(Node):
         self._synced_tick = tick
         now = self.world.time
         with self._lock:
-            if self._lock_released:
+            if self._lock_released or self._controllers_gone:
                 return
             arrived = self._arm.received >= now
             # the first command may take the controllers' start-up: wait longer for it
             wait = p.lock_step_wait_wall * (1 if self._commanded else FIRST_WAIT)
             if not arrived:
                 self.counts["lock_step_waits"] += 1
-        if not arrived and not self._wait_for(lambda: self._arm.received >= now, wait, self._arm_arrived):
+        if not arrived and not self._wait_for(lambda: self._controllers_gone or self._arm.received >= now, wait,
+                                              self._arm_arrived):
             with self._lock:
                 self._lock_released = True
                 self.counts["lock_step_timeouts"] += 1
@@ -566,7 +583,7 @@ class FakeBow(Node):
     def _await_base(self, now: float) -> None:
         """After this tick's arm command, its base command, for at most BASE_GRACE_WALL."""
         def ready():
-            return not self._base_commanded or self._base.received >= now
+            return not self._base_commanded or self._controllers_gone or self._base.received >= now
         if not self._wait_for(ready, BASE_GRACE_WALL, self._arm_arrived) and not self._stop.is_set():
             with self._lock:
                 self._base_commanded = False  # until a base command comes again
@@ -696,17 +713,17 @@ class FakeBow(Node):
         """Hold the simulation until /robot/desired_hands stamped ``stamp_ns`` or later arrives, for at most
         perception_wait_wall of wall time (a frame the chain drops, or a dead node, must not stop the world)."""
         with self._lock:
-            if self._answers_released:
+            if self._answers_released or self._controllers_gone:
                 return
         t0 = time.monotonic()
-        answered = self._wait_for(lambda: self._answer_ns >= stamp_ns, self.params.perception_wait_wall,
-                                  self._answered)
+        answered = self._wait_for(lambda: self._controllers_gone or self._answer_ns >= stamp_ns,
+                                  self.params.perception_wait_wall, self._answered)
         with self._lock:
             self.counts["perception_waits"] += 1
             if not answered:
                 self._answers_released = True
                 self.counts["perception_timeouts"] += 1
-        if answered:  # the chain's own time: a wait in vain says nothing of it
+        if answered and not self._controllers_gone:  # the chain's own time: a wait in vain says nothing of it
             self._perception_time = 0.9 * self._perception_time + 0.1 * (time.monotonic() - t0)
 
     def _publish_frame(self, stamp, rgb: np.ndarray, depth: np.ndarray):

@@ -443,6 +443,34 @@ def test_a_lock_stepped_frame_goes_out_at_its_latency_and_waits_for_the_percepti
         chain.close()
 
 
+def test_a_released_lock_step_stops_the_robot_and_runs_on_at_once(graph, ros_context):
+    """With the controllers gone (a run's end), release_lock_step() stops the arms and the base (here nothing else
+    would for 5 s of sim time), ends the wait under way for a command that cannot come, and no later tick waits:
+    the simulation runs on, no wait counted as in vain."""
+    ex, fake_bow, _ = graph
+    sim = fake_bow(real_time_factor=0.0, lock_step=True, lock_step_wait_wall=5.0, arm_command_timeout=5.0,
+                   base_command_timeout=5.0, command_watchdog_wall=0.0)
+    p = Probe(ros_context)  # not the fixture's: that one waits for odometry, which a held simulation may not send
+    ex.add_node(p)
+    try:
+        assert spin_until(ex, lambda: p.arm.get_subscription_count() and p.cmd_vel.get_subscription_count(), 10.0)
+        p.arm_velocities([0.3] + [0.0] * 13)
+        p.twist(v=0.2)
+        assert spin_until(ex, lambda: sim.counts["arm_accepted"] and sim.counts["base_accepted"], 5.0)
+        spin_until(ex, lambda: False, 0.5)
+        t_held = sim.sim_time
+        assert t_held < 0.1  # held at the next control tick for the next command
+        sim.release_lock_step()
+        assert spin_until(ex, lambda: sim.sim_time > t_held + 1.0, 5.0)  # on at once (else held 5 s a tick)
+        assert sim.counts["lock_step_timeouts"] == 0
+        n = len(p.joints)
+        assert spin_until(ex, lambda: len(p.joints) > n + 5, 5.0)
+        assert p.joints[-1].velocity[0] == 0.0 and p.odom[-1].twist.twist.linear.x == 0.0
+    finally:
+        ex.remove_node(p)
+        p.destroy_node()
+
+
 def test_the_first_frame_waits_until_the_perception_chain_is_connected(graph, ros_context):
     """A frame sent before discovery matched the chain's topics is lost and its answer waited for in vain: whether
     a run's first frame counted depended on the machine. The first frame waits for the topics to match."""

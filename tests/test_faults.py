@@ -50,7 +50,7 @@ def _check_complete_and_alive(rec, folder, row):
     assert problems == [], (problems, row["reason"])
     assert row["summary_complete"] and row["recording_complete"], row
     assert not row["reason"].startswith(("a node died", "a callback raised")), row["reason"]
-    # the fake BOW's own command timeouts brought it to rest once the controllers were shut down
+    # at rest once the controllers were shut down (as processes: on the fake BOW's own command timeouts)
     at_rest = bool(np.all(rec.joints[-1, 15:29] == 0.0) and np.all(rec.odom[-1, 4:6] == 0.0))
     assert at_rest and row["stopped_safely"], ("not at rest at the end", row["reason"])
 
