@@ -111,8 +111,7 @@ RESTART_WAIT = 30.0  # [s] of wall time a restarted node may take to come up whi
 RESTART_SETTLE = 1.0  # [s] of wall time for the other nodes to match its endpoints, once this process sees them
 
 # [s] of wall time the lock-step keeps holding once the controllers leave the executor, so that what they sent
-# before still lands at its tick's sim time; then the fake BOW runs on without waiting for them (it waited its
-# lock_step_wait_wall, 1 s, in vain before)
+# before still lands at its tick's sim time; then the fake BOW is told they left (FakeBow.release_lock_step)
 RELEASE_GRACE = 0.1
 TF_RATE = 30.0  # [Hz] of sim time: the recording's /tf (a 3-D view's robot), a quarter of the joint states' rate
 
@@ -594,8 +593,9 @@ class RunningGraph:
         else:  # the executor stops running them, as if their processes had died (replacing the executor
             # sometimes left the monitor unspun, and the run waited out its deadline with no sim time recorded)
             self.spinner.remove([self.nodes[n] for n in controllers])
-            time.sleep(RELEASE_GRACE)
-            self.nodes["fake_bow"].release_lock_step()
+            if not self.config.real_time:  # on the wall clock nothing waits for them
+                time.sleep(RELEASE_GRACE)
+                self.nodes["fake_bow"].release_lock_step()
         deadline = time.monotonic() + 30.0
         # on the wall clock the fake BOW's stamps may lag the wall by up to its 0.25-s overrun limit
         rest_wait = 0.8 + (0.5 if self.config.real_time else 0.0)

@@ -221,7 +221,8 @@ class FakeBow(Node):
         self._arm_arrived = threading.Event()  # an arm or a base command arrived (the lock-step's wake-up)
         self._base_commanded = False  # a base command has arrived (and none was waited for in vain since)
         self._lock_released = False  # lock-step waited lock_step_wait_wall in vain: runs on until a command
-        self._controllers_gone = False  # release_lock_step(): no more lock-step waits of any kind
+        self._controllers_gone = False  # release_lock_step(): the next hold in vain ends at once
+        self._released = False  # ... and has: no more holds, no more commands taken
         self._synced_tick = 0  # the last multiple of lock_step_period the lock-step waited at (timers first fire at 1)
         self._commanded = False  # an arm command has arrived (the first may take the controllers' start-up)
         self.urdf_file = p.urdf_path or str(urdf_path())
@@ -266,7 +267,7 @@ class FakeBow(Node):
                        "arm_timeouts": 0, "base_timeouts": 0, "arm_watchdog_stops": 0, "base_watchdog_stops": 0,
                        "overruns": 0, "head_accepted": 0, "head_rejected": 0, "lock_step_waits": 0,
                        "lock_step_timeouts": 0, "base_late": 0, "camera_late": 0, "perception_waits": 0,
-                       "perception_timeouts": 0}
+                       "perception_timeouts": 0, "arm_after_release": 0, "base_after_release": 0}
         self._head_target = None  # held at head_pan until a head command
         self._was_fresh = {"arm": False, "base": False}
         self._step_time = 0.0  # wall time of the last physics step [s], EMA
@@ -362,6 +363,9 @@ class FakeBow(Node):
                 self._reject(what, f"stamp is {age:.3f} s old (timeout {timeout} s)")
                 return
         with self._lock:
+            if self._released:
+                self.counts[f"{what}_after_release"] += 1
+                return
             cmd.set(value, now)
             self.counts[f"{what}_accepted"] += 1
             if what == "arm":
@@ -438,19 +442,25 @@ class FakeBow(Node):
                                    throttle_duration_sec=5.0)
 
     def release_lock_step(self) -> None:
-        """The controllers are gone (a run ending in this process): stop the arms and the base now, and from now on
-        run without waiting lock_step_wait_wall and perception_wait_wall for commands and answers that cannot come
-        (a wait under way ends too; not counted as in vain). The stop is what the wall-clock watchdog did before
-        at the first step after such a wait in vain (the wait outlasts command_watchdog_wall), so the run's end
-        is the same at any pace, only sooner."""
+        """The controllers are gone (a run ending in this process): the next lock-step hold that finds no command
+        or answer for its tick ends at once, as its wait in vain would have, without waiting it (a hold under way
+        ends too): see :meth:`_end_without_controllers`."""
         with self._lock:
             self._controllers_gone = True
-            self._arm.set(self._arm.zero, -np.inf)
-            self._base.set(self._base.zero, -np.inf)
-            self._was_fresh["arm"] = self._was_fresh["base"] = False  # stopped here, not timed out
-        self.get_logger().info("the controllers left: stopping the arms and the base, running on without them")
         self._arm_arrived.set()
         self._answered.set()
+
+    def _end_without_controllers(self, wait: float) -> None:
+        """What a lock-step hold of ``wait`` [s] of wall time in vain ends in, at this tick and without the wait
+        (physics thread, holding the lock): the simulation runs on, and where the wall-clock watchdog would have
+        fired by then (``0 < command_watchdog_wall < wait``) the arms and the base stop here, as it would have
+        stopped them at the next step; so a run's end is the same at any pace. Commands that come later are from
+        nodes no longer in the run: ignored and counted (``*_after_release``)."""
+        self._lock_released = self._answers_released = self._released = True
+        if 0.0 < self.params.command_watchdog_wall < wait:
+            for what, cmd in (("arm", self._arm), ("base", self._base)):
+                cmd.set(cmd.zero, -np.inf)
+                self._was_fresh[what] = False  # stopped here, not timed out
 
     def stop(self) -> None:
         """Stop stepping (the robot holds still); idempotent."""
@@ -563,21 +573,30 @@ class FakeBow(Node):
         self._synced_tick = tick
         now = self.world.time
         with self._lock:
-            if self._lock_released or self._controllers_gone:
+            if self._lock_released:
                 return
             arrived = self._arm.received >= now
             # the first command may take the controllers' start-up: wait longer for it
             wait = p.lock_step_wait_wall * (1 if self._commanded else FIRST_WAIT)
-            if not arrived:
+            if not arrived and not self._controllers_gone:
                 self.counts["lock_step_waits"] += 1
-        if not arrived and not self._wait_for(lambda: self._controllers_gone or self._arm.received >= now, wait,
-                                              self._arm_arrived):
+        if not arrived:
+            came = self._wait_for(lambda: self._controllers_gone or self._arm.received >= now, wait,
+                                  self._arm_arrived)
             with self._lock:
-                self._lock_released = True
-                self.counts["lock_step_timeouts"] += 1
-            self.get_logger().warning(f"lock-step: no arm command for {wait:g} s of wall time: running on "
-                                      "without the controllers", throttle_duration_sec=5.0)
-            return
+                gone = self._controllers_gone and self._arm.received < now
+                if gone:
+                    self._end_without_controllers(wait)
+                elif not came:
+                    self._lock_released = True
+                    self.counts["lock_step_timeouts"] += 1
+            if gone:
+                self.get_logger().info(f"the controllers left: running on without them from t = {now:.3f} s")
+                return
+            if not came:
+                self.get_logger().warning(f"lock-step: no arm command for {wait:g} s of wall time: running on "
+                                          "without the controllers", throttle_duration_sec=5.0)
+                return
         self._await_base(now)
 
     def _await_base(self, now: float) -> None:
@@ -713,17 +732,20 @@ class FakeBow(Node):
         """Hold the simulation until /robot/desired_hands stamped ``stamp_ns`` or later arrives, for at most
         perception_wait_wall of wall time (a frame the chain drops, or a dead node, must not stop the world)."""
         with self._lock:
-            if self._answers_released or self._controllers_gone:
+            if self._answers_released:
                 return
         t0 = time.monotonic()
         answered = self._wait_for(lambda: self._controllers_gone or self._answer_ns >= stamp_ns,
                                   self.params.perception_wait_wall, self._answered)
         with self._lock:
+            if self._controllers_gone and self._answer_ns < stamp_ns:
+                self._end_without_controllers(self.params.perception_wait_wall)
+                return
             self.counts["perception_waits"] += 1
             if not answered:
                 self._answers_released = True
                 self.counts["perception_timeouts"] += 1
-        if answered and not self._controllers_gone:  # the chain's own time: a wait in vain says nothing of it
+        if answered:  # the chain's own time: a wait in vain says nothing of it
             self._perception_time = 0.9 * self._perception_time + 0.1 * (time.monotonic() - t0)
 
     def _publish_frame(self, stamp, rgb: np.ndarray, depth: np.ndarray):

@@ -443,13 +443,16 @@ def test_a_lock_stepped_frame_goes_out_at_its_latency_and_waits_for_the_percepti
         chain.close()
 
 
-def test_a_released_lock_step_stops_the_robot_and_runs_on_at_once(graph, ros_context):
-    """With the controllers gone (a run's end), release_lock_step() stops the arms and the base (here nothing else
-    would for 5 s of sim time), ends the wait under way for a command that cannot come, and no later tick waits:
-    the simulation runs on, no wait counted as in vain."""
+@pytest.mark.parametrize("watchdog", [2.0, 0.0])
+def test_a_released_lock_step_ends_its_hold_as_a_wait_in_vain_would(graph, ros_context, watchdog):
+    """With the controllers gone (a run's end), release_lock_step() ends the hold under way at once and no later
+    tick holds. Where the wall-clock watchdog is shorter than the hold (here 2 s against 5 s) the arms and the
+    base stop at that tick, as the watchdog would have stopped them at the next step after the hold; with the
+    watchdog off the commands run on to their own sim-time timeouts (5 s here), as after any wait in vain. Later
+    commands are ignored and counted."""
     ex, fake_bow, _ = graph
     sim = fake_bow(real_time_factor=0.0, lock_step=True, lock_step_wait_wall=5.0, arm_command_timeout=5.0,
-                   base_command_timeout=5.0, command_watchdog_wall=0.0)
+                   base_command_timeout=5.0, command_watchdog_wall=watchdog)
     p = Probe(ros_context)  # not the fixture's: that one waits for odometry, which a held simulation may not send
     ex.add_node(p)
     try:
@@ -458,14 +461,21 @@ def test_a_released_lock_step_stops_the_robot_and_runs_on_at_once(graph, ros_con
         p.twist(v=0.2)
         assert spin_until(ex, lambda: sim.counts["arm_accepted"] and sim.counts["base_accepted"], 5.0)
         spin_until(ex, lambda: False, 0.5)
-        t_held = sim.sim_time
-        assert t_held < 0.1  # held at the next control tick for the next command
+        t_held, q_held, x_held = sim.sim_time, float(sim.world.q[0]), sim.world.base.x
+        waits = sim.counts["lock_step_waits"]
+        assert t_held < 0.1 and waits >= 1  # held at the next control tick for the next command
         sim.release_lock_step()
         assert spin_until(ex, lambda: sim.sim_time > t_held + 1.0, 5.0)  # on at once (else held 5 s a tick)
-        assert sim.counts["lock_step_timeouts"] == 0
-        n = len(p.joints)
-        assert spin_until(ex, lambda: len(p.joints) > n + 5, 5.0)
-        assert p.joints[-1].velocity[0] == 0.0 and p.odom[-1].twist.twist.linear.x == 0.0
+        sim.stop()  # the physics thread joined: its state read as one
+        assert sim.counts["lock_step_timeouts"] == 0 and sim.counts["lock_step_waits"] == waits
+        moved = float(sim.world.q[0]) - q_held
+        if watchdog:  # stopped at the held tick, not a step further (the watchdog itself: not within 2 s)
+            assert moved == 0.0 and sim.world.base.x == x_held
+        else:
+            assert moved == pytest.approx(0.3 * (sim.sim_time - t_held), abs=0.3 * 0.02)
+        p.arm_velocities([0.3] + [0.0] * 13)
+        assert spin_until(ex, lambda: sim.counts["arm_after_release"] >= 1, 5.0)
+        assert sim.counts["arm_accepted"] == 1
     finally:
         ex.remove_node(p)
         p.destroy_node()
