@@ -578,7 +578,8 @@ class RunningGraph:
     def shut_down(self) -> Stopped:
         """Stop the controllers, wait (0.8 s of sim time, 1.3 s on the wall clock) for the robot to come to rest
         (as processes on the fake BOW's own command timeouts; in one process the fake BOW, told they left, stops
-        it at once), then stop the fake BOW, the executor and the monitor."""
+        it at its next lock-step hold, as its watchdog did after the hold), then stop the fake BOW, the executor
+        and the monitor."""
         t_stop, statuses = self.sim_time, dict(self.monitor.status)
         now, cpu_now = time.monotonic(), cpu_seconds(self.processes)
         cpu = cpu_share(self._cpu0, cpu_now, now - self.wall0)
