@@ -186,7 +186,8 @@ def _kinematic(args: argparse.Namespace) -> int:
             print(f"  {ph['phase'] or '-'} {ph['t_s'][0]:g}-{ph['t_s'][1]:g} s: base yaw {ph['base_yaw_deg'][0]:g} -> "
                   f"{ph['base_yaw_deg'][1]:g} deg, travelling {_deg(ph['base_travel_deg'])}, the person "
                   f"{_deg(ph['person_travel_deg'])}; the grippers' sideways speed from the base's rotation "
-                  f"{ph['sideways_from_base_rotation_m_s']:g} m/s, from the arms {ph['sideways_from_arms_m_s']:g} m/s")
+                  f"{ph['sideways_from_base_rotation_m_s']:g} m/s, from the arms {ph['sideways_from_arms_m_s']:g} m/s"
+                  f"; the arms {_arms(ph['arms_from_path_start_rad'])} rad from where they started the path")
         print(json.dumps({"controller": args.controller, "path": args.path, "overrides": overrides,
                           "result": r.summary()}))
         return 0
@@ -219,6 +220,11 @@ def _loop_line(r) -> str:
             f"{s['person_clearance_min_m']:g} m, its arms {s['person_arm_clearance_min_m']:g} m"
             f"{' (overlapping them)' if min(r.person_clearance_min, r.person_arm_clearance_min) < 0 else ''}; "
             f"joints at a limit: {limits}")
+
+
+def _arms(span) -> str:
+    """A phase's [start, end] distances of the arms' joints from the path's start, or '-'."""
+    return "-" if span is None else f"{span[0]:g} -> {span[1]:g}"
 
 
 def _deg(x) -> str:

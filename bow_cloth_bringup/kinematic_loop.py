@@ -29,6 +29,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from bow_cloth_bringup.clearance import arm_clearance, base_footprint, person_clearance
+from bow_cloth_bringup.metrics import arms_from_path_start
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_control.interface import ARM_JOINTS
@@ -217,7 +218,7 @@ def run_loop(person: TurningPerson | WalkingPerson, profile: str = "ours", predi
     u_lim = np.concatenate([c.kin.velocity, [c.limits.base_linear, c.limits.base_angular]])
     dt, camera_period = 1.0 / tp.control_rate, 1.0 / shipped_parameters("fake_bow")["camera_rate"]
     samples, first, e_max, a_max, gap, arm_gap, stopped = [], {}, 0.0, 0.0, math.inf, math.inf, None
-    motion = []  # per tick: t, the base (x, y, yaw), the person (x, y), the grippers' sideways speed by source
+    motion = []  # per tick: t, the base (x, y, yaw), the person (x, y), the grippers' sideways speed by source, q
     desired, t_frame, plan, t_plan, t_rejected = None, 0.0, None, -math.inf, -math.inf
     for k in range(int(round((person.duration + tail) / dt)) + 1):
         t = k * dt
@@ -267,7 +268,7 @@ def run_loop(person: TurningPerson | WalkingPerson, profile: str = "ours", predi
         if layer is not None and not held and layer.due(t):  # as the node: re-plan after the tick's outputs
             frame = task_frame(grippers[0][1], grippers[1][1])
             layer.update(t, base, in_base(base, planar(frame.p, frame.R)))
-        motion.append((t, *b, body.x, body.y, *sideways_by_source(grippers, b, u)))
+        motion.append((t, *b, body.x, body.y, *sideways_by_source(grippers, b, u), *q))
         at_limit = np.flatnonzero((q <= lo) | (q >= hi))
         for i in at_limit:
             first.setdefault(ARM_JOINTS[i], t)
@@ -284,7 +285,7 @@ def run_loop(person: TurningPerson | WalkingPerson, profile: str = "ours", predi
     end = stopped if stopped is not None else person.duration + tail
     return LoopResult(stopped is None and gap >= 0.0 and arm_gap >= 0.0, stopped, math.degrees(person.turned(end)),
                       e_max, math.degrees(a_max), gap, arm_gap, layer is not None, bool(tp.give_up), samples,
-                      phase_motion(np.array(motion), person.phases()), first,
+                      phase_motion(np.array(motion), person.phases(), person.settle), first,
                       c.solver.relaxations, c.solver.failures, 0 if layer is None else layer.counts["plans"])
 
 
@@ -298,12 +299,13 @@ def sideways_by_source(grippers, base: tuple, u: np.ndarray) -> tuple[float, flo
     return float(left @ J[:, 15] * u[15]), float(left @ (J[:, :14] @ u[:14]))
 
 
-def phase_motion(motion: np.ndarray, phases: list) -> list[dict]:
+def phase_motion(motion: np.ndarray, phases: list, path_start: float) -> list[dict]:
     """Per phase (name, start, end [s]) that the loop reached: the base's yaw at its start and end [deg], the
-    directions [deg] in which the base and the person travelled over it (None below 5 cm), and the mean sideways
-    speeds of the grippers' midpoint
-    from the base's rotation and from the arms [m/s] (:func:`sideways_by_source`). ``motion``: rows (t, base x,
-    y, yaw, person x, y, sideways from rotation, from arms)."""
+    directions [deg] in which the base and the person travelled over it (None below 5 cm), the mean sideways
+    speeds of the grippers' midpoint from the base's rotation and from the arms [m/s] (:func:`sideways_by_source`),
+    and how far the arms' joints are from where they were at ``path_start`` [s], at the phase's start and end
+    (a run's ``arms_from_path_start_rad``: whether the arms relax). ``motion``: rows (t, base x, y, yaw, person
+    x, y, sideways from rotation, from arms, the 14 arm joints)."""
     out = []
     for name, t0, t1 in phases:
         rows = motion[(motion[:, 0] >= t0 - 1e-9) & (motion[:, 0] <= t1 + 1e-9)]
@@ -314,8 +316,14 @@ def phase_motion(motion: np.ndarray, phases: list) -> list[dict]:
                     "base_yaw_deg": [round(math.degrees(a[3]), 1), round(math.degrees(b[3]), 1)],
                     "base_travel_deg": _direction(b[1:3] - a[1:3]), "person_travel_deg": _direction(b[4:6] - a[4:6]),
                     "sideways_from_base_rotation_m_s": round(float(rows[:, 6].mean()), 4),
-                    "sideways_from_arms_m_s": round(float(rows[:, 7].mean()), 4)})
+                    "sideways_from_arms_m_s": round(float(rows[:, 7].mean()), 4),
+                    "arms_from_path_start_rad": _rounded(arms_from_path_start(motion[:, 0], motion[:, 8:22],
+                                                                              path_start, t0, t1))})
     return out
+
+
+def _rounded(span: list | None) -> list | None:
+    return None if span is None else [round(float(x), 3) for x in span]
 
 
 def _direction(d: np.ndarray) -> float | None:

@@ -183,14 +183,19 @@ def test_the_grippers_sideways_speed_splits_into_the_base_s_rotation_and_the_arm
 
 def test_phase_motion_measures_each_phase_on_its_own_rows():
     t = np.arange(0.0, 4.0, 0.01)
+    q = np.zeros((len(t), 14))
+    q[:, 3] = np.where(t < 1.0, 0.0, t - 1.0)  # one joint moves from the path's start at 1 s
     rows = np.column_stack([t, -0.1 * t, 0.1 * t, 0.05 * t, 0.2 * t, np.zeros_like(t), np.where(t < 2, 0.01, 0.03),
-                            np.full_like(t, -0.02)])
-    first, second = phase_motion(rows, [("a", 0.0, 2.0), ("b", 2.0, 3.99), ("never", 5.0, 6.0)])
+                            np.full_like(t, -0.02), q])
+    first, second = phase_motion(rows, [("a", 0.0, 2.0), ("b", 2.0, 3.99), ("never", 5.0, 6.0)], 1.0)
     assert first["base_travel_deg"] == pytest.approx(135.0) and first["person_travel_deg"] == pytest.approx(0.0)
     assert first["base_yaw_deg"] == [0.0, pytest.approx(math.degrees(0.1), abs=0.05)]
     assert second["sideways_from_base_rotation_m_s"] == pytest.approx(0.03)
     assert second["sideways_from_arms_m_s"] == -0.02
-    assert phase_motion(rows[:1], [("a", 0.0, 2.0)]) == []  # a phase the loop did not reach
+    # as a run's figure: from the joints at the path's start, at a phase's first and last stamp before its end
+    assert first["arms_from_path_start_rad"] == pytest.approx([0.0, 0.99])
+    assert second["arms_from_path_start_rad"] == pytest.approx([1.0, 2.98])
+    assert phase_motion(rows[:1], [("a", 0.0, 2.0)], 1.0) == []  # a phase the loop did not reach
 
 
 @pytest.mark.slow
