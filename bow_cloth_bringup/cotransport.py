@@ -9,9 +9,10 @@
    topic to MCAP; :func:`watch` follows it until the path is done (plus ``tail``), the task controller stops
    the robot because it cannot follow (then ``tail`` more to see the robot at rest), the robot holds still
    on untrustworthy input, the sheet's simulation diverges, a node dies, or the sim stalls, and says why;
-3. the controllers are shut down and the robot must come to rest: as processes on the fake BOW's own command
-   timeouts (its wall-clock watchdog, once the lock-step has waited for them in vain); in one process the fake
-   BOW is told its controllers left, and stops the robot and runs on at once, with the same end;
+3. the controllers are shut down and the robot must come to rest: as processes (and on the wall clock) on the
+   fake BOW's own command timeouts (lock-stepped, its wall-clock watchdog once the lock-step has waited for them
+   in vain); lock-stepped in one process the fake BOW is told its controllers left, and its next hold ends at
+   once as that wait would have, with the same end;
 4. :func:`summarise`: the figures, from the recording only (both ways of running are measured alike), and
    ``stopped_safely``, what the joint states and odometry said after the shutdown.
 
@@ -186,8 +187,8 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
                        ("arms", arm_gap, figures["person_arm_clearance_min_at_s"]))
         reason = (f"path '{config.path}' ran to its end but the robot's {part} and the person overlapped "
                   f"(clearance {g:.2f} m at t = {at:.1f} s)")
-    ended_by = ("on the fake BOW's command timeouts" if config.processes else
-                "when the fake BOW was told its controllers had left")
+    told = not (config.processes or config.real_time)  # RunningGraph.shut_down tells the fake BOW only then
+    ended_by = "when the fake BOW was told its controllers had left" if told else "on the fake BOW's command timeouts"
     qp = stopped.statuses.get("wholebody_qp: whole-body QP", (None, "", {}))[2]
     sim_time = float(j[-1, 0]) if len(j) else 0.0
     task_stopped = stopped.task_stopped
