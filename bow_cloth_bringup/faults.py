@@ -78,7 +78,8 @@ class FaultSpec:
     # renderer (~0.4 core) and the chain. A killed controller's hold, during which the person walks on in the
     # camera's view, is then followed on true hands; kill_hand_extraction keeps that part on the camera
     perception: str = "camera"
-    on_camera: bool = False  # the fault acts on the camera or hand extraction itself: nothing to act on without
+    # the fault acts on the camera or hand extraction itself: without the camera it would have nothing to act on
+    on_camera: bool = False
 
 
 FAULTS = {f.name: f for f in (
