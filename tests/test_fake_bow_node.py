@@ -432,12 +432,15 @@ def test_a_lock_stepped_frame_goes_out_at_its_latency_and_waits_for_the_percepti
         waits_unanswered = sim.counts["perception_waits"]
         _frames(ex, chain, 3)
         assert sim.counts["perception_waits"] == waits_unanswered
-        # ... until answers come again: held for each frame once more
+        # ... until answers come again: held for each frame once more. The first answer re-arms the wait; how
+        # many frames go by unheld before it arrives depends on the machine's load (the answer is a thread's).
         chain.answering = True
-        _frames(ex, chain, 2)
+        assert spin_until(ex, lambda: sim.counts["perception_waits"] > waits_unanswered, 30.0)
+        waits_resumed = sim.counts["perception_waits"]
         frames = _frames(ex, chain, 4)
         np.testing.assert_allclose([t_sim - t for t, t_sim in frames], latency, atol=1e-9)
-        assert sim.counts["perception_timeouts"] == timeouts + 1 and sim.counts["perception_waits"] > waits_unanswered
+        assert sim.counts["perception_waits"] >= waits_resumed + 3  # (the last one counts once it ends)
+        assert sim.counts["perception_timeouts"] == timeouts + 1
     finally:
         ex.remove_node(chain)
         chain.close()
