@@ -29,7 +29,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from bow_cloth_bringup.clearance import arm_clearance, base_footprint, person_clearance
-from bow_cloth_bringup.metrics import arms_from_path_start
+from bow_cloth_bringup.metrics import arms_from_path_start, travel_deg
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_control.interface import ARM_JOINTS
@@ -314,7 +314,7 @@ def phase_motion(motion: np.ndarray, phases: list, path_start: float) -> list[di
         a, b = rows[0], rows[-1]
         out.append({"phase": name, "t_s": [round(float(a[0]), 2), round(float(b[0]), 2)],
                     "base_yaw_deg": [round(math.degrees(a[3]), 1), round(math.degrees(b[3]), 1)],
-                    "base_travel_deg": _direction(b[1:3] - a[1:3]), "person_travel_deg": _direction(b[4:6] - a[4:6]),
+                    "base_travel_deg": travel_deg(b[1:3] - a[1:3]), "person_travel_deg": travel_deg(b[4:6] - a[4:6]),
                     "sideways_from_base_rotation_m_s": round(float(rows[:, 6].mean()), 4),
                     "sideways_from_arms_m_s": round(float(rows[:, 7].mean()), 4),
                     "arms_from_path_start_rad": _rounded(arms_from_path_start(motion[:, 0], motion[:, 8:22],
@@ -324,11 +324,6 @@ def phase_motion(motion: np.ndarray, phases: list, path_start: float) -> list[di
 
 def _rounded(span: list | None) -> list | None:
     return None if span is None else [round(float(x), 3) for x in span]
-
-
-def _direction(d: np.ndarray) -> float | None:
-    """[deg] the direction of the planar displacement d (2,), None below 5 cm."""
-    return round(math.degrees(math.atan2(d[1], d[0])), 1) if np.hypot(*d) >= 0.05 else None
 
 
 def _clamped(cmd, max_linear: float, max_angular: float):

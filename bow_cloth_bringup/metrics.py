@@ -284,6 +284,7 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
             "base_speed_max": ({"v_m_s": _f(np.max(np.abs(o[mr, 4]))), "omega_rad_s": _f(np.max(np.abs(o[mr, 5])))}
                                if np.any(mr) else None),
             "arms_from_path_start_rad": arms_from_path_start(j[:, 0], j[:, 1:15], start_delay, t0, t1),
+            "base_course": base_course(o, a["gt_person"], t0, t1),
         }
 
     t_end = max(series["t"][-1] if len(series["t"]) else 0.0, series["t_robot"][-1] if n else 0.0)
@@ -355,6 +356,33 @@ def arms_from_path_start(t: np.ndarray, q: np.ndarray, path_start: float, t0: fl
     ref = q[min(int(np.searchsorted(t, path_start)), len(t) - 1)]
     inside = q[m]
     return [_f(np.linalg.norm(inside[0] - ref)), _f(np.linalg.norm(inside[-1] - ref))]
+
+
+# a displacement shorter than this has no direction worth stating
+TRAVEL_MIN = 0.05  # [m]
+
+
+def travel_deg(d: np.ndarray) -> float | None:
+    """[deg] the direction of the planar displacement ``d`` (2,) [m], None below TRAVEL_MIN."""
+    return round(math.degrees(math.atan2(d[1], d[0])), 1) if np.hypot(*d) >= TRAVEL_MIN else None
+
+
+def base_course(odom: np.ndarray, person: np.ndarray, t0: float, t1: float) -> dict | None:
+    """How the base went over [t0, t1) against the person: its heading at the first and last odometry sample there
+    [deg], and the directions the base and the person travelled between those times [deg] (None when short of
+    TRAVEL_MIN, or with no person). ``odom`` rows (t, x, y, theta, ...), ``person`` rows (t, x, y, ...). A base
+    that must follow the person without sliding is in line when it heads along the person's travel (forward) or
+    against it (backing up): then the arms need not take a sideways part. None without odometry there."""
+    o = odom[(odom[:, 0] >= t0) & (odom[:, 0] < t1)] if len(odom) else odom
+    if len(o) < 2:
+        return None
+    a, b = o[0], o[-1]
+    person_travel = None
+    if len(person) >= 2 and person[0, 0] <= a[0] and person[-1, 0] >= b[0]:
+        ends = _interp_rows(np.array([a[0], b[0]]), person[:, 0], person[:, 1:3])
+        person_travel = travel_deg(ends[1] - ends[0])
+    return {"heading_deg": [round(math.degrees(a[3]), 1), round(math.degrees(b[3]), 1)],
+            "travel_deg": travel_deg(b[1:3] - a[1:3]), "person_travel_deg": person_travel}
 
 
 def joint_limit_contacts(t: np.ndarray, margin: np.ndarray) -> list[dict]:

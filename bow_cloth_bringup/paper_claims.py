@@ -181,6 +181,33 @@ def _relax_text(phase: dict) -> str:
             f"({went})")
 
 
+def in_line_heading(heading: float, travel: float, person_travel: float) -> float:
+    """[deg, in (-180, 180]] the heading that would put a base with ``heading`` [deg], travelling along ``travel``
+    [deg], in line with the person's ``person_travel`` [deg]: the person's direction for a base driving forward,
+    its opposite for one backing up (travelling more than 90 deg from where it heads)."""
+    backing = abs(_wrap(travel - heading)) > 90.0
+    return _wrap(person_travel + 180.0 if backing else person_travel)
+
+
+def _wrap(deg: float) -> float:
+    w = (deg + 180.0) % 360.0 - 180.0
+    return 180.0 if w == -180.0 else w
+
+
+def _course_text(phase: dict) -> str:
+    """The base's heading over the phase beside the heading in line with the person's travel (metrics'
+    ``base_course``). A unicycle out of line cannot follow the person's sideways part: its arms must
+    (docs/control.md explains the drive with this)."""
+    c = phase.get("base_course")
+    if not c or c.get("travel_deg") is None or c.get("person_travel_deg") is None:
+        return ""
+    (h0, h1) = c["heading_deg"]
+    line = in_line_heading(h1, c["travel_deg"], c["person_travel_deg"])
+    return (f"; the base's heading {h0:.1f} -> {h1:.1f} deg against {line:.1f} in line with the person, its "
+            f"travel {c['travel_deg']:.1f} deg against the person's {c['person_travel_deg']:.1f} "
+            f"(`docs/control.md`, fig. 10b)")
+
+
 def forward_park(s: dict) -> list[Claim]:
     rotate = (_phases(s, "rotate") or [None])[0]
     forward = (_phases(s, "forward") or [None])[0]
@@ -194,7 +221,7 @@ def forward_park(s: dict) -> list[Claim]:
                             _contact_text(at) + f"; base share {_fmt(_share(rotate))}"))
     claims.append(Claim("10b", DRIVING, None if _share(forward) is None else _share(forward) >= BASE_LEADS,
                         _not_reached(s) if forward is None else f"base share {_fmt(_share(forward))}"
-                        + _shortfall_text(forward, None) + _relax_text(forward)))
+                        + _shortfall_text(forward, None) + _relax_text(forward) + _course_text(forward)))
     if back is None:
         claims.append(Claim("10c", FINAL_ROTATION, None, _not_reached(s)))
     else:

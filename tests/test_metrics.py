@@ -11,8 +11,10 @@ from bow_cloth_bringup.metrics import (
     CONTACT_GAP,
     JOINT_MARGIN,
     REVERSAL_SPEED,
+    TRAVEL_MIN,
     arms_from_path_start,
     base_alone,
+    base_course,
     base_fit,
     base_reversals,
     first_arm_motion,
@@ -161,3 +163,24 @@ def test_the_arms_offset_from_their_path_start_at_a_phases_ends():
     back = arms_from_path_start(t, q, 2.0, 5.0, 9.0)
     assert away == pytest.approx([0.1, 0.299], abs=1e-9) and back == pytest.approx([0.3, 0.1005], abs=1e-9)
     assert arms_from_path_start(t, q, 2.0, 20.0, 30.0) is None
+
+
+def test_the_base_course_against_the_persons_travel_over_a_phase():
+    t = np.arange(0.0, 10.0, 1.0 / 120.0)
+    back = math.radians(-148.9)  # the base backs along -148.9 deg, turning from 33.3 to 22.4 deg
+    speed = 0.3 * np.clip(t - 2.0, 0.0, None)  # [m] travelled, from 2 s
+    odom = np.column_stack([t, 1.0 + speed * math.cos(back), -2.0 + speed * math.sin(back),
+                            np.radians(np.interp(t, [2.0, 9.0], [33.3, 22.4])), np.zeros_like(t), np.zeros_like(t)])
+    tp = np.arange(0.0, 10.0, 1.0 / 60.0)  # the person at its own rate, along -135 deg
+    walk = math.radians(-135.0)
+    person = np.column_stack([tp, 2.0 + 0.3 * tp * math.cos(walk), -1.0 + 0.3 * tp * math.sin(walk), np.zeros_like(tp)])
+    c = base_course(odom, person, 2.0, 9.0 + 1e-6)
+    assert c["heading_deg"] == pytest.approx([33.3, 22.4], abs=0.05)
+    assert c["travel_deg"] == pytest.approx(-148.9, abs=0.05)
+    assert c["person_travel_deg"] == pytest.approx(-135.0, abs=0.05)
+    # standing still (shorter than TRAVEL_MIN) has no direction; with no person (the physical robot) nor one
+    # recorded over the whole window, the person's travel is not known
+    assert base_course(odom, person, 0.0, 2.0)["travel_deg"] is None
+    assert TRAVEL_MIN > 0.0 and base_course(odom, person[:0], 2.0, 9.0)["person_travel_deg"] is None
+    assert base_course(odom, person[tp > 3.0], 2.0, 9.0)["person_travel_deg"] is None
+    assert base_course(odom, person, 20.0, 30.0) is None and base_course(odom[:0], person, 2.0, 9.0) is None

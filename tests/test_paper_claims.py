@@ -119,6 +119,30 @@ def test_the_drive_says_whether_the_arms_came_back_towards_their_start():
     assert "rad from where they started" not in measured[None]
 
 
+@pytest.mark.parametrize("heading,travel,person,line", [
+    (22.4, -148.9, -135.0, 45.0),  # backing up: in line heads opposite to the person's walk
+    (-140.0, -148.9, -135.0, -135.0),  # driving forward the person's way
+    (-20.0, 175.0, -170.0, 10.0),  # backing up, across the +-180 wrap
+    (170.0, 175.0, -170.0, -170.0),  # forward, across the wrap
+    (0.0, 0.0, 0.0, 0.0), (0.0, 180.0, 0.0, 180.0)])
+def test_the_heading_in_line_with_the_persons_travel(heading, travel, person, line):
+    assert pc.in_line_heading(heading, travel, person) == pytest.approx(line)
+
+
+def test_the_drive_says_how_the_base_headed_against_the_persons_line():
+    phases = [_phase("settle", 0, 3, 0.5), _phase("rotate", 3, 13, 0.6), _phase("forward", 15, 29, 0.82)]
+
+    def drive():
+        (c,) = [c for c in pc.judge("forward_park", _summary(phases)) if c.paper == pc.DRIVING]
+        return c.measured
+    assert "heading" not in drive()  # a run from before the course was measured
+    phases[2]["base_course"] = {"heading_deg": [33.3, 22.4], "travel_deg": -148.9, "person_travel_deg": -135.0}
+    assert "the base's heading 33.3 -> 22.4 deg against 45.0 in line with the person" in drive()
+    assert "its travel -148.9 deg against the person's -135.0" in drive()
+    phases[2]["base_course"]["person_travel_deg"] = None  # no person recorded: nothing to be in line with
+    assert "heading" not in drive()
+
+
 def test_a_phase_a_final_hold_cut_short_is_not_judged():
     """A run that ended on a hold (the robot stood, its input untrustworthy) says nothing of the motion of the phase
     the hold began in; the phases before it are judged."""
