@@ -156,6 +156,7 @@ class Monitor:
         self.task_stopped: tuple[float, str] | None = None
         self.sheet_failure: tuple[float, str] | None = None  # (sim time, why) the fake BOW's sheet diverged
         self.tracked, self.holding_since = False, None  # (sim time, why) the task controller began to hold
+        self.held_for = 0.0  # [s] how long that hold had lasted at the task controller's latest status
         self.last_V = math.nan
         image_topics = {bow.COLOR_IMAGE.name, bow.DEPTH_IMAGE.name}
         self.recorder = McapRecorder(self.node, record_path,
@@ -181,12 +182,26 @@ class Monitor:
                     if mode == "stopped" and not self.task_stopped:
                         self.task_stopped = (self.sim_time, s.message)
                     if mode == "tracking":
-                        self.tracked, self.holding_since = True, None
-                    elif mode == "holding" and self.tracked and self.holding_since is None:
-                        self.holding_since = (self.sim_time, s.message)
+                        self.tracked, self.holding_since, self.held_for = True, None, 0.0
+                    elif mode == "holding" and self.tracked:
+                        self._on_hold(m.header.stamp, values.get("mode_since_s"), s.message)
 
         sub(bow.CLOTH_STRAIN, on_strain)
         sub(bow.DIAGNOSTICS, on_diag)
+
+    def _on_hold(self, stamp, since: str | None, why: str) -> None:
+        """A task controller status that says it holds: the hold's start and length from the controller's own
+        ticks (``mode_since_s`` against the status's stamp), so that whether a hold reached ``max_hold`` does not
+        depend on when its statuses happened to come; without it, from this status's arrival."""
+        if since is None:
+            if self.holding_since is None:
+                self.holding_since = (self.sim_time, why)
+            self.held_for = self.sim_time - self.holding_since[0]
+            return
+        start = float(since) - (self.origin or 0.0)
+        if self.holding_since is None or self.holding_since[0] != start:  # a new hold
+            self.holding_since = (start, why)
+        self.held_for = ros_io.time_from_msg(stamp) - float(since)
 
     @property
     def sim_time(self) -> float:

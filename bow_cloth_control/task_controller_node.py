@@ -138,6 +138,9 @@ class TaskControllerNode(Node):
         self.predictor = TargetPredictor(p.feed_forward_window, p.target_timeout)
         self.counts = {"ticks": 0, "zero_outputs": 0, "rejected": 0, "wrong_frame": 0, "give_ups": 0}
         self.mode, self.reason, self.last = "waiting", "", None
+        # [s] the tick at which the mode last changed, on the node's clock: a reader of the status can tell how
+        # long a hold lasted at tick resolution, not at the status's period
+        self.mode_since, self._tick_now = self._now(), self._now()
         self.last_rejection = ""  # kept apart from `reason`, which the next zero output overwrites
         self.give_up = GiveUpRule(p.give_up_position_error, p.give_up_orientation_error, p.give_up_time)
         self.t_rejected = -math.inf  # sim time of the last rejected desired frame
@@ -242,7 +245,7 @@ class TaskControllerNode(Node):
 
     def _tick(self) -> None:
         t0 = time.perf_counter()
-        now = self._now()
+        now = self._tick_now = self._now()
         self.deadlines.tick(now)
         stamp = ros_io.time_msg(now)
         self.counts["ticks"] += 1
@@ -283,7 +286,8 @@ class TaskControllerNode(Node):
             msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z = (float(x) for x in v)
             msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z = (float(x) for x in w)
             pub.publish(msg)
-        self.mode, self.reason, self.last = "tracking", "", cmd
+        self._enter("tracking", "")
+        self.last = cmd
         self._tick_time = 0.9 * self._tick_time + 0.1 * (time.perf_counter() - t0)
         self._replan(now, base, p_l, p_r)
 
@@ -326,13 +330,20 @@ class TaskControllerNode(Node):
         self.counts["zero_outputs"] += 1
         if self.mode != mode and mode == "holding":
             self.get_logger().info(f"holding still: {reason}")
+        self._enter(mode, reason)
+
+    def _enter(self, mode: str, reason: str) -> None:
+        """This tick's mode, and since when it has held (``mode_since``)."""
+        if mode != self.mode:
+            self.mode_since = self._tick_now
         self.mode, self.reason = mode, reason
 
     def _publish_diagnostics(self) -> None:
         level = {"tracking": DiagnosticStatus.OK, "stopped": DiagnosticStatus.ERROR}.get(self.mode,
                                                                                     DiagnosticStatus.WARN)
         message = self.mode + (f": {self.reason}" if self.reason else "")
-        values = dict(self.counts, mode=self.mode, tick_us=f"{self._tick_time * 1e6:.0f}",
+        values = dict(self.counts, mode=self.mode, mode_since_s=f"{self.mode_since:.4f}",
+                      tick_us=f"{self._tick_time * 1e6:.0f}",
                       last_rejection=self.last_rejection, robot_model=self.model.source,
                       robot_description_rejected=self.model.rejected, **self.deadlines.values(),
                       camera_status_seen=self.camera_seen if self.params.camera_status else "not watched",

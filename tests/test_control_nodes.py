@@ -326,6 +326,33 @@ def test_reject_hold_keeps_the_output_zero_after_a_bad_frame(bench):
     assert task.mode == "tracking"
 
 
+@pytest.mark.parametrize("bench", [{"diagnostics_period": 0.05}], indirect=True)
+def test_the_status_says_since_which_tick_the_mode_has_held(bench):
+    """``mode_since_s``: the tick at which the task controller began to track or to hold, against the twists it
+    sent (a run's monitor times a hold by it, at the ticks' resolution rather than the status's period)."""
+    ex, task, b = bench
+    goal = _goal(b.current_frame(), dp=(0.1, 0.0, 0.0), angle=0.0)
+
+    def first(twists, moving: bool) -> float:
+        return next(t for t, v, w in twists if bool(np.any(v) or np.any(w)) == moving)
+    tracked = first(b.drive(ex, task, goal, 0.3), True)
+    held = first(b.drive(ex, task, None, 0.6), False)  # the frames stop: held once target_timeout old
+    resumed = first(b.drive(ex, task, goal, 0.3), True)
+    b.drive(ex, task, goal, 0.1)  # the last status
+    assert tracked < held < resumed and held - tracked > task.params.target_timeout
+    statuses = []
+    for m in b.diag:
+        for st in m.status:
+            values = {kv.key: kv.value for kv in st.values}
+            if st.name.startswith("task_controller"):
+                statuses.append((ros_io.time_from_msg(m.header.stamp), values["mode"], float(values["mode_since_s"])))
+    for lo, hi, mode, since in ((tracked + 1e-6, held - 1e-6, "tracking", tracked),
+                                (held + 1e-6, resumed - 1e-6, "holding", held),
+                                (resumed + 1e-6, b.t, "tracking", resumed)):
+        inside = [(m, x) for t, m, x in statuses if lo < t < hi]
+        assert len(inside) >= 3 and all(m == mode and x == pytest.approx(since, abs=1e-6) for m, x in inside), inside
+
+
 def test_a_frame_off_the_hands_mid_point_is_rejected(bench):
     """The desired frame's position must be its hands' mid-point within 1 mm."""
     ex, task, b = bench

@@ -54,6 +54,51 @@ def test_a_diverged_sheet_ends_the_run_with_the_fake_bows_reason(ros_context, tm
         ex.shutdown()
 
 
+def test_a_hold_is_timed_by_the_task_controllers_ticks_not_its_statuses(ros_context, tmp_path):
+    """A hold of 1.78 s whose end the 4-Hz status shows only 0.22 s later does not end the run (held for
+    ``max_hold``, 2 s, as a status's arrival would have counted it); one that lasts 2 s does, from its first tick."""
+    monitor = Monitor(ros_context, tmp_path / "recording.mcap", images=False)
+    sender = Node("task_controller_stand_in", context=ros_context)
+    pub = sender.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name, ros_io.qos(bow.DIAGNOSTICS))
+    ex = LeanExecutor(context=ros_context)
+    ex.add_node(monitor.node)
+    ex.add_node(sender)
+    seen = []
+
+    def status(t: float, mode: str, since: float) -> None:
+        """The controller's status at ``t`` [s]; returns once the monitor has taken it (its hold's length)."""
+        pub.publish(ros_io.status_msg("task_controller: task controller", "bow", DiagnosticStatus.OK, mode,
+                                      {"mode": mode, "mode_since_s": f"{since:.4f}"}, ros_io.time_msg(t)))
+        length = t - since if mode == "holding" else 0.0
+        assert spin_until(ex, lambda: abs(monitor.held_for - length) < 1e-6, 5.0), (t, monitor.held_for)
+        seen.append(monitor.held_for)
+    try:
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 10.0)
+        status(1.0, "tracking", 0.5)
+        for t in (2.0, 2.25, 2.5, 2.75, 3.0, 3.25, 3.5):  # held from 1.75 s ...
+            status(t, "holding", 1.75)
+            assert monitor.holding_since == (1.75, "holding") and monitor.held_for == pytest.approx(t - 1.75)
+        status(3.75, "tracking", 3.533)  # ... until 3.533 s: 1.78 s, though the statuses show it from 2 to 3.5
+        assert monitor.holding_since is None and max(seen) < 2.0
+        for t in (4.25, 4.5, 4.75, 5.0):  # a hold from 4.2 s
+            status(t, "holding", 4.2)
+        status(5.25, "holding", 5.1)  # a short return to tracking between two statuses: a new hold
+        assert monitor.holding_since == (5.1, "holding") and monitor.held_for == pytest.approx(0.15)
+        for t in (5.5, 5.75, 6.0, 6.25, 6.5, 6.75, 7.0, 7.25):
+            status(t, "holding", 5.1)
+        plan = prepare(RunConfig(out=str(tmp_path / "run"), quiet=True))
+        graph = SimpleNamespace(monitor=monitor, sample_memory=lambda: None, failure=lambda: None,
+                                node_fault=lambda *a: None, note_sim_time=lambda t: None)
+        ending = watch(graph, plan)
+        assert not ending.completed and ending.reason.startswith("the robot held still for 2 s from t = 5.1 s")
+    finally:
+        ex.remove_node(sender)
+        ex.remove_node(monitor.node)
+        sender.destroy_node()
+        monitor.close()
+        ex.shutdown()
+
+
 def test_a_restarted_nodes_endpoints_are_told_from_its_predecessors(ros_domain):
     # the killed node and its replacement share a name; only the endpoints' GIDs tell them apart (three contexts:
     # three participants, as three processes)
