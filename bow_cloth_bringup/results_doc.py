@@ -111,6 +111,11 @@ def _load(results: Path, name: str, controller: str | None = None):
     return s
 
 
+def _clip(text: str, n: int) -> str:
+    """``text`` cut to at most ``n`` characters at a word's end, marked with an ellipsis."""
+    return text if len(text) <= n else text[:n].rsplit(" ", 1)[0] + " …"
+
+
 def _g(x, fmt="{:.3g}"):
     return "n/a" if x is None else fmt.format(x)
 
@@ -166,7 +171,7 @@ def _phase_table(s: dict) -> list[str]:
 def _paper_profile_pictures(results: Path, pictures: Path, p: str, s: dict) -> list[str]:
     """The paper profile's run of ``p``: its phases, V over time and key frames, copied beside ours."""
     name = f"{p}_paper"
-    lines = [f"The `paper` profile's run ({s['reason'][:200]}):", ""] + _phase_table(s) + [""]
+    lines = [f"The `paper` profile's run ({s['reason']}):", ""] + _phase_table(s) + [""]
     if (results / name / "strain.png").exists():
         shutil.copy(results / name / "strain.png", pictures / f"{name}_strain.png")
         lines += [f"![strain, paper profile]({pictures.name}/{name}_strain.png)", ""]
@@ -248,7 +253,7 @@ def _claims_section(results: Path, pictures: Path, runs: dict) -> list[str]:
     if sight is not None:
         out += [f"The forward park with the `paper` profile plus the line-of-sight rows (`sight_clearance` 0.10 m, "
                 f"the smallest change found): {'completed' if sight['completed'] else 'not completed'} "
-                f"({sight['reason'][:200]}); its claims are the middle column of the forward park's table.", ""]
+                f"({sight['reason']}); its claims are the middle column of the forward park's table.", ""]
     return out
 
 
@@ -428,4 +433,4 @@ def _outcome_row(path: str, label: str, s: dict | None) -> str:
     st = s["strain"]
     return (f"| {path} | {label} | {s['completed']} | {_g(st['ratio_to_optimum_mean'])} | "
             f"{_g(st['ratio_to_optimum_max'])} | {_g(st['max_stretch'])} | "
-            f"{_g(s['tracking_error']['position_m']['mean'])} | {s['reason'][:100]} |")
+            f"{_g(s['tracking_error']['position_m']['mean'])} | {_clip(s['reason'], 100)} |")
