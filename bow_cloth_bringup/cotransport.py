@@ -137,7 +137,7 @@ def watch(graph: RunningGraph, plan: Plan) -> Ending:
                 t_s, why = monitor.task_stopped
                 return Ending(False, f"the task controller stopped the robot at t = {t_s:.1f} s: {why}")
             held = monitor.holding_since
-            if held and monitor.held_for >= config.max_hold:
+            if held and monitor.hold_reached(config.max_hold):
                 return Ending(False, f"the robot held still for {config.max_hold:g} s from t = {held[0]:.1f} s "
                                      f"because its inputs were not trustworthy ({held[1]})", held[0])
             if monitor.sheet_failure:

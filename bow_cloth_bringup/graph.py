@@ -107,6 +107,9 @@ def _parameters(values: dict):
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
+# [s] of run time past max_hold after which a hold counts as reached without a status that says so: four of the
+# task controller's statuses (every 0.25 s in a run) missed
+HOLD_STATUS_SLACK = 1.0
 RESTART_WAIT = 30.0  # [s] of wall time a restarted node may take to come up while the simulation is held
 RESTART_SETTLE = 1.0  # [s] of wall time for the other nodes to match its endpoints, once this process sees them
 
@@ -192,16 +195,24 @@ class Monitor:
     def _on_hold(self, stamp, since: str | None, why: str) -> None:
         """A task controller status that says it holds: the hold's start and length from the controller's own
         ticks (``mode_since_s`` against the status's stamp), so that whether a hold reached ``max_hold`` does not
-        depend on when its statuses happened to come; without it, from this status's arrival."""
-        if since is None:
+        depend on when its statuses happened to come; without it (or on the wall clock before the run's origin
+        is known), from this status's arrival."""
+        if since is None or self.origin is None:
             if self.holding_since is None:
                 self.holding_since = (self.sim_time, why)
             self.held_for = self.sim_time - self.holding_since[0]
             return
-        start = float(since) - (self.origin or 0.0)
+        start = float(since) - self.origin
         if self.holding_since is None or self.holding_since[0] != start:  # a new hold
             self.holding_since = (start, why)
         self.held_for = ros_io.time_from_msg(stamp) - float(since)
+
+    def hold_reached(self, max_hold: float) -> bool:
+        """Whether the task controller's hold has lasted ``max_hold`` [s]: by its statuses, or, should they stop
+        coming (a dead or hung controller), by the run's time since the hold began, HOLD_STATUS_SLACK later."""
+        if self.holding_since is None:
+            return False
+        return self.held_for >= max_hold or self.sim_time >= self.holding_since[0] + max_hold + HOLD_STATUS_SLACK
 
     @property
     def sim_time(self) -> float:

@@ -284,7 +284,7 @@ def compute(trace: RunTrace, table, kinematics, limits, phases: list[tuple[str, 
             "base_speed_max": ({"v_m_s": _f(np.max(np.abs(o[mr, 4]))), "omega_rad_s": _f(np.max(np.abs(o[mr, 5])))}
                                if np.any(mr) else None),
             "arms_from_path_start_rad": arms_from_path_start(j[:, 0], j[:, 1:15], start_delay, t0, t1),
-            "base_course": base_course(o, a["gt_person"], t0, t1),
+            "base_course": base_course(a["odom"], a["gt_person"], t0, t1),
         }
 
     t_end = max(series["t"][-1] if len(series["t"]) else 0.0, series["t_robot"][-1] if n else 0.0)
@@ -381,7 +381,9 @@ def base_course(odom: np.ndarray, person: np.ndarray, t0: float, t1: float) -> d
     if len(person) >= 2 and person[0, 0] <= a[0] and person[-1, 0] >= b[0]:
         ends = _interp_rows(np.array([a[0], b[0]]), person[:, 0], person[:, 1:3])
         person_travel = travel_deg(ends[1] - ends[0])
-    return {"heading_deg": [round(math.degrees(a[3]), 1), round(math.degrees(b[3]), 1)],
+    def heading(theta: float) -> float:  # within +-180: a dead-reckoned theta need not be wrapped
+        return round(math.degrees(math.atan2(math.sin(theta), math.cos(theta))), 1)
+    return {"heading_deg": [heading(a[3]), heading(b[3])],
             "travel_deg": travel_deg(b[1:3] - a[1:3]), "person_travel_deg": person_travel}
 
 

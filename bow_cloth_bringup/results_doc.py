@@ -112,8 +112,8 @@ def _load(results: Path, name: str, controller: str | None = None):
 
 
 def _clip(text: str, n: int) -> str:
-    """``text`` cut to at most ``n`` characters at a word's end, marked with an ellipsis."""
-    return text if len(text) <= n else text[:n].rsplit(" ", 1)[0] + " …"
+    """``text`` cut at a word's end to at most ``n`` characters, an ellipsis included."""
+    return text if len(text) <= n else text[:n - 1].rsplit(" ", 1)[0] + " …"
 
 
 def _g(x, fmt="{:.3g}"):

@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from types import SimpleNamespace
 
 import pytest
@@ -13,10 +14,19 @@ import rclpy
 from conftest import make_context, spin_until
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from bow_cloth_bringup.cotransport import prepare, watch
-from bow_cloth_bringup.graph import RT_PRIORITY, Monitor, ProcessGraph, _replaced, endpoint_gids, realtime_priority
+from bow_cloth_bringup.graph import (
+    HOLD_STATUS_SLACK,
+    RT_PRIORITY,
+    Monitor,
+    ProcessGraph,
+    _replaced,
+    endpoint_gids,
+    realtime_priority,
+)
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
@@ -54,49 +64,121 @@ def test_a_diverged_sheet_ends_the_run_with_the_fake_bows_reason(ros_context, tm
         ex.shutdown()
 
 
-def test_a_hold_is_timed_by_the_task_controllers_ticks_not_its_statuses(ros_context, tmp_path):
-    """A hold of 1.78 s whose end the 4-Hz status shows only 0.22 s later does not end the run (held for
-    ``max_hold``, 2 s, as a status's arrival would have counted it); one that lasts 2 s does, from its first tick."""
-    monitor = Monitor(ros_context, tmp_path / "recording.mcap", images=False)
-    sender = Node("task_controller_stand_in", context=ros_context)
-    pub = sender.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.name, ros_io.qos(bow.DIAGNOSTICS))
-    ex = LeanExecutor(context=ros_context)
-    ex.add_node(monitor.node)
-    ex.add_node(sender)
-    seen = []
+class _Controller:
+    """Stands in for the task controller's statuses and the fake BOW's /clock, towards a run's Monitor."""
 
-    def status(t: float, mode: str, since: float) -> None:
-        """The controller's status at ``t`` [s]; returns once the monitor has taken it (its hold's length)."""
-        pub.publish(ros_io.status_msg("task_controller: task controller", "bow", DiagnosticStatus.OK, mode,
-                                      {"mode": mode, "mode_since_s": f"{since:.4f}"}, ros_io.time_msg(t)))
-        length = t - since if mode == "holding" else 0.0
-        assert spin_until(ex, lambda: abs(monitor.held_for - length) < 1e-6, 5.0), (t, monitor.held_for)
-        seen.append(monitor.held_for)
+    def __init__(self, ctx, monitor):
+        self.monitor, self.node = monitor, Node("task_controller_stand_in", context=ctx)
+        def pub(t):
+            return self.node.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
+        self.diag, self.clock = pub(bow.DIAGNOSTICS), pub(bow.CLOCK)
+        self.ex = LeanExecutor(context=ctx)
+        self.ex.add_node(monitor.node)
+        self.ex.add_node(self.node)
+        assert spin_until(self.ex, lambda: self.diag.get_subscription_count() > 0
+                          and (monitor.wall_clock or self.clock.get_subscription_count() > 0), 10.0)
+
+    def at(self, t: float) -> None:
+        """The run's clock at ``t`` [s], once the monitor reads it."""
+        self.clock.publish(Clock(clock=ros_io.time_msg(t)))
+        assert spin_until(self.ex, lambda: abs(self.monitor.sim_time - t) < 1e-9, 5.0), self.monitor.sim_time
+
+    def status(self, t: float, mode: str, since: float | None, stamp_offset: float = 0.0) -> None:
+        """The controller's status stamped ``t`` [s] (plus ``stamp_offset``: a wall clock's seconds), once the monitor
+        has taken it."""
+        values = {"mode": mode} if since is None else {"mode": mode, "mode_since_s": f"{since + stamp_offset:.4f}"}
+        msg = ros_io.status_msg("task_controller: task controller", "bow", DiagnosticStatus.OK, mode, values,
+                                ros_io.time_msg(t + stamp_offset))
+        self.monitor.status.pop("task_controller: task controller", None)  # to see this one arrive
+        self.diag.publish(msg)
+        assert spin_until(self.ex, lambda: "task_controller: task controller" in self.monitor.status, 5.0), t
+
+    def close(self) -> None:
+        self.ex.remove_node(self.node)
+        self.ex.remove_node(self.monitor.node)
+        self.node.destroy_node()
+        self.monitor.close()
+        self.ex.shutdown()
+
+
+def test_a_hold_is_timed_by_the_task_controllers_ticks_not_its_statuses(ros_context, tmp_path):
+    """A hold of 1.78 s whose end the 4-Hz status shows 0.22 s late has not reached ``max_hold`` (2 s), even once
+    the run's clock has passed its start plus 2 s (when its arrival-timed length had); one of 2 s ends the run,
+    from its first tick."""
+    c = _Controller(ros_context, Monitor(ros_context, tmp_path / "recording.mcap", images=False))
     try:
-        assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 10.0)
-        status(1.0, "tracking", 0.5)
+        c.at(1.0)
+        c.status(1.0, "tracking", 0.5)
         for t in (2.0, 2.25, 2.5, 2.75, 3.0, 3.25, 3.5):  # held from 1.75 s ...
-            status(t, "holding", 1.75)
-            assert monitor.holding_since == (1.75, "holding") and monitor.held_for == pytest.approx(t - 1.75)
-        status(3.75, "tracking", 3.533)  # ... until 3.533 s: 1.78 s, though the statuses show it from 2 to 3.5
-        assert monitor.holding_since is None and max(seen) < 2.0
+            c.at(t)
+            c.status(t, "holding", 1.75)
+            assert c.monitor.holding_since == (1.75, "holding") and c.monitor.held_for == pytest.approx(t - 1.75)
+        c.at(3.76)  # ... until 3.533 s, which the status of 3.75 s shows
+        assert not c.monitor.hold_reached(2.0)
+        c.status(3.75, "tracking", 3.533)
+        assert c.monitor.holding_since is None and not c.monitor.hold_reached(2.0)
         for t in (4.25, 4.5, 4.75, 5.0):  # a hold from 4.2 s
-            status(t, "holding", 4.2)
-        status(5.25, "holding", 5.1)  # a short return to tracking between two statuses: a new hold
-        assert monitor.holding_since == (5.1, "holding") and monitor.held_for == pytest.approx(0.15)
-        for t in (5.5, 5.75, 6.0, 6.25, 6.5, 6.75, 7.0, 7.25):
-            status(t, "holding", 5.1)
+            c.at(t)
+            c.status(t, "holding", 4.2)
+        c.at(5.25)
+        c.status(5.25, "holding", 5.1)  # a short return to tracking between two statuses: a new hold
+        assert c.monitor.holding_since == (5.1, "holding") and c.monitor.held_for == pytest.approx(0.15)
+        for t in (5.5, 5.75, 6.0, 6.25, 6.5, 6.75, 7.0):
+            c.at(t)
+            c.status(t, "holding", 5.1)
+        assert c.monitor.held_for == pytest.approx(1.9) and not c.monitor.hold_reached(2.0)
+        c.at(7.25)
+        c.status(7.25, "holding", 5.1)
+        assert c.monitor.hold_reached(2.0)
         plan = prepare(RunConfig(out=str(tmp_path / "run"), quiet=True))
-        graph = SimpleNamespace(monitor=monitor, sample_memory=lambda: None, failure=lambda: None,
+        graph = SimpleNamespace(monitor=c.monitor, sample_memory=lambda: None, failure=lambda: None,
                                 node_fault=lambda *a: None, note_sim_time=lambda t: None)
         ending = watch(graph, plan)
         assert not ending.completed and ending.reason.startswith("the robot held still for 2 s from t = 5.1 s")
     finally:
-        ex.remove_node(sender)
-        ex.remove_node(monitor.node)
-        sender.destroy_node()
-        monitor.close()
-        ex.shutdown()
+        c.close()
+
+
+def test_a_hold_whose_statuses_stop_is_timed_by_the_runs_clock(ros_context, tmp_path):
+    """A controller that stops reporting during a hold (dead or hung): reached HOLD_STATUS_SLACK after max_hold by
+    the run's own time. A status without mode_since_s is timed from its arrival."""
+    c = _Controller(ros_context, Monitor(ros_context, tmp_path / "recording.mcap", images=False))
+    try:
+        c.at(1.0)
+        c.status(1.0, "tracking", 0.5)
+        c.at(2.0)
+        c.status(2.0, "holding", 1.9)
+        c.at(1.9 + 2.0 + HOLD_STATUS_SLACK - 0.01)
+        assert not c.monitor.hold_reached(2.0)
+        c.at(1.9 + 2.0 + HOLD_STATUS_SLACK + 0.01)
+        assert c.monitor.hold_reached(2.0)
+        c.status(5.0, "tracking", 4.95)
+        c.at(6.0)
+        c.status(6.0, "holding", None)  # from the status's arrival
+        assert c.monitor.holding_since == (6.0, "holding") and not c.monitor.hold_reached(2.0)
+        c.at(8.0)
+        c.status(8.0, "holding", None)
+        assert c.monitor.held_for == pytest.approx(2.0) and c.monitor.hold_reached(2.0)
+    finally:
+        c.close()
+
+
+def test_on_the_wall_clock_a_hold_is_timed_from_the_runs_origin(ros_context, tmp_path):
+    """On the wall clock the statuses carry seconds since 1970: the hold's start is said in the run's time (since
+    the fake BOW's clock_origin); before the origin is known, from the status's arrival."""
+    c = _Controller(ros_context, Monitor(ros_context, tmp_path / "recording.mcap", images=False, wall_clock=True))
+    try:
+        wall = time.time()
+        c.status(0.0, "tracking", 0.0, stamp_offset=wall)
+        c.status(0.5, "holding", 0.25, stamp_offset=wall)  # no origin yet
+        assert c.monitor.holding_since == (0.0, "holding")
+        c.status(0.6, "tracking", 0.55, stamp_offset=wall)
+        c.monitor.origin = wall - 10.0  # the run's time 0 was 10 s before ``wall``
+        c.status(0.5, "holding", 0.25, stamp_offset=wall)
+        assert c.monitor.holding_since[0] == pytest.approx(10.25, abs=1e-3)
+        assert c.monitor.held_for == pytest.approx(0.25, abs=1e-3)
+    finally:
+        c.close()
 
 
 def test_a_restarted_nodes_endpoints_are_told_from_its_predecessors(ros_domain):

@@ -21,6 +21,7 @@ from bow_cloth_bringup.metrics import (
     initial_transient,
     joint_limit_contacts,
     motion_by_second,
+    travel_deg,
 )
 from bow_cloth_control import interface as bow
 from bow_cloth_planner.start_transient import SETTLED
@@ -181,6 +182,13 @@ def test_the_base_course_against_the_persons_travel_over_a_phase():
     # standing still (shorter than TRAVEL_MIN) has no direction; with no person (the physical robot) nor one
     # recorded over the whole window, the person's travel is not known
     assert base_course(odom, person, 0.0, 2.0)["travel_deg"] is None
-    assert TRAVEL_MIN > 0.0 and base_course(odom, person[:0], 2.0, 9.0)["person_travel_deg"] is None
+    assert base_course(odom, person[:0], 2.0, 9.0)["person_travel_deg"] is None
     assert base_course(odom, person[tp > 3.0], 2.0, 9.0)["person_travel_deg"] is None
     assert base_course(odom, person, 20.0, 30.0) is None and base_course(odom[:0], person, 2.0, 9.0) is None
+    # a dead-reckoned heading two turns on is said within +-180 deg
+    odom[:, 3] += 4.0 * math.pi
+    assert base_course(odom, person, 2.0, 9.0 + 1e-6)["heading_deg"] == pytest.approx([33.3, 22.4], abs=0.05)
+    # a direction from TRAVEL_MIN on
+    d = np.array([0.6, 0.8])
+    assert travel_deg(0.999 * TRAVEL_MIN * d) is None
+    assert travel_deg(1.001 * TRAVEL_MIN * d) == pytest.approx(math.degrees(math.atan2(0.8, 0.6)), abs=0.05)
