@@ -101,6 +101,9 @@ HUMAN_HANDS = Topic("/human/hands", "geometry_msgs/msg/PoseArray", Qos.STATE,
                     "the person's hands from the head camera, in odom, stamped with the image time: poses[0] "
                     "left, poses[1] right (orientation identity); published while both are tracked, or one is and "
                     "both were seen within pair_timeout")
+NO_HANDS = Topic("/human/no_hands", "std_msgs/msg/Header", Qos.STATE,
+                 "a colour/depth pair that gave no /human/hands: its stamp (the image time), so that a reader "
+                 "waiting on each frame (the fake BOW's lock-step) knows the frame is done")
 HUMAN_TASK_FRAME = Topic("/human/task_frame", "geometry_msgs/msg/PoseStamped", Qos.STATE,
                          "psi_H of eq. 1: position = hand mid-point, orientation = R_OH_t (x outwards, y right "
                          "to left hand); w = |left - right| of /human/hands with the same stamp")
@@ -136,5 +139,5 @@ GT_HANDS = Topic("/ground_truth/person/hands", "geometry_msgs/msg/PoseArray", Qo
 
 TOPICS = (CLOCK, ROBOT_DESCRIPTION, JOINT_STATES, ODOM, CMD_VEL, ARM_VELOCITY_COMMAND, HEAD_PAN_COMMAND,
           JOINT_VELOCITY_COMMAND, COLOR_IMAGE, COLOR_INFO, DEPTH_IMAGE, DEPTH_INFO, DIAGNOSTICS,
-          HUMAN_HANDS, HUMAN_TASK_FRAME, DESIRED_TASK_FRAME, DESIRED_HANDS, LEFT_GRIPPER_TWIST,
+          HUMAN_HANDS, NO_HANDS, HUMAN_TASK_FRAME, DESIRED_TASK_FRAME, DESIRED_HANDS, LEFT_GRIPPER_TWIST,
           RIGHT_GRIPPER_TWIST, BASE_PLAN, CLOTH_STRAIN, CLOTH_POINTS, CLOTH_MARKERS, GT_PERSON_POSE, GT_HANDS)

@@ -28,6 +28,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.node import Node
+from std_msgs.msg import Header
 
 from bow_cloth_control import cdr, ros_io
 from bow_cloth_control import interface as bow
@@ -168,7 +169,7 @@ class HandExtraction(Node):
         self._info = None
         self.pair = HandPair(p.pair_timeout, p.pair_turn_window)
         self.counts = {"paired": 0, "frames": 0, "detected_left": 0, "detected_right": 0, "published": 0, "rejected": 0,
-                       "no_robot_state": 0, "wrong_frame": 0, "unpaired": 0}
+                       "no_robot_state": 0, "wrong_frame": 0, "unpaired": 0, "no_hands": 0}
         self.last_reason = ""
         self._latency = deque(maxlen=100)  # wall time from image arrival to publication [s]
         self._process = deque(maxlen=100)
@@ -183,6 +184,7 @@ class HandExtraction(Node):
         def pub(topic):
             return self.create_publisher(ros_io.msg_class(topic), topic.relative, ros_io.qos(topic))
         self.pub_hands = pub(bow.HUMAN_HANDS)
+        self.pub_no_hands = pub(bow.NO_HANDS)
         self.pub_frame = pub(bow.HUMAN_TASK_FRAME)
         self.pub_diag = pub(bow.DIAGNOSTICS)
         self.create_timer(p.diagnostics_period, self._publish_diagnostics)
@@ -194,10 +196,12 @@ class HandExtraction(Node):
         """The head camera's pose as a function of the pan, from the robot model in ``urdf_file``."""
         self.camera = HeadCamera(urdf_file)
 
-    def _reject(self, reason: str) -> None:
+    def _reject(self, reason: str) -> bool:
+        """Count and log a rejection; False (what the frame it ends gave: no hands)."""
         self.counts["rejected"] += 1
         self.last_reason = reason
         self.get_logger().warning(reason, throttle_duration_sec=2.0)
+        return False
 
     def _in_camera_frame(self, msg, what: str) -> bool:
         """Whether ``msg`` is in the camera's optical frame; else rejected and counted as ``wrong_frame``."""
@@ -271,6 +275,14 @@ class HandExtraction(Node):
 
     # --- processing -------------------------------------------------------------------------------
     def _process_pair(self, t: float, wall: float, colour_msg, depth_msg) -> None:
+        """A matched pair: its hands on /human/hands, or its stamp on /human/no_hands (a frame the gloves were not
+        found in, or a rejected one, is done too)."""
+        if not self._extract(t, wall, colour_msg, depth_msg):
+            self.pub_no_hands.publish(Header(stamp=colour_msg.header.stamp, frame_id=colour_msg.header.frame_id))
+            self.counts["no_hands"] += 1
+
+    def _extract(self, t: float, wall: float, colour_msg, depth_msg) -> bool:
+        """The pair's hands, published; False if it gave none."""
         t0 = time.perf_counter()
         self.counts["frames"] += 1
         try:
@@ -312,7 +324,7 @@ class HandExtraction(Node):
             p_left, p_right = placed
             self.counts["paired"] += 1
         if p_left is None or p_right is None:
-            return
+            return False
         try:
             frame = task_frame(p_left, p_right)
         except TaskFrameError as err:
@@ -327,6 +339,7 @@ class HandExtraction(Node):
         self.pub_frame.publish(pose)
         self.counts["published"] += 1
         self._latency.append(time.monotonic() - wall)
+        return True
 
     def _publish_diagnostics(self) -> None:
         c = self.counts

@@ -31,7 +31,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray, Header, String
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
@@ -83,7 +83,8 @@ SCHEMA = (
           "without them until the next one arrives (ten times as long for the first)", "s", 0.01, 60.0),
     Param("lock_step_perception", True, "with lock_step, a camera frame waits for the perception chain too: once "
           "the frame is out the simulation holds until /robot/desired_hands stamped with the frame's exposure "
-          "arrives, so the controllers act on each frame at the same sim time at any machine load"),
+          "arrives (or /human/no_hands: the frame gave no hands), so the controllers act on each frame at the same "
+          "sim time at any machine load"),
     Param("perception_wait_wall", 1.0, "wall time the simulation waits for the perception chain's answer to a "
           "frame; after an answer that does not come it waits for none until one comes again", "s", 0.01, 60.0),
     Param("state_rate", 120.0, "rate of /joint_states and /odom; every rate is rounded to a whole number "
@@ -320,6 +321,8 @@ class FakeBow(Node):
         if self._await_answers:
             self._answer_sub = self.create_subscription(PoseArray, bow.DESIRED_HANDS.relative, self._on_answer,
                                                         ros_io.qos(bow.DESIRED_HANDS))
+            # a frame that gave no hands ends at hand extraction: its stamp there is the chain's answer too
+            self.create_subscription(Header, bow.NO_HANDS.relative, self._on_answer, ros_io.qos(bow.NO_HANDS))
 
         self._frozen = {t.strip() for t in p.fault_freeze.split(",") if t.strip()}
         unknown = self._frozen - {t.name for t in bow.TOPICS}
@@ -408,10 +411,12 @@ class FakeBow(Node):
             return self._reject("base", str(err))
         self._accept("base", self._base, np.array([v, omega]), stamp)
 
-    def _on_answer(self, msg: PoseArray) -> None:
-        """The perception chain's answer to a frame (the lock-step on the camera waits for it)."""
+    def _on_answer(self, msg) -> None:
+        """The perception chain's answer to a frame (the lock-step on the camera waits for it): its desired hands
+        (PoseArray), or hand extraction's word that it gave none (Header)."""
+        stamp = msg.stamp if isinstance(msg, Header) else msg.header.stamp
         with self._lock:
-            self._answer_ns = max(self._answer_ns, _ns(msg.header.stamp))
+            self._answer_ns = max(self._answer_ns, _ns(stamp))
             self._answers_released = False
         self._answered.set()
 

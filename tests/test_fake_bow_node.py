@@ -16,7 +16,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from scipy.integrate import solve_ivp
 from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Header
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
@@ -361,6 +361,8 @@ class Chain(Node):
     def __init__(self, context, sim, work: float = 0.02, answer_after: float = 0.0):
         super().__init__("chain", context=context)
         self.sim, self.work, self.answering = sim, work, True
+        self.no_hands = False  # answer as hand extraction does for a frame without hands, on /human/no_hands
+        self.pub_no_hands = self.create_publisher(Header, bow.NO_HANDS.name, ros_io.qos(bow.NO_HANDS))
         self.seen = []  # (stamp [s], the simulation's time when the image arrived [s])
         self.held = []  # for each answered image: the simulation had not moved on when the answer went out
         self.answer_timers = []
@@ -400,7 +402,9 @@ class Chain(Node):
 
     def _answer(self, header, t_arrived: float) -> None:
         self.held.append(self.sim.sim_time == t_arrived)  # no step while the chain worked
-        if self.hands is not None:  # else lost, as a frame's answer from a node still starting
+        if self.no_hands:
+            self.pub_no_hands.publish(Header(stamp=header.stamp, frame_id=header.frame_id))
+        elif self.hands is not None:  # else lost, as a frame's answer from a node still starting
             self.hands.publish(PoseArray(header=header))
 
 
@@ -441,6 +445,26 @@ def test_a_lock_stepped_frame_goes_out_at_its_latency_and_waits_for_the_percepti
         np.testing.assert_allclose([t_sim - t for t, t_sim in frames], latency, atol=1e-9)
         assert sim.counts["perception_waits"] >= waits_resumed + 3  # (the last one counts once it ends)
         assert sim.counts["perception_timeouts"] == timeouts + 1
+    finally:
+        ex.remove_node(chain)
+        chain.close()
+
+
+def test_a_frame_that_gave_no_hands_ends_its_hold_as_an_answer_does(graph, ros_context):
+    """Hand extraction's /human/no_hands for a frame (no gloves found: nothing further comes of it) ends the
+    lock-step's hold on that frame as the desired hands do: every frame held, none waited out."""
+    ex, fake_bow, _ = graph
+    sim = fake_bow(real_time_factor=0.0, lock_step=True, camera_rate=15.0, camera_width=64, camera_height=48,
+                   camera_process=False, wait_for_nodes="chain")
+    chain = Chain(ros_context, sim)
+    chain.no_hands = True
+    ex.add_node(chain)
+    try:
+        latency = round(sim.params.camera_latency / DT) * DT
+        frames = _frames(ex, chain, 8)
+        np.testing.assert_allclose([t_sim - t for t, t_sim in frames], latency, atol=1e-9)
+        assert sim.counts["perception_waits"] >= 7 and sim.counts["perception_timeouts"] == 0
+        assert all(chain.held[:7]), chain.held
     finally:
         ex.remove_node(chain)
         chain.close()

@@ -24,9 +24,9 @@ from bow_sim_bridge.fake_bow_node import FakeBow
 class Listener(Node):
     def __init__(self, context):
         super().__init__("listener", context=context)
-        self.hands, self.frames, self.truth, self.diag = [], [], [], []
+        self.hands, self.frames, self.truth, self.diag, self.no_hands = [], [], [], [], []
         for topic, store in ((bow.HUMAN_HANDS, self.hands), (bow.HUMAN_TASK_FRAME, self.frames),
-                             (bow.GT_HANDS, self.truth), (bow.DIAGNOSTICS, self.diag)):
+                             (bow.GT_HANDS, self.truth), (bow.DIAGNOSTICS, self.diag), (bow.NO_HANDS, self.no_hands)):
             self.create_subscription(ros_io.msg_class(topic), topic.name, store.append, ros_io.qos(topic))
 
 
@@ -381,3 +381,31 @@ def test_images_and_camera_info_in_another_frame_are_rejected(ros_context, execu
         values = {kv.key: kv.value for m in listener.diag[-1:] for kv in m.status[0].values}
         return values.get("wrong_frame") == "3"
     assert spin_until(ex, reported, 5.0)
+
+
+def test_each_frame_gives_its_hands_or_says_it_gave_none(ros_context, executor):
+    """Every matched pair ends in /human/hands or in /human/no_hands with its stamp, never both: both gloves in
+    view, then none (bridged for max_dropout, then lost: no hands, and pair_timeout 0 places none), then a pair
+    rejected for its sizes."""
+    ex, node, cam, listener = _bench(ros_context, executor, max_dropout=0.2, pair_timeout=0.0)
+    _prime(ex, node, cam, [0.0])
+
+    def send(gloves, **kwargs) -> float:
+        done = len(listener.hands) + len(listener.no_hands)
+        cam.send(gloves, **kwargs)
+        assert spin_until(ex, lambda: len(listener.hands) + len(listener.no_hands) > done, 5.0), cam.t
+        return cam.t
+    seen = [send(GLOVES) for _ in range(3)]
+    unseen = [send([]) for _ in range(8)]
+    rejected = send(GLOVES, crop_depth=True)
+    spin_until(ex, lambda: False, 0.1)  # anything more would come now
+    def us(times):  # [s] to whole microseconds: a stamp's nanoseconds round the sent time
+        return [round(t * 1e6) for t in times]
+    seen, unseen, rejected = us(seen), us(unseen), us([rejected])
+    hands = us(ros_io.time_from_msg(m.header.stamp) for m in listener.hands)
+    none = us(ros_io.time_from_msg(m.stamp) for m in listener.no_hands)
+    assert sorted(hands + none) == seen + unseen + rejected  # each frame once
+    assert hands[:3] == seen and set(hands) <= set(seen + unseen[:4])  # bridged at most 0.2 s
+    assert none[-5:] == unseen[-4:] + rejected
+    assert all(m.frame_id == bow.FRAME_CAMERA_OPTICAL for m in listener.no_hands)
+    assert node.counts["no_hands"] == len(none)
