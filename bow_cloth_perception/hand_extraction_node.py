@@ -8,6 +8,7 @@ odom x URDF head mount at ``head_pan``). Publishes, stamped with the image time,
   both were seen within ``pair_timeout``: the hidden hand keeps its last offset from the other, turned at the
   offset's yaw rate over the last ``pair_turn_window``; :mod:`pairing`)
 - ``/human/task_frame``  geometry_msgs/PoseStamped: p and q of eq. 1 (w = |left - right|)
+- ``/human/no_hands``  std_msgs/Header (in the optical frame): a pair that gave neither of the two
 - ``/diagnostics``  detection rate, latency, dropouts, rejected input
 
 Images and camera_info must be in ``head_camera_optical_frame`` (the frame whose pose the URDF head mount
@@ -275,14 +276,15 @@ class HandExtraction(Node):
 
     # --- processing -------------------------------------------------------------------------------
     def _process_pair(self, t: float, wall: float, colour_msg, depth_msg) -> None:
-        """A matched pair: its hands on /human/hands, or its stamp on /human/no_hands (a frame the gloves were not
-        found in, or a rejected one, is done too)."""
+        """A matched pair (the colour image's stamp ``t`` [s], its arrival ``wall`` [s, monotonic]): its hands on
+        /human/hands, or its stamp on /human/no_hands (a frame the gloves were not found in, or a rejected one, is
+        done too)."""
         if not self._extract(t, wall, colour_msg, depth_msg):
             self.pub_no_hands.publish(Header(stamp=colour_msg.header.stamp, frame_id=colour_msg.header.frame_id))
             self.counts["no_hands"] += 1
 
     def _extract(self, t: float, wall: float, colour_msg, depth_msg) -> bool:
-        """The pair's hands, published; False if it gave none."""
+        """The pair's hands (``t``, ``wall`` as for :meth:`_process_pair`), published; False if it gave none."""
         t0 = time.perf_counter()
         self.counts["frames"] += 1
         try:

@@ -285,7 +285,7 @@ class FakeBow(Node):
                                    f"{p.camera_rate:g} Hz: frames go out one period after their exposure")
         self._await_answers = self._lock_step and p.lock_step_perception and camera_every > 0
         self._answered = threading.Event()
-        self._answer_ns = -1  # the newest stamp on /robot/desired_hands [ns]
+        self._answer_ns = -1  # the newest stamp on /robot/desired_hands or /human/no_hands [ns]
         self._answers_released = False  # an answer did not come: no waiting until one comes again
         self._perception_time = 0.0  # wall time the simulation held for a frame's answer [s], EMA
 
@@ -734,8 +734,9 @@ class FakeBow(Node):
                 self.counts["perception_timeouts"] += 1  # a wait in vain, as for an answer that never comes
 
     def _await_perception(self, stamp_ns: int) -> None:
-        """Hold the simulation until /robot/desired_hands stamped ``stamp_ns`` or later arrives, for at most
-        perception_wait_wall of wall time (a frame the chain drops, or a dead node, must not stop the world)."""
+        """Hold the simulation until /robot/desired_hands (or /human/no_hands) stamped ``stamp_ns`` or later arrives,
+        for at most perception_wait_wall of wall time (a frame the chain drops, or a dead node, must not stop the
+        world)."""
         with self._lock:
             if self._answers_released:
                 return

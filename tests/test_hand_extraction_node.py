@@ -259,7 +259,8 @@ def _bench(ros_context, executor, **params):
     listener = add(Listener(ros_context))
     pubs = (cam.colour, cam.depth, cam.info, cam.odom, cam.joints)
     assert spin_until(ex, lambda: all(p.get_subscription_count() > 0 for p in pubs)
-                      and node.pub_hands.get_subscription_count() > 0, 10.0)
+                      and node.pub_hands.get_subscription_count() > 0
+                      and node.pub_no_hands.get_subscription_count() > 0, 10.0)
     return ex, node, cam, listener
 
 
