@@ -187,8 +187,8 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
                        ("arms", arm_gap, figures["person_arm_clearance_min_at_s"]))
         reason = (f"path '{config.path}' ran to its end but the robot's {part} and the person overlapped "
                   f"(clearance {g:.2f} m at t = {at:.1f} s)")
-    told = not (config.processes or config.real_time)  # RunningGraph.shut_down tells the fake BOW only then
-    ended_by = "when the fake BOW was told its controllers had left" if told else "on the fake BOW's command timeouts"
+    ended_by = ("when the fake BOW was told its controllers had left" if stopped.released
+                else "on the fake BOW's command timeouts")
     qp = stopped.statuses.get("wholebody_qp: whole-body QP", (None, "", {}))[2]
     sim_time = float(j[-1, 0]) if len(j) else 0.0
     task_stopped = stopped.task_stopped

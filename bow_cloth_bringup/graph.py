@@ -483,6 +483,7 @@ class Stopped:
     realtime_priority: bool = False  # the fake BOW, its camera and the control loops ran at SCHED_FIFO
     # processes: name -> {"s": [s] from SIGTERM to exit, "killed": it needed SIGKILL}; empty in one process
     exits: dict = dataclasses.field(default_factory=dict)
+    released: bool = False  # the fake BOW was told its controllers left (FakeBow.release_lock_step)
 
 
 class RunningGraph:
@@ -615,6 +616,7 @@ class RunningGraph:
             running = {"wall_s": now - wall_c, "sim_s": t_stop - sim_c, "startup_wall_s": wall_c - self.wall0,
                        "cpu": cpu_share(cpu_c, cpu_now, now - wall_c)}
         controllers = [n for n in self.names if n != "fake_bow"]
+        released = False
         if self.processes is not None:
             self.processes.stop(controllers)
         else:  # the executor stops running them, as if their processes had died (replacing the executor
@@ -623,6 +625,7 @@ class RunningGraph:
             if not self.config.real_time:  # on the wall clock nothing waits for them
                 time.sleep(RELEASE_GRACE)
                 self.nodes["fake_bow"].release_lock_step()
+                released = True
         deadline = time.monotonic() + 30.0
         # on the wall clock the fake BOW's stamps may lag the wall by up to its 0.25-s overrun limit
         rest_wait = 0.8 + (0.5 if self.config.real_time else 0.0)
@@ -645,7 +648,7 @@ class RunningGraph:
         self._destroy_nodes()
         exits = dict(self.processes.exits) if self.processes is not None else {}
         return Stopped(t_stop, statuses, task_stopped, sheet_failure, cpu, wall, self.memory, first_bad, sent,
-                       origin, self.restart_wait_s, running, self.realtime_priority, exits)
+                       origin, self.restart_wait_s, running, self.realtime_priority, exits, released)
 
     def note_sim_time(self, t: float) -> None:
         """The watch's sim time ``t`` [s]: the first that is past zero starts the running figures (the graph's

@@ -319,10 +319,12 @@ class FakeBow(Node):
         self.create_subscription(twist_type, bow.CMD_VEL.relative, self._on_cmd_vel, ros_io.driver_qos(bow.CMD_VEL))
         self._chain_checked = not self._await_answers  # the camera's and the answer's topics matched before
         if self._await_answers:
-            self._answer_sub = self.create_subscription(PoseArray, bow.DESIRED_HANDS.relative, self._on_answer,
+            self._answer_sub = self.create_subscription(PoseArray, bow.DESIRED_HANDS.relative,
+                                                        lambda m: self._on_answer(m.header.stamp),
                                                         ros_io.qos(bow.DESIRED_HANDS))
             # a frame that gave no hands ends at hand extraction: its stamp there is the chain's answer too
-            self.create_subscription(Header, bow.NO_HANDS.relative, self._on_answer, ros_io.qos(bow.NO_HANDS))
+            self.create_subscription(Header, bow.NO_HANDS.relative, lambda m: self._on_answer(m.stamp),
+                                     ros_io.qos(bow.NO_HANDS))
 
         self._frozen = {t.strip() for t in p.fault_freeze.split(",") if t.strip()}
         unknown = self._frozen - {t.name for t in bow.TOPICS}
@@ -411,10 +413,9 @@ class FakeBow(Node):
             return self._reject("base", str(err))
         self._accept("base", self._base, np.array([v, omega]), stamp)
 
-    def _on_answer(self, msg) -> None:
-        """The perception chain's answer to a frame (the lock-step on the camera waits for it): its desired hands
-        (PoseArray), or hand extraction's word that it gave none (Header)."""
-        stamp = msg.stamp if isinstance(msg, Header) else msg.header.stamp
+    def _on_answer(self, stamp) -> None:
+        """The perception chain's answer to the frame ``stamp`` (the lock-step on the camera waits for it): its
+        desired hands, or hand extraction's word that it gave none."""
         with self._lock:
             self._answer_ns = max(self._answer_ns, _ns(stamp))
             self._answers_released = False
