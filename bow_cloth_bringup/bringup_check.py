@@ -8,9 +8,9 @@ Listens for ``timeout`` seconds and prints one PASS/FAIL line per check:
   published ``/robot_description`` has the same joints and limits as ``config/bow.urdf``;
 - the camera intrinsics are plausible (focal lengths, principal point, field of view, image sizes match
   their camera_info, known encodings);
-- clocks agree: message stamps are within 0.25 s of the reference clock (the latest ``/clock`` when a
-  simulator publishes one, else this machine's wall clock: a robot PC out of NTP sync shows here) and
-  the camera's stamps are within 0.25 s of the joint states';
+- clocks agree: the median of the stamps' offset from the reference clock (the latest ``/clock`` when a
+  simulator publishes one, else this machine's wall clock: a robot PC out of NTP sync shows here) is within
+  0.25 s, and the camera's stamps are within 0.25 s of the joint states';
 - the controllers are ready: someone subscribes to ``/cmd_vel`` and ``/arm_velocity_controller/commands``.
 """
 from __future__ import annotations
@@ -144,10 +144,7 @@ def run_checks(timeout: float = 5.0, domain_id: int | None = None, print_lines: 
         for name in ("/joint_states", "/odom", "/head_camera/color/image_raw"):
             s = np.array([d for c, d in skew[name] if (c is not None) == sim])
             if s.size:
-                worst = float(np.max(np.abs(s)))
-                checks.append(Check(f"clock {name}", worst <= CLOCK_TOLERANCE,
-                                    f"stamps within {worst * 1e3:.0f} ms of this node's clock (tolerance "
-                                    f"{CLOCK_TOLERANCE * 1e3:.0f} ms)"))
+                checks.append(clock_check(name, s))
         if js is not None and last.get("/head_camera/color/image_raw") is not None:
             d = abs(ros_io.time_from_msg(last["/head_camera/color/image_raw"].header.stamp)
                     - ros_io.time_from_msg(js.header.stamp))
@@ -167,6 +164,16 @@ def run_checks(timeout: float = 5.0, domain_id: int | None = None, print_lines: 
         failed = sum(not c.ok for c in checks)
         print(f"{'PASS' if not failed else 'FAIL'}: {len(checks) - failed} of {len(checks)} checks passed")
     return checks
+
+
+def clock_check(name: str, skew: np.ndarray) -> Check:
+    """Whether ``name``'s stamps agree with this node's clock, from ``skew`` (n,): its clock at each message's
+    arrival minus the message's stamp [s]. A clock out of sync offsets every message; a delivery late under load
+    only some, so the median is judged and the worst only shown."""
+    offset, worst = float(np.median(skew)), float(np.max(np.abs(skew)))
+    return Check(f"clock {name}", abs(offset) <= CLOCK_TOLERANCE,
+                 f"stamps {offset * 1e3:.0f} ms behind this node's clock in the median, {worst * 1e3:.0f} ms at "
+                 f"most (tolerance {CLOCK_TOLERANCE * 1e3:.0f} ms)")
 
 
 def _camera_check(kind: str, info, image) -> Check:
