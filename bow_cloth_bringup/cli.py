@@ -132,7 +132,7 @@ def _run(args: argparse.Namespace) -> int:
             config = RunConfig(path=p, out=out, real_time_factor=args.real_time_factor, real_time=args.real_time,
                                perception=args.perception or _fault_perception(args.fault),
                                controller=args.controller, feed_forward=False if args.no_feed_forward else None,
-                               predict=False if args.no_predict else None, processes=args.processes,
+                               predict=False if args.no_predict else None, processes=_processes(args),
                                realtime_priority=args.rt_priority,
                                duration=args.duration, domain_id=args.domain_id, fault=args.fault or "",
                                fault_start=args.fault_start, fault_duration=args.fault_duration,
@@ -200,6 +200,15 @@ def _kinematic(args: argparse.Namespace) -> int:
     print(json.dumps({"controller": args.controller, "turn_deg": turn, "overrides": overrides,
                       "rates_deg_s": out}))
     return 0
+
+
+def _processes(args) -> bool:
+    """Whether a run starts every node as its own process: as asked, else on the wall clock (as on the robot)
+    and for a fault that kills a node's process."""
+    if args.processes is not None:
+        return args.processes
+    spec = _module("faults").FAULTS.get(args.fault) if args.fault else None
+    return bool(args.real_time or (spec is not None and spec.needs_processes))
 
 
 def _fault_perception(fault: str | None) -> str:
@@ -316,8 +325,9 @@ def parser() -> argparse.ArgumentParser:
                           "backwards_turn_tight, rotate_in_place_fast (harder) or a path .yaml file")
     run.add_argument("--all", action="store_true", help="run the three paper paths into --out/<path>")
     run.add_argument("--out", help="results folder (default: results/PATH)")
-    run.add_argument("--processes", action="store_true",
-                     help="start every node as its own process, as `ros2 run` does (default: one process)")
+    run.add_argument("--processes", action=argparse.BooleanOptionalAction, default=None,
+                     help="start every node as its own process, as `ros2 run` does (default: with --real-time, "
+                          "as on the robot, and with a --fault that kills a node; else one process)")
     run.add_argument("--perception", choices=("camera", "ground_truth"), default=None,
                      help="hands from the camera or the person's true hands (default: the camera; with --fault, "
                           "the fault suite's choice for that fault)")
@@ -339,9 +349,10 @@ def parser() -> argparse.ArgumentParser:
     pace.add_argument("--real-time", action="store_true",
                       help="on the wall clock, as against the robot: the fake BOW stamps wall-clock time and "
                            "publishes no /clock, every node runs with use_sim_time:=false; the 100 Hz loops' "
-                           "deadline misses go to summary.json; use it with --processes, as on the robot")
+                           "deadline misses go to summary.json; as processes unless --no-processes (one "
+                           "process's single executor cannot hold the 100 Hz on 2 cores)")
     run.add_argument("--rt-priority", action=argparse.BooleanOptionalAction, default=True,
-                     help="with --real-time --processes: the fake BOW's, the task controller's and the QP's "
+                     help="with --real-time as processes: the fake BOW's, the task controller's and the QP's "
                           "threads at SCHED_FIFO priority 10 once the clock runs, the fake BOW's camera renderer "
                           "at 5, as on a robot computer, if allowed (default on)")
     run.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")

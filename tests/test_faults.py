@@ -202,3 +202,22 @@ def test_a_fault_run_takes_the_suite_s_hands_unless_told():
     assert {spec.perception for spec in FAULTS.values()} == {"camera", "ground_truth"}
     assert cli._fault_perception(None) == "camera" and cli._fault_perception("gremlins") == "camera"
     assert cli.parser().parse_args(["run", "--fault", "nan_hands"]).perception is None  # so the fault decides
+
+
+def test_a_run_is_as_processes_where_it_must_be_unless_told():
+    """`bow-cloth run --real-time` and `--fault kill_*` start every node as its own process (as on the robot; a
+    node's process to kill); every fault's default run is one RunConfig accepts; `--no-processes` is kept."""
+    from bow_cloth_bringup import cli
+    from bow_cloth_bringup.cotransport import RunConfig
+
+    def processes(*argv):
+        return cli._processes(cli.parser().parse_args(["run", *argv]))
+
+    assert not processes() and processes("--real-time") and processes("--processes")
+    assert not processes("--real-time", "--no-processes")
+    for name, spec in FAULTS.items():
+        assert processes("--fault", name) == spec.needs_processes
+        RunConfig(fault=name, processes=processes("--fault", name), perception=cli._fault_perception(name))
+    with pytest.raises(ValueError, match="needs --processes"):
+        RunConfig(fault="kill_task_controller", processes=processes("--fault", "kill_task_controller",
+                                                                    "--no-processes"), perception="ground_truth")
