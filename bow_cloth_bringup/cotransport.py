@@ -206,6 +206,7 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
         "clock": "wall" if config.real_time else "sim",
         "lock_step": not config.real_time,
         "realtime_priority": stopped.realtime_priority,
+        "machine_wakeup": stopped.wakeup,
         **control_deadlines(stopped.statuses),
         "sim_overruns": _int(stopped.statuses.get("fake_bow: fake BOW", (None, "", {}))[2].get("overruns")),
         "mode": "processes" if config.processes else "one process",
@@ -298,8 +299,16 @@ def result_line(path, summary: dict, out) -> str:
             f"({summary['reason']}); V mean {g(s['mean'], '.3g')} max {g(s['max'], '.3g')} "
             f"(x{g(s['ratio_to_optimum_mean'], '.2f')} / x{g(s['ratio_to_optimum_max'], '.2f')} of the optimum); "
             f"sim {summary['sim_time_s']} s in {summary['wall_time_s']} s wall (RTF {summary['real_time_factor']}); "
-            f"{summary.get('control_deadline_misses')} control deadline misses; "
+            f"{summary.get('control_deadline_misses')} control deadline misses{_machine(summary)}; "
             f"results in {out}")
+
+
+def _machine(summary: dict) -> str:
+    """On the wall clock, the machine's own stalls beside the misses (empty on the sim clock)."""
+    w = summary.get("machine_wakeup")
+    if not w:
+        return ""
+    return f" (the machine's own: {w['late']} wake-ups more than 10 ms late, worst {w['worst_ms']} ms)"
 
 
 def _int(text) -> int | None:

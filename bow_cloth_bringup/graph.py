@@ -31,6 +31,7 @@ from bow_cloth_bringup.faults import FAULTS, FaultInjector
 from bow_cloth_bringup.recording import McapRecorder
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_bringup.shipped import shipped_parameters
+from bow_cloth_bringup.wakeup_probe import WakeupProbe
 from bow_cloth_control import compiled, ros_io
 from bow_cloth_control import interface as bow
 from bow_cloth_control.executor import LeanExecutor
@@ -484,6 +485,7 @@ class Stopped:
     # processes: name -> {"s": [s] from SIGTERM to exit, "killed": it needed SIGKILL}; empty in one process
     exits: dict = dataclasses.field(default_factory=dict)
     released: bool = False  # the fake BOW was told its controllers left (FakeBow.release_lock_step)
+    wakeup: dict | None = None  # on the wall clock: the machine's own wake-up lateness (wakeup_probe), else None
 
 
 class RunningGraph:
@@ -505,6 +507,7 @@ class RunningGraph:
         self.restart_wait_s: float | None = None  # wall time the simulation was held for the restart
         self._fake_bow_params: AsyncParameterClient | None = None
         self.realtime_priority = False  # REALTIME_NODES and the camera's renderer run at SCHED_FIFO
+        self.probe: WakeupProbe | None = None  # on the wall clock, from the clock's start to the shutdown
         self.memory: dict[str, list] = {}
         self._next_sample = time.monotonic()
         self._monitor_open = False
@@ -609,6 +612,7 @@ class RunningGraph:
         and the monitor."""
         t_stop, statuses = self.sim_time, dict(self.monitor.status)
         now, cpu_now = time.monotonic(), cpu_seconds(self.processes)
+        wakeup, self.probe = (self.probe.stop() if self.probe else None), None
         cpu = cpu_share(self._cpu0, cpu_now, now - self.wall0)
         running = None
         if self._clock_started is not None:
@@ -648,13 +652,15 @@ class RunningGraph:
         self._destroy_nodes()
         exits = dict(self.processes.exits) if self.processes is not None else {}
         return Stopped(t_stop, statuses, task_stopped, sheet_failure, cpu, wall, self.memory, first_bad, sent,
-                       origin, self.restart_wait_s, running, self.realtime_priority, exits, released)
+                       origin, self.restart_wait_s, running, self.realtime_priority, exits, released, wakeup)
 
     def note_sim_time(self, t: float) -> None:
         """The watch's sim time ``t`` [s]: the first that is past zero starts the running figures (the graph's
         start-up, process starts and discovery, is not its speed)."""
         if self._clock_started is None and t > 0.0:
             self._clock_started = (time.monotonic(), t, cpu_seconds(self.processes))
+            if self.config.real_time:  # beside the control loops: were their misses the machine's?
+                self.probe = WakeupProbe()
             if self.config.real_time and self.config.realtime_priority and self.processes is not None:
                 self.realtime_priority = (self.processes.realtime_priority(REALTIME_NODES)
                                           and realtime_priority(self.processes.children("fake_bow"), CAMERA_PRIORITY))
@@ -670,6 +676,9 @@ class RunningGraph:
 
     def close(self) -> None:
         """Whatever is still up goes down (also after an error half-way through)."""
+        if self.probe is not None:
+            self.probe.stop()
+            self.probe = None
         if self.processes is not None:
             self.processes.stop()
         if self.spinner is not None and self.spinner.thread.is_alive():

@@ -34,6 +34,7 @@ from bow_cloth_bringup.graph import CONTROL_LOOPS, ProcessGraph, Spinner, cpu_of
 from bow_cloth_bringup.kinect_scene import record_scene
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_bringup.shipped import shipped_parameters
+from bow_cloth_bringup.wakeup_probe import WakeupProbe
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_robot_bridge.standins import StandInProcess
@@ -150,7 +151,7 @@ def rehearse(config: RehearsalConfig) -> dict:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     if config.domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(config.domain_id)
-    standins, graph, ctx, spinner = {}, None, None, None
+    standins, graph, ctx, spinner, probe = {}, None, None, None, None
     try:
         for kind, args in (("arms", ["--q0", *CARRY_ARMS]), ("peripherals", []),
                            ("kinect", ["--scene", scene, "--scene-calibration", calibration])):
@@ -178,6 +179,7 @@ def rehearse(config: RehearsalConfig) -> dict:
                                f"{watch.mode() or 'unknown'}; dead: {graph.dead() or 'none'}; logs in {out})")
         # once they run: the threads they have by then (executor, DDS, the bridge's I/O) are all there
         realtime = config.realtime and graph.realtime_priority(CONTROL_PATH)
+        probe = WakeupProbe()  # beside the loops: were their misses the machine's?
         t0 = time.monotonic()
         at_start = control_deadlines(watch.statuses())  # the misses of the start-up (kernels loading) are not counted
         pids = {**{n: p.pid for n, p in graph.procs.items()},
@@ -191,6 +193,7 @@ def rehearse(config: RehearsalConfig) -> dict:
             time.sleep(0.2)
         statuses = watch.statuses()
         wall = time.monotonic() - t0
+        wakeup, probe = probe.stop(), None
         cpu = {n: round((cpu_of([pid]) - cpu0[n]) / wall, 3) for n, pid in pids.items()
                if cpu0[n] is not None and cpu_of([pid]) is not None}
         with watch.lock:
@@ -225,12 +228,15 @@ def rehearse(config: RehearsalConfig) -> dict:
                                                      if n.startswith("commanded_odom")), {}).items()
                               if k in ("x", "y", "theta")},
             "realtime_priority": realtime,
+            "machine_wakeup": wakeup,
             "killed": config.kill,
             "arm_zero_after_kill_s": None if arm_zero is None else round(arm_zero, 4),
             "base_zero_after_kill_s": None if base_zero is None else round(base_zero, 4),
             "commands_after_kill": {"arm": arm_after, "base": base_after},
         }
     finally:
+        if probe is not None:
+            probe.stop()
         if graph is not None:
             graph.stop()
         if spinner is not None:
@@ -240,8 +246,10 @@ def rehearse(config: RehearsalConfig) -> dict:
         for s in standins.values():
             s.close()
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    machine = summary["machine_wakeup"] or {}
     say(f"rehearsal: {summary['control_deadline_misses']} deadline misses (worst lateness "
-        f"{summary['control_worst_lateness_ms']} ms), {summary['arm_commands_nonzero']} moving arm commands, camera "
-        f"{summary['camera_rate_hz']} Hz; after the {config.kill or 'no'} kill every arm command zero in "
+        f"{summary['control_worst_lateness_ms']} ms; the machine's own: {machine.get('late')} wake-ups more than "
+        f"10 ms late, worst {machine.get('worst_ms')} ms), {summary['arm_commands_nonzero']} moving arm commands, "
+        f"camera {summary['camera_rate_hz']} Hz; after the {config.kill or 'no'} kill every arm command zero in "
         f"{summary['arm_zero_after_kill_s']} s, the base's in {summary['base_zero_after_kill_s']} s")
     return summary

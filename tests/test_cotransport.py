@@ -25,6 +25,7 @@ from bow_cloth_bringup.cotransport import RunConfig, run
 from bow_cloth_bringup.metrics import trace_from_recording
 from bow_cloth_bringup.recording import RecordingError, check_recording
 from bow_cloth_bringup.transient_report import task_gain
+from bow_cloth_bringup.wakeup_probe import MAX_STALLS, PERIOD
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.resources import config_dir, urdf_path
@@ -142,6 +143,7 @@ def test_short_run_follows_the_person_and_holds_the_sheet(camera_run):
                 "strain", "tracking_error", "hand_error_m_rms", "joint_limit_margin_min_rad", "qp_failures", "phases"):
         assert key in s
     assert [p["name"] for p in s["phases"]][:2] == ["settle", "back up"]
+    assert s["machine_wakeup"] is None  # the probe beside the loops runs on the wall clock only
 
 
 @SHARED_RUNS
@@ -250,6 +252,13 @@ def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
     # the simulated robot's loop and the control loops ran at SCHED_FIFO, wherever this machine allows it
     assert rt["realtime_priority"] is _fifo_allowed()
     assert isinstance(rt["control_deadline_misses"], int) and rt["control_worst_lateness_ms"] >= 0.0
+    # the machine's own wake-ups beside them, from the clock's start to the shutdown, at the probe's priority
+    probe, span = rt["machine_wakeup"], rt["running"]["wall_time_s"]
+    assert probe["realtime_priority"] is _fifo_allowed()
+    assert probe["wakeups"] <= span / PERIOD + 1, (probe, span)
+    if probe["late"] <= MAX_STALLS:  # every stall listed: the ticks slept through are skipped, not wake-ups
+        slept = sum(ms for _, ms in probe["stalls"]) / 1e3
+        assert probe["wakeups"] >= (span - 1.0 - slept) / PERIOD, (probe, span)  # (1 s: the probe's start)
     assert rt["recording"]["topics"].get("/clock", 0) == 0
     # times count from the fake BOW's clock origin (from the epoch they would be ~1.8e9 s): the clock ran for the
     # path and its tail (plus the watch's lag); the recording goes on until the controllers have exited and the

@@ -6,6 +6,7 @@ import json
 import pytest
 
 from bow_cloth_bringup.rehearsal import RehearsalConfig, rehearse
+from bow_cloth_bringup.wakeup_probe import PERIOD
 
 # on the wall clock: never beside the other wall-clock run (test_cotransport's WALL_CLOCK group)
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("wall_clock")]
@@ -31,3 +32,6 @@ def test_the_graph_commands_the_standin_arms_and_stops_when_a_host_dies(ros_doma
     assert s["control_deadline_misses"] is not None and s["control_worst_lateness_ms"] is not None
     assert sum(s["control_deadline_misses_by_loop"].values()) == s["control_deadline_misses"]
     assert set(s["control_deadline_misses_by_loop"]) == {"task_controller", "wholebody_qp"}
+    # the machine's own wake-ups beside the loops, over the window (the probe starts within it)
+    probe = s["machine_wakeup"]
+    assert s["duration_s"] / PERIOD / 2 <= probe["wakeups"] <= s["duration_s"] / PERIOD + 20, probe
