@@ -10,7 +10,7 @@ Listens for ``timeout`` seconds and prints one PASS/FAIL line per check:
   their camera_info, known encodings);
 - clocks agree: the median of the stamps' offset from the reference clock (the latest ``/clock`` when a
   simulator publishes one, else this machine's wall clock: a robot PC out of NTP sync shows here) is within
-  0.25 s, and the camera's stamps are within 0.25 s of the joint states';
+  0.25 s, and the camera's median offset is within 0.25 s of the joint states';
 - the controllers are ready: someone subscribes to ``/cmd_vel`` and ``/arm_velocity_controller/commands``.
 """
 from __future__ import annotations
@@ -141,15 +141,16 @@ def run_checks(timeout: float = 5.0, domain_id: int | None = None, print_lines: 
             info, image = last.get(f"/head_camera/{kind}/camera_info"), last.get(f"/head_camera/{kind}/image_raw")
             checks.append(_camera_check(kind, info, image))
         # --- clocks ------------------------------------------------------------------------------------
+        offsets = {}
         for name in ("/joint_states", "/odom", "/head_camera/color/image_raw"):
             s = np.array([d for c, d in skew[name] if (c is not None) == sim])
             if s.size:
                 checks.append(clock_check(name, s))
-        if js is not None and last.get("/head_camera/color/image_raw") is not None:
-            d = abs(ros_io.time_from_msg(last["/head_camera/color/image_raw"].header.stamp)
-                    - ros_io.time_from_msg(js.header.stamp))
-            checks.append(Check("clock camera vs joints", d <= CLOCK_TOLERANCE,
-                                f"latest stamps {d * 1e3:.0f} ms apart"))
+                offsets[name] = float(np.median(s))
+        if {"/joint_states", "/head_camera/color/image_raw"} <= set(offsets):
+            d = offsets["/head_camera/color/image_raw"] - offsets["/joint_states"]
+            checks.append(Check("clock camera vs joints", abs(d) <= CLOCK_TOLERANCE,
+                                f"the camera's stamps {d * 1e3:.0f} ms behind the joint states' in the median"))
         # --- controllers ready -------------------------------------------------------------------------
         for t in (bow.CMD_VEL, bow.ARM_VELOCITY_COMMAND):
             n = node.count_subscribers(t.name)

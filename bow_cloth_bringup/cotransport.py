@@ -35,6 +35,7 @@ from bow_cloth_bringup.faults import FAULTS, FaultSpec, evaluate, out_of_reach_p
 from bow_cloth_bringup.graph import Interrupt, RunningGraph, Stopped, node_names, node_parameters
 from bow_cloth_bringup.recording import RecordingError, check_recording
 from bow_cloth_bringup.run_config import KEYFRAMES, PATH_NAMES, RunConfig
+from bow_cloth_bringup.wakeup_probe import machine_line
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.resources import pose_table_path
 from bow_cloth_planner.table import PoseTable
@@ -299,16 +300,8 @@ def result_line(path, summary: dict, out) -> str:
             f"({summary['reason']}); V mean {g(s['mean'], '.3g')} max {g(s['max'], '.3g')} "
             f"(x{g(s['ratio_to_optimum_mean'], '.2f')} / x{g(s['ratio_to_optimum_max'], '.2f')} of the optimum); "
             f"sim {summary['sim_time_s']} s in {summary['wall_time_s']} s wall (RTF {summary['real_time_factor']}); "
-            f"{summary.get('control_deadline_misses')} control deadline misses{_machine(summary)}; "
-            f"results in {out}")
-
-
-def _machine(summary: dict) -> str:
-    """On the wall clock, the machine's own stalls beside the misses (empty on the sim clock)."""
-    w = summary.get("machine_wakeup")
-    if not w:
-        return ""
-    return f" (the machine's own: {w['late']} wake-ups more than 10 ms late, worst {w['worst_ms']} ms)"
+            f"{summary.get('control_deadline_misses')} control deadline misses"
+            f"{machine_line(summary.get('machine_wakeup'), ' (', ')')}; results in {out}")
 
 
 def _int(text) -> int | None:

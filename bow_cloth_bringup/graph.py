@@ -404,13 +404,14 @@ def _rss_mb(pid: int) -> float | None:
     return None
 
 
-def cpu_seconds(graph: ProcessGraph | None) -> dict:
+def cpu_seconds(graph: ProcessGraph | None, exclude: tuple = ()) -> dict:
     """CPU seconds used so far: this process (all in-process nodes, or the monitor), each node process, and the
-    processes those started (the fake BOW's render child) as ``<parent>_children``; None where unreadable."""
+    processes those started (the fake BOW's render child) as ``<parent>_children`` but the pids in ``exclude``
+    (the wake-up probe: not the graph's); None where unreadable."""
     out = {"this_process": _cpu_seconds()}
     procs = {name: p.pid for name, p in graph.procs.items()} if graph is not None else {}
     if not procs:
-        out["this_process_children"] = cpu_of(_children(os.getpid()))
+        out["this_process_children"] = cpu_of([c for c in _children(os.getpid()) if c not in exclude])
     for name, pid in procs.items():
         out[name] = cpu_of([pid])
         out[f"{name}_children"] = cpu_of(_children(pid))
@@ -493,7 +494,7 @@ class RunningGraph:
     executor, or as processes), a fault injector for message faults, and the executor's thread."""
 
     def __init__(self, config: RunConfig, names: list[str], record: Path, out: Path):
-        self.config, self.names = config, names
+        self.config, self.names, self.out = config, names, out
         self.context = Context()
         rclpy.init(context=self.context, domain_id=config.domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.wall0, self._cpu0 = time.monotonic(), {"this_process": _cpu_seconds()}
@@ -611,7 +612,7 @@ class RunningGraph:
         it at its next lock-step hold, as its watchdog did after the hold), then stop the fake BOW, the executor
         and the monitor."""
         t_stop, statuses = self.sim_time, dict(self.monitor.status)
-        now, cpu_now = time.monotonic(), cpu_seconds(self.processes)
+        now, cpu_now = time.monotonic(), cpu_seconds(self.processes, (self.probe.pid,) if self.probe else ())
         wakeup, self.probe = (self.probe.stop() if self.probe else None), None
         cpu = cpu_share(self._cpu0, cpu_now, now - self.wall0)
         running = None
@@ -660,7 +661,7 @@ class RunningGraph:
         if self._clock_started is None and t > 0.0:
             self._clock_started = (time.monotonic(), t, cpu_seconds(self.processes))
             if self.config.real_time:  # beside the control loops: were their misses the machine's?
-                self.probe = WakeupProbe()
+                self.probe = WakeupProbe(self.out / "wakeup_probe.log")
             if self.config.real_time and self.config.realtime_priority and self.processes is not None:
                 self.realtime_priority = (self.processes.realtime_priority(REALTIME_NODES)
                                           and realtime_priority(self.processes.children("fake_bow"), CAMERA_PRIORITY))

@@ -34,7 +34,7 @@ from bow_cloth_bringup.graph import CONTROL_LOOPS, ProcessGraph, Spinner, cpu_of
 from bow_cloth_bringup.kinect_scene import record_scene
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_bringup.shipped import shipped_parameters
-from bow_cloth_bringup.wakeup_probe import WakeupProbe
+from bow_cloth_bringup.wakeup_probe import WakeupProbe, machine_line
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_robot_bridge.standins import StandInProcess
@@ -179,7 +179,7 @@ def rehearse(config: RehearsalConfig) -> dict:
                                f"{watch.mode() or 'unknown'}; dead: {graph.dead() or 'none'}; logs in {out})")
         # once they run: the threads they have by then (executor, DDS, the bridge's I/O) are all there
         realtime = config.realtime and graph.realtime_priority(CONTROL_PATH)
-        probe = WakeupProbe()  # beside the loops: were their misses the machine's?
+        probe = WakeupProbe(out / "wakeup_probe.log")  # beside the loops: were their misses the machine's?
         t0 = time.monotonic()
         at_start = control_deadlines(watch.statuses())  # the misses of the start-up (kernels loading) are not counted
         pids = {**{n: p.pid for n, p in graph.procs.items()},
@@ -246,10 +246,9 @@ def rehearse(config: RehearsalConfig) -> dict:
         for s in standins.values():
             s.close()
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    machine = summary["machine_wakeup"] or {}
     say(f"rehearsal: {summary['control_deadline_misses']} deadline misses (worst lateness "
-        f"{summary['control_worst_lateness_ms']} ms; the machine's own: {machine.get('late')} wake-ups more than "
-        f"10 ms late, worst {machine.get('worst_ms')} ms), {summary['arm_commands_nonzero']} moving arm commands, "
-        f"camera {summary['camera_rate_hz']} Hz; after the {config.kill or 'no'} kill every arm command zero in "
-        f"{summary['arm_zero_after_kill_s']} s, the base's in {summary['base_zero_after_kill_s']} s")
+        f"{summary['control_worst_lateness_ms']} ms{machine_line(summary['machine_wakeup'])}), "
+        f"{summary['arm_commands_nonzero']} moving arm commands, camera {summary['camera_rate_hz']} Hz; after the "
+        f"{config.kill or 'no'} kill every arm command zero in {summary['arm_zero_after_kill_s']} s, the base's in "
+        f"{summary['base_zero_after_kill_s']} s")
     return summary

@@ -67,7 +67,8 @@ class RunConfig:
             if self.fault not in FAULTS:
                 raise ValueError(f"unknown fault {self.fault!r} (known: {', '.join(FAULTS)})")
             if FAULTS[self.fault].needs_processes and not self.processes:
-                raise ValueError(f"fault {self.fault!r} kills a node's process: it needs --processes")
+                raise ValueError(f"fault {self.fault!r} kills a node's process: it needs every node in its own "
+                                 "process (not --no-processes)")
             if FAULTS[self.fault].on_camera and self.perception != "camera":
                 raise ValueError(f"fault {self.fault!r} acts on the camera's chain: it needs camera perception")
             if self.fault_start < 0 or self.fault_duration <= 0:

@@ -1,12 +1,12 @@
 """The machine's own scheduling delay beside a wall-clock run (``bow-cloth run --real-time``, ``bow-cloth rehearse``).
 
-A process of its own wakes every :data:`PERIOD` at SCHED_FIFO :data:`PRIORITY`, above every thread of the graph,
-and counts how late it woke. The graph's 100 Hz loops count a tick more than 10 ms late as a deadline miss. A miss
-while the probe woke on time was the graph's own (its threads contending for the cores); a stall the probe saw too
-was the machine's (the kernel's or the hypervisor's), which no priority within the graph avoids.
+A process of its own wakes every :data:`PERIOD` at SCHED_FIFO :data:`PRIORITY` where allowed, above every thread of
+the graph, and counts how late it woke. The graph's 100 Hz loops count a tick more than 10 ms late as a deadline
+miss. A miss while the probe woke on time was the graph's own (its threads contending for the cores); a stall the
+probe saw too was the machine's (the kernel's or the hypervisor's), which no priority within the graph avoids.
 
-Run alone, ``python -m bow_cloth_bringup.wakeup_probe`` wakes until SIGTERM or SIGINT, then prints its figures as
-one JSON line.
+Run alone, ``python -m bow_cloth_bringup.wakeup_probe`` wakes until its standard input closes, SIGTERM or SIGINT,
+then prints its figures as one JSON line.
 """
 from __future__ import annotations
 
@@ -15,7 +15,9 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
+from pathlib import Path
 
 PERIOD = 0.005  # [s] 200 wake-ups a second: ~1 % of a core
 LATE = 0.010  # [s] late as a missed control deadline is
@@ -25,11 +27,12 @@ READY = "wakeup probe: waking"  # its first line, once the loop begins
 
 
 def measure(running, period: float = PERIOD) -> dict:
-    """Wake every ``period`` [s] while ``running()`` is true; returns ``wakeups``, ``late`` (woke more than
-    :data:`LATE` after its time), ``worst_ms``, ``p99_ms`` and ``stalls``: [[s since the start, ms late], ...] of
-    the first :data:`MAX_STALLS` late ones. A late wake-up skips the ticks it overslept, so one stall counts once."""
+    """Wake every ``period`` [s] while ``running()`` is true. Returns ``wakeups``, ``late`` (woke more than
+    :data:`LATE` after its time), ``worst_ms``, ``p99_ms``, ``skipped`` (ticks slept through: a late wake-up skips
+    them, so one stall counts once), ``span_s`` (from the first tick's time to the last wake-up [s]) and ``stalls``:
+    [[s since the start, ms late], ...] of the first :data:`MAX_STALLS` late ones."""
     t0 = time.monotonic()
-    k, lateness, stalls = 0, [], []
+    k, skipped, lateness, stalls = 0, 0, [], []
     while running():
         k += 1
         target = t0 + k * period
@@ -40,49 +43,79 @@ def measure(running, period: float = PERIOD) -> dict:
         lateness.append(late)
         if late > LATE and len(stalls) < MAX_STALLS:
             stalls.append([round(target - t0, 3), round(late * 1e3, 1)])
-        k += int(late // period)  # the ticks overslept are not wake-ups of their own
+        overslept = max(0, int(late // period))
+        k, skipped = k + overslept, skipped + overslept
+    span = time.monotonic() - t0
     lateness.sort()
     n = len(lateness)
-    return {"wakeups": n, "late": sum(1 for x in lateness if x > LATE),
+    return {"wakeups": n, "late": sum(1 for x in lateness if x > LATE), "skipped": skipped,
             "worst_ms": round(lateness[-1] * 1e3, 2) if n else None,
-            "p99_ms": round(lateness[min(n - 1, int(0.99 * n))] * 1e3, 2) if n else None, "stalls": stalls}
+            "p99_ms": round(lateness[min(n - 1, int(0.99 * n))] * 1e3, 2) if n else None,
+            "span_s": round(span, 3), "stalls": stalls}
 
 
 def _set_priority() -> bool:
+    """SCHED_FIFO :data:`PRIORITY` for this process, not passed on to any it starts; False where not allowed (the
+    figures then include the probe's own waits behind normal-priority work)."""
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(PRIORITY))
+        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(PRIORITY))
         return True
-    except (PermissionError, OSError):  # not allowed here: the figures then include the probe's own waits
+    except OSError:
         return False
 
 
 def main() -> int:
-    stop = []
+    stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.append(True))
+        signal.signal(sig, lambda *_: stop.set())
+
+    def until_eof():  # the parent closed the pipe, or died: a probe never outlives its run
+        sys.stdin.read()
+        stop.set()
+
+    threading.Thread(target=until_eof, daemon=True).start()
     realtime = _set_priority()
     print(READY, flush=True)
-    print(json.dumps({**measure(lambda: not stop), "realtime_priority": realtime}), flush=True)
+    print(json.dumps({**measure(lambda: not stop.is_set()), "realtime_priority": realtime}), flush=True)
     return 0
 
 
-class WakeupProbe:
-    """The probe in a child process (off this process's GIL): :meth:`stop` ends it and returns its figures."""
+def machine_line(figures: dict | None, before: str = "; ", after: str = "") -> str:
+    """The probe's figures in words for a run's last line (empty without them: the sim clock)."""
+    if not figures:
+        return ""
+    if not figures["wakeups"]:
+        return f"{before}the machine's own wake-ups: none measured{after}"
+    return (f"{before}the machine's own: {figures['late']} wake-ups more than {LATE * 1e3:g} ms late, worst "
+            f"{figures['worst_ms']} ms{after}")
 
-    def __init__(self):
-        self.proc = subprocess.Popen([sys.executable, "-m", "bow_cloth_bringup.wakeup_probe"],
-                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+
+class WakeupProbe:
+    """The probe in a child process (off this process's GIL); :meth:`stop` ends it and returns its figures.
+    ``log``: where its standard error goes (None: discarded)."""
+
+    def __init__(self, log: Path | None = None):
+        err = open(log, "w") if log is not None else subprocess.DEVNULL  # the child keeps its own copy
+        try:
+            self.proc = subprocess.Popen([sys.executable, "-m", "bow_cloth_bringup.wakeup_probe"],
+                                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, text=True)
+        finally:
+            if log is not None:
+                err.close()
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
 
     def wait_ready(self) -> bool:
         """Block until the probe's loop runs (its first line); False if it exited first."""
         return self.proc.stdout.readline().strip() == READY
 
     def stop(self, timeout: float = 5.0) -> dict | None:
-        """The figures since the start (None if the probe died or did not answer within ``timeout`` [s])."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
+        """The figures since the loop began (``wakeups`` 0 if it had not yet); None if the probe died or did not
+        answer within ``timeout`` [s]. Closing its input ends it, however far its start-up had got."""
         try:
-            out, _ = self.proc.communicate(timeout=timeout)
+            out, _ = self.proc.communicate(timeout=timeout)  # closes stdin first
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.communicate()

@@ -53,11 +53,14 @@ def test_the_clock_check_judges_an_offset_not_a_few_late_deliveries():
 
 
 def test_the_check_fails_joint_states_from_a_clock_out_of_sync(ros_context, ros_domain):
-    """On the wall clock, /joint_states stamped 0.6 s behind and /odom stamped now: one clock check fails."""
+    """On the wall clock, /joint_states stamped 0.6 s behind, /odom and the camera stamped now: the joint states'
+    clock check fails, and so does the camera's against them."""
     node = Node("skewed_robot", context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=False)])
     js = node.create_publisher(ros_io.msg_class(bow.JOINT_STATES), bow.JOINT_STATES.relative,
                                ros_io.qos(bow.JOINT_STATES))
     odom = node.create_publisher(ros_io.msg_class(bow.ODOM), bow.ODOM.relative, ros_io.qos(bow.ODOM))
+    image = node.create_publisher(ros_io.msg_class(bow.COLOR_IMAGE), bow.COLOR_IMAGE.relative,
+                                  ros_io.qos(bow.COLOR_IMAGE))
     zeros = np.zeros(len(bow.JOINT_STATE_NAMES))
 
     def publish():
@@ -66,6 +69,9 @@ def test_the_check_fails_joint_states_from_a_clock_out_of_sync(ros_context, ros_
         o = ros_io.msg_class(bow.ODOM)()
         o.header.stamp, o.header.frame_id = ros_io.time_msg(now), bow.FRAME_ODOM
         odom.publish(o)
+        img = ros_io.msg_class(bow.COLOR_IMAGE)(height=2, width=2, encoding="rgb8", step=6, data=bytes(12))
+        img.header.stamp, img.header.frame_id = ros_io.time_msg(now), bow.FRAME_CAMERA_OPTICAL
+        image.publish(img)
 
     node.create_timer(0.02, publish)
     ex = LeanExecutor(context=ros_context)
@@ -81,3 +87,7 @@ def test_the_check_fails_joint_states_from_a_clock_out_of_sync(ros_context, ros_
     behind = int(re.search(r"(-?\d+) ms behind", checks["clock /joint_states"].detail).group(1))
     assert 600 <= behind < 700, checks["clock /joint_states"].line()
     assert checks["clock /odom"].ok, checks["clock /odom"].line()
+    assert checks["clock /head_camera/color/image_raw"].ok
+    assert not checks["clock camera vs joints"].ok, checks["clock camera vs joints"].line()
+    apart = int(re.search(r"(-?\d+) ms behind", checks["clock camera vs joints"].detail).group(1))
+    assert -700 < apart <= -600 + 50, checks["clock camera vs joints"].line()  # its stamps ahead of the joints'

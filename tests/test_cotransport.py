@@ -25,7 +25,7 @@ from bow_cloth_bringup.cotransport import RunConfig, run
 from bow_cloth_bringup.metrics import trace_from_recording
 from bow_cloth_bringup.recording import RecordingError, check_recording
 from bow_cloth_bringup.transient_report import task_gain
-from bow_cloth_bringup.wakeup_probe import MAX_STALLS, PERIOD
+from bow_cloth_bringup.wakeup_probe import PERIOD
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
 from bow_cloth_control.resources import config_dir, urdf_path
@@ -255,10 +255,8 @@ def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
     # the machine's own wake-ups beside them, from the clock's start to the shutdown, at the probe's priority
     probe, span = rt["machine_wakeup"], rt["running"]["wall_time_s"]
     assert probe["realtime_priority"] is _fifo_allowed()
-    assert probe["wakeups"] <= span / PERIOD + 1, (probe, span)
-    if probe["late"] <= MAX_STALLS:  # every stall listed: the ticks slept through are skipped, not wake-ups
-        slept = sum(ms for _, ms in probe["stalls"]) / 1e3
-        assert probe["wakeups"] >= (span - 1.0 - slept) / PERIOD, (probe, span)  # (1 s: the probe's start)
+    assert span - 1.0 <= probe["span_s"] <= span + 0.5, (probe, span)  # (1 s for its interpreter to start)
+    assert probe["wakeups"] + probe["skipped"] <= probe["span_s"] / PERIOD + 1, probe
     assert rt["recording"]["topics"].get("/clock", 0) == 0
     # times count from the fake BOW's clock origin (from the epoch they would be ~1.8e9 s): the clock ran for the
     # path and its tail (plus the watch's lag); the recording goes on until the controllers have exited and the

@@ -183,7 +183,7 @@ def test_unknown_or_impossible_faults_are_refused():
 
     with pytest.raises(ValueError, match="unknown fault"):
         RunConfig(fault="gremlins")
-    with pytest.raises(ValueError, match="needs --processes"):
+    with pytest.raises(ValueError, match="needs every node in its own process"):
         RunConfig(fault="kill_wholebody_qp")
     for name in ("camera_drop", "camera_freeze", "wrong_encoding"):  # nothing to act on without the camera
         with pytest.raises(ValueError, match="needs camera perception"):
@@ -218,6 +218,6 @@ def test_a_run_is_as_processes_where_it_must_be_unless_told():
     for name, spec in FAULTS.items():
         assert processes("--fault", name) == spec.needs_processes
         RunConfig(fault=name, processes=processes("--fault", name), perception=cli._fault_perception(name))
-    with pytest.raises(ValueError, match="needs --processes"):
+    with pytest.raises(ValueError, match="needs every node in its own process"):
         RunConfig(fault="kill_task_controller", processes=processes("--fault", "kill_task_controller",
                                                                     "--no-processes"), perception="ground_truth")

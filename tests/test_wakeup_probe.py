@@ -1,5 +1,6 @@
-"""The wake-up probe counts the stalls it is made to suffer: a SIGSTOP of known length, and busy work that holds
-its loop."""
+"""The wake-up probe counts the stalls it is made to suffer (a SIGSTOP of known length, busy work that holds its
+loop), ends however it is told to, and keeps its priority to itself."""
+import json
 import os
 import signal
 import time
@@ -14,20 +15,21 @@ def test_a_stopped_probe_counts_the_stall_once_with_its_length():
     probe = WakeupProbe()
     assert probe.wait_ready()
     time.sleep(0.2)
-    os.kill(probe.proc.pid, signal.SIGSTOP)
+    os.kill(probe.pid, signal.SIGSTOP)
     time.sleep(0.3)
-    os.kill(probe.proc.pid, signal.SIGCONT)
+    os.kill(probe.pid, signal.SIGCONT)
     time.sleep(0.3)
     figures = probe.stop()
     assert figures is not None
     assert figures["late"] >= 1 and figures["stalls"], figures
-    # the stall: the 0.3 s stopped, less up to one period (the wake-up that was due when it stopped may have been
-    # a period away); a loaded machine may add others, but none as long
+    # the stall: at least the 0.3 s stopped, less the one period that may have been left of its tick (a loaded
+    # machine may add late wake-ups of its own, and lengthen this one)
     longest = max(ms for _, ms in figures["stalls"])
-    assert 300.0 - PERIOD * 1e3 <= longest <= 600.0, figures
+    assert 300.0 - PERIOD * 1e3 <= longest <= 300.0 + 300.0, figures
     assert figures["worst_ms"] == pytest.approx(longest, abs=0.1)
-    # the ticks it overslept are skipped, not counted as wake-ups: ~0.2 + 0.3 s of them, not 0.8 s
-    assert figures["wakeups"] <= (0.2 + 0.3 + 0.2) / PERIOD, figures
+    # the ticks it slept through are skipped, not wake-ups: every tick of its span is one or the other
+    ticks = figures["span_s"] / PERIOD
+    assert figures["skipped"] >= 0.3 / PERIOD - 2 and abs(figures["wakeups"] + figures["skipped"] - ticks) <= 2
 
 
 def test_a_loop_held_busy_is_late_by_the_hold():
@@ -59,22 +61,36 @@ def test_a_probe_that_is_gone_says_nothing():
     assert probe.stop() is None
 
 
-def test_the_probe_runs_alone_until_a_signal(capsys):
-    calls = []
+@pytest.mark.parametrize("how", ["sigint", "input closed"])
+def test_the_probe_ends_on_a_signal_or_when_its_input_closes(how):
+    """Alone (Ctrl-C, SIGTERM) or beside a run whose process closed the pipe, or died: it prints its figures."""
+    probe = WakeupProbe()
+    assert probe.wait_ready()
+    time.sleep(0.1)
+    if how == "sigint":
+        os.kill(probe.pid, signal.SIGINT)
+        out, _ = probe.proc.communicate(timeout=5.0)
+        figures = json.loads(out.strip().splitlines()[-1])
+    else:
+        figures = probe.stop()
+    assert probe.proc.returncode == 0
+    assert figures["wakeups"] >= 1 and figures["span_s"] >= 0.1 and isinstance(figures["realtime_priority"], bool)
 
-    def fake_measure(running, period=wakeup_probe.PERIOD):
-        calls.append(running())
-        os.kill(os.getpid(), signal.SIGINT)  # the handler turns it into the loop's end
-        calls.append(running())
-        return {"wakeups": 0}
 
-    old = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+def test_a_probe_stopped_during_its_start_up_still_answers():
+    figures = WakeupProbe().stop()  # before its interpreter has even started, as a run that ends at once
+    assert figures is not None and figures["wakeups"] >= 0
+
+
+def test_the_probe_s_priority_is_not_inherited():
+    """It is at SCHED_FIFO where allowed, with what it would start reset to normal, and this process untouched."""
+    probe = WakeupProbe()
+    assert probe.wait_ready()
     try:
-        wakeup_probe.measure, saved = fake_measure, wakeup_probe.measure
-        assert wakeup_probe.main() == 0
+        if os.sched_getscheduler(probe.pid) & ~getattr(os, "SCHED_RESET_ON_FORK", 0) != os.SCHED_FIFO:
+            pytest.skip("SCHED_FIFO not allowed here")
+        assert os.sched_getparam(probe.pid).sched_priority == wakeup_probe.PRIORITY
+        assert os.sched_getscheduler(probe.pid) & os.SCHED_RESET_ON_FORK
     finally:
-        wakeup_probe.measure = saved
-        for s, h in old.items():
-            signal.signal(s, h)
-    assert calls == [True, False]
-    assert '"wakeups": 0' in capsys.readouterr().out
+        probe.stop()
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
