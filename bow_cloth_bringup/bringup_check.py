@@ -150,7 +150,8 @@ def run_checks(timeout: float = 5.0, domain_id: int | None = None, print_lines: 
         if {"/joint_states", "/head_camera/color/image_raw"} <= set(offsets):
             d = offsets["/head_camera/color/image_raw"] - offsets["/joint_states"]
             checks.append(Check("clock camera vs joints", abs(d) <= CLOCK_TOLERANCE,
-                                f"the camera's stamps {d * 1e3:.0f} ms behind the joint states' in the median"))
+                                f"the camera's stamps {abs(d) * 1e3:.0f} ms {'behind' if d >= 0 else 'ahead of'} "
+                                "the joint states' in the median"))
         # --- controllers ready -------------------------------------------------------------------------
         for t in (bow.CMD_VEL, bow.ARM_VELOCITY_COMMAND):
             n = node.count_subscribers(t.name)

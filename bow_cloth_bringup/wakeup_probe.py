@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -26,10 +26,11 @@ MAX_STALLS = 50  # stalls listed with their times; every one is counted
 READY = "wakeup probe: waking"  # its first line, once the loop begins
 
 
-def measure(running, period: float = PERIOD) -> dict:
-    """Wake every ``period`` [s] while ``running()`` is true. Returns ``wakeups``, ``late`` (woke more than
-    :data:`LATE` after its time), ``worst_ms``, ``p99_ms``, ``skipped`` (ticks slept through: a late wake-up skips
-    them, so one stall counts once), ``span_s`` (from the first tick's time to the last wake-up [s]) and ``stalls``:
+def measure(running, period: float = PERIOD, wait=time.sleep) -> dict:
+    """Wake every ``period`` [s] while ``running()`` is true, waiting with ``wait(seconds)`` (which may return
+    early to stop). Returns ``wakeups``, ``late`` (woke more than :data:`LATE` after its time), ``worst_ms``,
+    ``p99_ms``, ``skipped`` (ticks slept through: a late wake-up skips them, so one stall counts once), ``span_s``
+    (from the loop's start, a period before its first tick, to just after its last wake-up [s]) and ``stalls``:
     [[s since the start, ms late], ...] of the first :data:`MAX_STALLS` late ones."""
     t0 = time.monotonic()
     k, skipped, lateness, stalls = 0, 0, [], []
@@ -38,7 +39,9 @@ def measure(running, period: float = PERIOD) -> dict:
         target = t0 + k * period
         now = time.monotonic()
         if target > now:
-            time.sleep(target - now)
+            wait(target - now)
+        if not running():  # told to stop while waiting: no wake-up to count
+            break
         late = time.monotonic() - target
         lateness.append(late)
         if late > LATE and len(stalls) < MAX_STALLS:
@@ -55,8 +58,8 @@ def measure(running, period: float = PERIOD) -> dict:
 
 
 def _set_priority() -> bool:
-    """SCHED_FIFO :data:`PRIORITY` for this process, not passed on to any it starts; False where not allowed (the
-    figures then include the probe's own waits behind normal-priority work)."""
+    """SCHED_FIFO :data:`PRIORITY` for the calling thread (the probe has no other), not passed on to any process it
+    starts; False where not allowed (the figures then include the probe's own waits behind normal-priority work)."""
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(PRIORITY))
         return True
@@ -65,18 +68,20 @@ def _set_priority() -> bool:
 
 
 def main() -> int:
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
-
-    def until_eof():  # the parent closed the pipe, or died: a probe never outlives its run
-        sys.stdin.read()
-        stop.set()
-
-    threading.Thread(target=until_eof, daemon=True).start()
     realtime = _set_priority()
+    stop = []  # a plain list: a signal handler may append while the loop reads it
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda signum, _frame: stop.append(signum))
+
+    def wait(timeout: float) -> None:
+        """Sleep, but end on the standard input's end: the parent closed the pipe, or died (a probe never outlives
+        its run); anything read from it is ignored."""
+        readable, _, _ = select.select([sys.stdin], [], [], timeout)
+        if readable and not os.read(sys.stdin.fileno(), 4096):
+            stop.append("eof")
+
     print(READY, flush=True)
-    print(json.dumps({**measure(lambda: not stop.is_set()), "realtime_priority": realtime}), flush=True)
+    print(json.dumps({**measure(lambda: not stop, wait=wait), "realtime_priority": realtime}), flush=True)
     return 0
 
 
@@ -115,13 +120,18 @@ class WakeupProbe:
         """The figures since the loop began (``wakeups`` 0 if it had not yet); None if the probe died or did not
         answer within ``timeout`` [s]. Closing its input ends it, however far its start-up had got."""
         try:
-            out, _ = self.proc.communicate(timeout=timeout)  # closes stdin first
+            self.proc.stdin.close()
+        except OSError:  # it is gone already
+            pass
+        try:  # its output (~2 KB) fits the pipe: it never blocks writing while this waits
+            self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             self.proc.kill()
-            self.proc.communicate()
-            return None
+            self.proc.wait()
+        out = self.proc.stdout.read()  # through the file object: what wait_ready buffered is not lost
+        self.proc.stdout.close()
         lines = [line for line in out.splitlines() if line.startswith("{")]
-        return json.loads(lines[-1]) if lines else None
+        return json.loads(lines[-1]) if lines and self.proc.returncode == 0 else None
 
 
 if __name__ == "__main__":

@@ -89,5 +89,5 @@ def test_the_check_fails_joint_states_from_a_clock_out_of_sync(ros_context, ros_
     assert checks["clock /odom"].ok, checks["clock /odom"].line()
     assert checks["clock /head_camera/color/image_raw"].ok
     assert not checks["clock camera vs joints"].ok, checks["clock camera vs joints"].line()
-    apart = int(re.search(r"(-?\d+) ms behind", checks["clock camera vs joints"].detail).group(1))
-    assert -700 < apart <= -600 + 50, checks["clock camera vs joints"].line()  # its stamps ahead of the joints'
+    ahead = int(re.search(r"(\d+) ms ahead of", checks["clock camera vs joints"].detail).group(1))
+    assert 550 <= ahead < 700, checks["clock camera vs joints"].line()

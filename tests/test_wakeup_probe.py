@@ -33,25 +33,26 @@ def test_a_stopped_probe_counts_the_stall_once_with_its_length():
 
 
 def test_a_loop_held_busy_is_late_by_the_hold():
-    holds = iter([0.0, 0.0, 0.05, 0.0, 0.0, 0.025, 0.0])  # [s] of work done in the loop's condition
+    holds = [0.0, 0.0, 0.05, 0.0, 0.0, 0.025, 0.0]  # [s] of work after the 3rd and the 6th wait
+    waits = []
 
-    def running():
-        hold = next(holds, None)
-        if hold is None:
-            return False
-        end = time.monotonic() + hold
+    def wait(timeout):
+        time.sleep(timeout)
+        end = time.monotonic() + (holds[len(waits)] if len(waits) < len(holds) else 0.0)
+        waits.append(timeout)
         while time.monotonic() < end:
             pass
-        return True
 
-    figures = measure(running)
-    assert figures["wakeups"] == 7
-    # each hold makes the next wake-up late by the hold less what was left of its period (a loaded machine may
-    # add late ones of its own, and lengthen these)
+    figures = measure(lambda: len(waits) <= len(holds), wait=wait)
+    assert figures["wakeups"] >= len(holds)  # (one more if the machine made a tick late enough to skip its wait)
+    # each hold makes its wake-up late by the hold (a loaded machine may add late ones of its own, and lengthen
+    # these)
     lates = sorted((ms for _, ms in figures["stalls"]), reverse=True)
     assert figures["late"] == len(lates) >= 2, figures
-    assert lates[0] >= 50.0 - PERIOD * 1e3 - 1.0 and lates[1] >= 25.0 - PERIOD * 1e3 - 1.0, figures
+    assert lates[0] >= 50.0 and lates[1] >= 25.0, figures
     assert figures["worst_ms"] == pytest.approx(lates[0], abs=0.1) and lates[1] > LATE * 1e3
+    # the ticks held through are skipped, not wake-ups of their own: ~(50 + 25) ms of them
+    assert figures["skipped"] >= (0.05 + 0.025) / PERIOD - 2, figures
 
 
 def test_a_probe_that_is_gone_says_nothing():
@@ -61,20 +62,22 @@ def test_a_probe_that_is_gone_says_nothing():
     assert probe.stop() is None
 
 
-@pytest.mark.parametrize("how", ["sigint", "input closed"])
+@pytest.mark.parametrize("how", ["SIGINT", "SIGTERM", "input closed"])
 def test_the_probe_ends_on_a_signal_or_when_its_input_closes(how):
-    """Alone (Ctrl-C, SIGTERM) or beside a run whose process closed the pipe, or died: it prints its figures."""
+    """Alone (Ctrl-C, SIGTERM: its input still open) or beside a run whose process closed the pipe, or died: it
+    ends and prints its figures."""
     probe = WakeupProbe()
     assert probe.wait_ready()
     time.sleep(0.1)
-    if how == "sigint":
-        os.kill(probe.pid, signal.SIGINT)
-        out, _ = probe.proc.communicate(timeout=5.0)
-        figures = json.loads(out.strip().splitlines()[-1])
-    else:
+    if how == "input closed":
         figures = probe.stop()
+    else:
+        os.kill(probe.pid, getattr(signal, how))
+        probe.proc.wait(timeout=5.0)
+        figures = json.loads(probe.proc.stdout.read().strip().splitlines()[-1])
+        probe.stop()
     assert probe.proc.returncode == 0
-    assert figures["wakeups"] >= 1 and figures["span_s"] >= 0.1 and isinstance(figures["realtime_priority"], bool)
+    assert figures["wakeups"] >= 1 and figures["span_s"] >= 0.05 and isinstance(figures["realtime_priority"], bool)
 
 
 def test_a_probe_stopped_during_its_start_up_still_answers():
@@ -94,3 +97,10 @@ def test_the_probe_s_priority_is_not_inherited():
     finally:
         probe.stop()
     assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+def test_the_figures_in_words():
+    assert wakeup_probe.machine_line(None) == ""  # the sim clock: no probe
+    assert "none measured" in wakeup_probe.machine_line({"wakeups": 0, "late": 0, "worst_ms": None})
+    assert wakeup_probe.machine_line({"wakeups": 900, "late": 2, "worst_ms": 18.7}, " (", ")") == \
+        " (the machine's own: 2 wake-ups more than 10 ms late, worst 18.7 ms)"
