@@ -20,7 +20,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from bow_cloth_control.kinematics import ArmChain, BowKinematics
 from bow_cloth_control.predictive import Reach
@@ -101,6 +100,8 @@ class EdgeReach:
     def solve_arm(self, arm: int, R_t: np.ndarray, p_t: np.ndarray, seeds) -> tuple[np.ndarray | None, float]:
         """Joint positions (7,) reaching the target within tolerance from the first seed that does, or None;
         with the best position error [m] seen."""
+        from scipy.optimize import least_squares  # here: the task controller reads reach files, never solves one
+
         chain = (self.kin.left, self.kin.right)[arm]
         lo, hi = self._bounds[arm]
         f, jac = self._residual(chain, R_t, p_t)

@@ -38,7 +38,6 @@ import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize
 
 from bow_sim_bridge.cloth import ClothMesh, ClothSpec, Strain, transform
 from bow_sim_bridge.sheet_solver import SheetDiverged, SheetSolver
@@ -263,6 +262,8 @@ def optimise_cell(w_h: float, alpha: float, evaluator: SheetEvaluator, start: Ro
     s = evaluator.settings
     span = evaluator.mesh.spec.span
     warm = start is not None
+    from scipy.optimize import minimize  # here: the lookup node imports this module only to read its table
+
     start = start or RobotPose(span - 0.02, 0.0, w_h, -alpha)
     symmetric = abs(alpha) < 1e-12
     x0 = np.array([start.d_x, start.d_z, start.w] + ([] if symmetric else [start.beta]))

@@ -5,6 +5,8 @@ simulator; bringup (the whole system) may use everything and nothing uses it. Ev
 made inside a function, and such an import must say why it is not at the top (a comment on its line).
 """
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -144,3 +146,20 @@ def test_package_xml_declares_what_the_package_imports(package):
     used = {t.split(".")[0] for m, targets in _graph().items() if m.split(".")[0] == package for t in targets}
     used.discard(package)
     assert declared == used
+
+
+def _node_modules() -> list[str]:
+    """The modules of the nodes' executables (``bow-*`` in pyproject.toml, not the tools)."""
+    text = (ROOT / "pyproject.toml").read_text().split("[project.scripts]")[1].split("\n[")[0]
+    found = [line.split('"')[1].split(":")[0] for line in text.splitlines() if line.startswith("bow-")]
+    return [m for m in found if m.split(".")[-1] not in ("cli", "build_lookup")]
+
+
+def test_no_node_imports_an_optimiser():
+    # every node process imports its module at start, and scipy.optimize is 0.4-0.5 s of it, for the tools alone
+    code = ("import importlib, sys\nfor m in sys.argv[1:]:\n    importlib.import_module(m)\n"
+            "print(sorted(k for k in sys.modules if k.startswith('scipy.optimize')))")
+    modules = _node_modules()
+    assert len(modules) >= 9 and "bow_cloth_planner.lookup_node" in modules, modules
+    out = subprocess.run([sys.executable, "-c", code, *modules], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout
