@@ -38,6 +38,7 @@ from bow_cloth_bringup.run_config import KEYFRAMES, PATH_NAMES, RunConfig
 from bow_cloth_bringup.wakeup_probe import machine_line
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.resources import pose_table_path
+from bow_cloth_control.thread_schedule import CAUSES, causes_text
 from bow_cloth_planner.table import PoseTable
 from bow_sim_bridge.person import PersonPath, load_path, path_to_yaml
 
@@ -261,18 +262,28 @@ def control_deadlines(statuses: dict) -> dict:
     """The 100 Hz loops' deadline misses (a tick more than 10 ms late; also per loop) and worst lateness, summed
     and maxed over the task controller and the whole-body QP, on their clock (sim or wall), from their last
     status; with their processes' full garbage collections (the more of the two) and longest collector pause
-    (wall clock) since start-up."""
+    (wall clock) since start-up. On the wall clock also what the loops' threads did in the intervals that ended
+    in a miss (summed by cause: ``thread_schedule``), and each loop's longest such interval."""
     misses, worst, full, pause, seen, by_loop = 0, 0.0, 0, 0.0, False, {}
+    causes, intervals = {}, {}
     for name, (_, _, values) in statuses.items():
         if name.startswith(("task_controller", "wholebody_qp")) and "deadline_misses" in values:
             seen = True
+            loop = name.split(":")[0]
             misses += int(values["deadline_misses"])
-            by_loop[name.split(":")[0]] = int(values["deadline_misses"])
+            by_loop[loop] = int(values["deadline_misses"])
             worst = max(worst, float(values["worst_lateness_ms"]))
             full = max(full, int(values.get("gc_full_collections", 0)))  # in one process: the same collector
             pause = max(pause, float(values.get("gc_worst_pause_ms", 0.0)))
+            for cause in CAUSES:
+                if f"misses_{cause}" in values:
+                    causes[cause] = causes.get(cause, 0) + int(values[f"misses_{cause}"])
+            if values.get("worst_miss_interval"):
+                intervals[loop] = values["worst_miss_interval"]
     return {"control_deadline_misses": misses if seen else None,
             "control_deadline_misses_by_loop": by_loop if seen else None,
+            "control_deadline_misses_by_cause": causes or None,
+            "control_worst_miss_interval": intervals or None,
             "control_worst_lateness_ms": round(worst, 2) if seen else None,
             "control_gc_full_collections": full if seen else None,
             "control_gc_worst_pause_ms": round(pause, 2) if seen else None}
@@ -289,6 +300,12 @@ def figures_of_prediction(statuses: dict) -> dict | None:
     return None
 
 
+def misses_line(summary: dict) -> str:
+    """``"3 control deadline misses (2 waiting for a CPU, 1 asleep)"``: the causes where the loops measured them."""
+    causes = causes_text(summary.get("control_deadline_misses_by_cause"))
+    return f"{summary.get('control_deadline_misses')} control deadline misses" + (f" ({causes})" if causes else "")
+
+
 def result_line(path, summary: dict, out) -> str:
     """The run's last line: outcome, reason, V against the optimum, times (strain "n/a" if the sim never ran)."""
     s = summary["strain"]
@@ -300,8 +317,7 @@ def result_line(path, summary: dict, out) -> str:
             f"({summary['reason']}); V mean {g(s['mean'], '.3g')} max {g(s['max'], '.3g')} "
             f"(x{g(s['ratio_to_optimum_mean'], '.2f')} / x{g(s['ratio_to_optimum_max'], '.2f')} of the optimum); "
             f"sim {summary['sim_time_s']} s in {summary['wall_time_s']} s wall (RTF {summary['real_time_factor']}); "
-            f"{summary.get('control_deadline_misses')} control deadline misses"
-            f"{machine_line(summary.get('machine_wakeup'), ' (', ')')}; results in {out}")
+            f"{misses_line(summary)}{machine_line(summary.get('machine_wakeup'), ' (', ')')}; results in {out}")
 
 
 def _int(text) -> int | None:

@@ -29,7 +29,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray
 
-from bow_cloth_bringup.cotransport import control_deadlines
+from bow_cloth_bringup.cotransport import control_deadlines, misses_line
 from bow_cloth_bringup.graph import CONTROL_LOOPS, ProcessGraph, Spinner, cpu_of
 from bow_cloth_bringup.kinect_scene import record_scene
 from bow_cloth_bringup.run_config import RunConfig
@@ -132,14 +132,18 @@ def _zero_after(times_values, t_kill: float) -> tuple[float | None, int]:
 
 
 def _misses_since(start: dict, end: dict) -> dict:
-    """The deadline misses between two :func:`control_deadlines` readings; the worst lateness is the whole run's
-    (the nodes report only their maximum)."""
+    """The deadline misses between two :func:`control_deadlines` readings, also by loop and by cause; the worst
+    lateness and the longest interval are the whole run's (the nodes report only their maximum)."""
     if end["control_deadline_misses"] is None:
         return end
-    before = start["control_deadline_misses_by_loop"] or {}
+
+    def since(key):
+        before = start[key] or {}
+        return None if end[key] is None else {k: v - before.get(k, 0) for k, v in end[key].items()}
+
     return dict(end, control_deadline_misses=end["control_deadline_misses"] - (start["control_deadline_misses"] or 0),
-                control_deadline_misses_by_loop={k: v - before.get(k, 0)
-                                                 for k, v in end["control_deadline_misses_by_loop"].items()},
+                control_deadline_misses_by_loop=since("control_deadline_misses_by_loop"),
+                control_deadline_misses_by_cause=since("control_deadline_misses_by_cause"),
                 control_deadline_misses_start_up=start["control_deadline_misses"])
 
 
@@ -246,7 +250,7 @@ def rehearse(config: RehearsalConfig) -> dict:
         for s in standins.values():
             s.close()
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    say(f"rehearsal: {summary['control_deadline_misses']} deadline misses (worst lateness "
+    say(f"rehearsal: {misses_line(summary)} (worst lateness "
         f"{summary['control_worst_lateness_ms']} ms{machine_line(summary['machine_wakeup'])}), "
         f"{summary['arm_commands_nonzero']} moving arm commands, camera {summary['camera_rate_hz']} Hz; after the "
         f"{config.kill or 'no'} kill every arm command zero in {summary['arm_zero_after_kill_s']} s, the base's in "

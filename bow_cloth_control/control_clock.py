@@ -10,6 +10,8 @@ import math
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from bow_cloth_control.thread_schedule import CAUSES, Interval, ThreadSchedule
+
 DEADLINE = 0.010  # [s] a tick more than this past its due time misses its deadline
 # a tick this close before a grid point is on it: wall-clock seconds since 1970 in a double resolve ~0.24 us,
 # and on-time ticks land within that of their point, where the floor could take the point before (10 ms "late")
@@ -22,17 +24,34 @@ class TickDeadlines:
 
     A tick's lateness is its time past its grid point; a grid point with no tick at all (the timer skipped it,
     as rcl timers do when they fall a period behind) is a miss too, late by at least a period.
+
+    With ``schedule`` (on the wall clock: :class:`ThreadSchedule` of the thread that ticks), each miss is put down
+    to what the ticking thread did in the interval that ended late: ran (its own work), waited for a CPU (other
+    threads had the cores) or slept (blocked, or its input came late); the worst miss's interval is kept.
     """
 
-    def __init__(self, period: float, deadline: float = DEADLINE):
+    def __init__(self, period: float, deadline: float = DEADLINE, schedule: ThreadSchedule | None = None):
         self.period, self.deadline = period, deadline
         self.t0: float | None = None
         self.n = 0  # grid index of the last tick
         self.misses = 0
         self.worst = 0.0  # [s] largest lateness seen
+        self.schedule = schedule
+        self.causes = dict.fromkeys(CAUSES, 0)  # misses by what the thread did in their interval
+        self.worst_miss: Interval | None = None  # the longest interval that ended in a miss
 
     def tick(self, now: float) -> float:
         """Count the tick at time ``now`` [s]; returns its lateness [s]."""
+        interval = self.schedule.interval() if self.schedule is not None else None
+        misses = self.misses
+        late = self._count(now)
+        if interval is not None and self.misses > misses:
+            self.causes[interval.cause(self.period)] += self.misses - misses
+            if self.worst_miss is None or interval.wall > self.worst_miss.wall:  # the longest: the latest
+                self.worst_miss = interval
+        return late
+
+    def _count(self, now: float) -> float:
         if self.t0 is None or now < self.t0 + self.n * self.period - ON_GRID:  # the first tick, or time went back
             self.t0, self.n = now, 0
             return 0.0
@@ -54,7 +73,18 @@ class TickDeadlines:
 
     def values(self) -> dict:
         """The counts for a ``/diagnostics`` status."""
-        return {"deadline_misses": self.misses, "worst_lateness_ms": f"{self.worst * 1e3:.2f}"}
+        out = {"deadline_misses": self.misses, "worst_lateness_ms": f"{self.worst * 1e3:.2f}"}
+        if self.schedule is not None and self.schedule.available:
+            out.update({f"misses_{k}": v for k, v in self.causes.items()},
+                       worst_miss_interval=self.worst_miss.text() if self.worst_miss else "")
+        return out
+
+
+def loop_deadlines(node: Node, period: float) -> TickDeadlines:
+    """The deadlines of ``node``'s loop ticking every ``period`` [s]; on the wall clock with its misses put down
+    to their causes (in sim time the wall time between ticks says nothing of a tick's lateness)."""
+    wall = not node.get_parameter("use_sim_time").value
+    return TickDeadlines(period, schedule=ThreadSchedule() if wall else None)
 
 
 class ClockWatch:

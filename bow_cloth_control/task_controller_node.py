@@ -29,7 +29,7 @@ from rclpy.node import Node
 
 from bow_cloth_control import compiled, gc_pauses, ros_io
 from bow_cloth_control import interface as bow
-from bow_cloth_control.control_clock import ClockWatch, TickDeadlines
+from bow_cloth_control.control_clock import ClockWatch, loop_deadlines
 from bow_cloth_control.kinematics import BowKinematics
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates, params_dataclass
@@ -164,7 +164,7 @@ class TaskControllerNode(Node):
         self.pub_diag = pub(bow.DIAGNOSTICS)
         self.predictive = self._make_predictive() if p.predict else None
         self.pub_plan = pub(bow.BASE_PLAN) if p.predict else None
-        self.deadlines = TickDeadlines(1.0 / p.control_rate)
+        self.deadlines = loop_deadlines(self, 1.0 / p.control_rate)
         self.create_timer(1.0 / p.control_rate, self._tick)
         self.clock_watch = ClockWatch(self)
         self.create_timer(p.diagnostics_period, self._publish_diagnostics)

@@ -27,7 +27,7 @@ from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_control import compiled, gc_pauses, ros_io
 from bow_cloth_control import interface as bow
-from bow_cloth_control.control_clock import ClockWatch, TickDeadlines
+from bow_cloth_control.control_clock import ClockWatch, loop_deadlines
 from bow_cloth_control.controller import WholeBodyController
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, declare_all, guard_updates, params_dataclass
@@ -137,7 +137,7 @@ class WholeBodyQpNode(Node):
                                               ros_io.qos(bow.CMD_VEL))
         self.pub_diag = self.create_publisher(ros_io.msg_class(bow.DIAGNOSTICS), bow.DIAGNOSTICS.relative,
                                               ros_io.qos(bow.DIAGNOSTICS))
-        self.deadlines = TickDeadlines(1.0 / p.control_rate)
+        self.deadlines = loop_deadlines(self, 1.0 / p.control_rate)
         self.create_timer(1.0 / p.control_rate, self._on_timer)
         self.clock_watch = ClockWatch(self)
         self.create_timer(p.diagnostics_period, self._publish_diagnostics)

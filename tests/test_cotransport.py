@@ -144,6 +144,7 @@ def test_short_run_follows_the_person_and_holds_the_sheet(camera_run):
         assert key in s
     assert [p["name"] for p in s["phases"]][:2] == ["settle", "back up"]
     assert s["machine_wakeup"] is None  # the probe beside the loops runs on the wall clock only
+    assert s["control_deadline_misses_by_cause"] is None  # so do the loops' thread measurements
 
 
 @SHARED_RUNS
@@ -252,6 +253,7 @@ def test_a_real_time_run_is_on_the_wall_clock(tmp_path_factory):
     # the simulated robot's loop and the control loops ran at SCHED_FIFO, wherever this machine allows it
     assert rt["realtime_priority"] is _fifo_allowed()
     assert isinstance(rt["control_deadline_misses"], int) and rt["control_worst_lateness_ms"] >= 0.0
+    assert sum(rt["control_deadline_misses_by_cause"].values()) == rt["control_deadline_misses"]
     # the machine's own wake-ups beside them, from the clock's start to the shutdown, at the probe's priority
     # (it ends within ms of the run's span; it starts later by its interpreter's start, at normal priority beside
     # the graph's FIFO threads)
