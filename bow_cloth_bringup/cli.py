@@ -352,9 +352,9 @@ def parser() -> argparse.ArgumentParser:
                            "deadline misses go to summary.json; as processes unless --no-processes (one "
                            "process's single executor cannot hold the 100 Hz on 2 cores)")
     run.add_argument("--rt-priority", action=argparse.BooleanOptionalAction, default=True,
-                     help="with --real-time as processes: the fake BOW's, the task controller's and the QP's "
-                          "threads at SCHED_FIFO priority 10 once the clock runs, the fake BOW's camera renderer "
-                          "at 5, as on a robot computer, if allowed (default on)")
+                     help="with --real-time as processes: the fake BOW's threads at SCHED_FIFO priority 10 once "
+                          "the clock runs, the task controller's at 11, the QP's at 12, the fake BOW's camera "
+                          "renderer at 5, as on a robot computer, if allowed (default on)")
     run.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
     run.add_argument("--fault", default=None, help="inject a fault (see `bow-cloth faults --list`)")
     run.add_argument("--fault-start", type=float, default=2.0, help="path time the fault begins (default 2 s)")
@@ -406,9 +406,9 @@ def parser() -> argparse.ArgumentParser:
     rehearse.add_argument("--kill", default="arms", choices=["arms", "peripherals", "kinect", ""],
                           help="the stand-in killed at the end (default arms; '' none)")
     rehearse.add_argument("--realtime", action=argparse.BooleanOptionalAction, default=True,
-                          help="the arms bridge, commanded odometry, task controller and QP at SCHED_FIFO priority "
-                          "10, as on a robot computer (default on; without the permission, off, and the summary "
-                          "says so)")
+                          help="the arms bridge and commanded odometry at SCHED_FIFO priority 10, the task "
+                          "controller at 11, the QP at 12, as on a robot computer (default on; without the "
+                          "permission, off, and the summary says so)")
     rehearse.add_argument("--out", default="results/rehearsal")
     rehearse.add_argument("--domain-id", type=int, default=None)
     rehearse.set_defaults(func=_rehearse)

@@ -55,6 +55,10 @@ EXECUTABLES = {"fake_bow": ("bow_sim_bridge", "fake_bow"),
 # control loops, and the simulated robot's own loop (the physical BOW's state comes from hardware of its own)
 CONTROL_LOOPS, RT_PRIORITY = ("task_controller", "wholebody_qp"), 10
 REALTIME_NODES = ("fake_bow", *CONTROL_LOOPS)
+# the chain's own order above the robot's side (the fake BOW, or the bridge's I/O, at RT_PRIORITY): the QP, whose
+# command reaches the robot, over the task controller that feeds it, so that neither waits for a CPU behind what
+# they do not depend on in their tick (a QP miss seen waiting 7.4 ms for one behind its equals)
+CHAIN_PRIORITY = {"task_controller": RT_PRIORITY + 1, "wholebody_qp": RT_PRIORITY + 2}
 # the simulated camera (the fake BOW's render child) below them: a real camera's frames come on time whatever the
 # robot computer's load
 CAMERA_PRIORITY = 5
@@ -327,8 +331,10 @@ class ProcessGraph:
             return f"[{name}]".encode() in f.read()
 
     def realtime_priority(self, names, priority: int = RT_PRIORITY) -> bool:
-        """:func:`realtime_priority` for the processes of ``names`` that run here, once they run."""
-        return realtime_priority([self.procs[n].pid for n in names if n in self.procs], priority)
+        """:func:`realtime_priority` for the processes of ``names`` that run here, once they run: the control
+        loops at their :data:`CHAIN_PRIORITY`, the others at ``priority``."""
+        here = [n for n in names if n in self.procs]
+        return all([realtime_priority([self.procs[n].pid], CHAIN_PRIORITY.get(n, priority)) for n in here])
 
     def children(self, name: str) -> list[int]:
         """The pids of the child processes of ``name``'s process (the fake BOW's render child)."""

@@ -21,7 +21,7 @@ from pathlib import Path
 
 PERIOD = 0.005  # [s] 200 wake-ups a second: ~1 % of a core
 LATE = 0.010  # [s] late as a missed control deadline is
-PRIORITY = 20  # above the graph's SCHED_FIFO 10 and its camera's 5
+PRIORITY = 20  # above the graph's SCHED_FIFO 10-12 and its camera's 5
 MAX_STALLS = 50  # stalls listed with their times; every one is counted
 READY = "wakeup probe: waking"  # its first line, once the loop begins
 

@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
+from bow_cloth_bringup import wakeup_probe
 from bow_cloth_bringup.cotransport import prepare, watch
 from bow_cloth_bringup.graph import (
     HOLD_STATUS_SLACK,
@@ -239,6 +240,24 @@ def test_the_control_loops_priority_reaches_every_thread_of_their_processes():
     finally:
         child.kill()
         child.wait()
+
+
+def test_the_chain_runs_above_the_robots_side_and_the_qp_above_the_task_controller():
+    """The QP over the task controller over the robot's side (here the arms' bridge): the priorities that reach
+    each process's threads, as Linux reports them."""
+    graph = ProcessGraph.__new__(ProcessGraph)  # its processes only: sleepers under the nodes' names
+    graph.procs = {n: subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+                   for n in ("baxter_arms", "task_controller", "wholebody_qp")}
+    try:
+        if not graph.realtime_priority(list(graph.procs)):
+            pytest.skip("SCHED_FIFO is not allowed here")
+        got = {n: os.sched_getparam(p.pid).sched_priority for n, p in graph.procs.items()}
+        assert got["wholebody_qp"] > got["task_controller"] > got["baxter_arms"] == RT_PRIORITY, got
+        assert got["wholebody_qp"] < wakeup_probe.PRIORITY  # the machine's probe stays above them all
+    finally:
+        for p in graph.procs.values():
+            p.kill()
+            p.wait()
 
 
 def test_a_nodes_child_processes_are_found():
