@@ -114,6 +114,9 @@ DESIRED_TASK_FRAME = Topic("/robot/desired_task_frame", "geometry_msgs/msg/PoseS
                            "width is that of /robot/desired_hands with the same stamp")
 DESIRED_HANDS = Topic("/robot/desired_hands", "geometry_msgs/msg/PoseArray", Qos.STATE,
                       "the desired gripper positions in odom: poses[0] left, poses[1] right (w = their distance)")
+NO_DESIRED_HANDS = Topic("/robot/no_desired_hands", "std_msgs/msg/Header", Qos.STATE,
+                         "a human (frame, hands) pair that gave no /robot/desired_hands (rejected, or held back "
+                         "after a rejection): its stamp, so that a reader waiting on each frame knows it is done")
 LEFT_GRIPPER_TWIST = Topic("/task_controller/left_gripper_twist", "geometry_msgs/msg/TwistStamped", Qos.COMMAND,
                            "desired left gripper velocity in odom (eqs. 6, 7): linear [m/s], angular [rad/s]")
 RIGHT_GRIPPER_TWIST = Topic("/task_controller/right_gripper_twist", "geometry_msgs/msg/TwistStamped", Qos.COMMAND,
@@ -139,5 +142,6 @@ GT_HANDS = Topic("/ground_truth/person/hands", "geometry_msgs/msg/PoseArray", Qo
 
 TOPICS = (CLOCK, ROBOT_DESCRIPTION, JOINT_STATES, ODOM, CMD_VEL, ARM_VELOCITY_COMMAND, HEAD_PAN_COMMAND,
           JOINT_VELOCITY_COMMAND, COLOR_IMAGE, COLOR_INFO, DEPTH_IMAGE, DEPTH_INFO, DIAGNOSTICS,
-          HUMAN_HANDS, NO_HANDS, HUMAN_TASK_FRAME, DESIRED_TASK_FRAME, DESIRED_HANDS, LEFT_GRIPPER_TWIST,
+          HUMAN_HANDS, NO_HANDS, HUMAN_TASK_FRAME, DESIRED_TASK_FRAME, DESIRED_HANDS, NO_DESIRED_HANDS,
+          LEFT_GRIPPER_TWIST,
           RIGHT_GRIPPER_TWIST, BASE_PLAN, CLOTH_STRAIN, CLOTH_POINTS, CLOTH_MARKERS, GT_PERSON_POSE, GT_HANDS)

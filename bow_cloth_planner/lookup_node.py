@@ -6,7 +6,9 @@ for the person's hand separation and tilt, composed with their measured frame. N
 without new input (a stale target is never re-stamped as fresh); an input older than the last one, or with
 NaN, is rejected; one outside the table is clamped to its edge and flagged in ``/diagnostics``. A frame or hands
 message not in ``odom`` is rejected (counted as ``wrong_frame``) like a NaN one: nothing is published for
-``reject_hold``, so downstream the desired frame goes stale and the robot holds.
+``reject_hold``, so downstream the desired frame goes stale and the robot holds. Each input that gives no desired
+frame (rejected or held back) has its stamp on ``/robot/no_desired_hands``: a lock-stepped simulation waiting on
+the frame's answer goes on at once.
 
     ros2 run bow_cloth_planner pose_lookup --ros-args --params-file config/pose_lookup.yaml
 """
@@ -18,6 +20,7 @@ import sys
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.node import Node
+from std_msgs.msg import Header
 
 from bow_cloth_control import interface as bow
 from bow_cloth_control import ros_io
@@ -73,15 +76,21 @@ class PoseLookup(Node):
             return self.create_publisher(ros_io.msg_class(t), t.relative, ros_io.qos(t))
         self.pub_frame, self.pub_hands, self.pub_diag = pub(bow.DESIRED_TASK_FRAME), pub(bow.DESIRED_HANDS), \
             pub(bow.DIAGNOSTICS)
+        self.pub_no_desired = pub(bow.NO_DESIRED_HANDS)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
         g = self.table.metadata["grid"]
         self.get_logger().info(f"pose lookup: {path}, w_H {g['w_h'][0]}..{g['w_h'][-1]} m, "
                                f"tilt {g['alpha_deg'][0]}..{g['alpha_deg'][-1]} deg")
 
-    def _reject(self, reason: str) -> None:
+    def _reject(self, reason: str, stamp) -> None:
         self.counts["rejected"] += 1
         self.reason = reason
         self.get_logger().warning(reason, throttle_duration_sec=2.0)
+        self._no_answer(stamp)
+
+    def _no_answer(self, stamp) -> None:
+        """The input stamped ``stamp`` gives no desired frame: said, so that nothing waits for one."""
+        self.pub_no_desired.publish(Header(stamp=stamp, frame_id=bow.FRAME_ODOM))
 
     def _on_human_part(self, index: int, msg, what: str) -> None:
         """One half of the human (frame, hands) pair; checked for its frame before it is paired."""
@@ -90,23 +99,24 @@ class PoseLookup(Node):
         except ros_io.WrongFrame as err:
             self.counts["wrong_frame"] += 1
             self.t_rejected = self.get_clock().now().nanoseconds * 1e-9  # not trusted for reject_hold
-            return self._reject(f"{what} rejected: {err}")
+            return self._reject(f"{what} rejected: {err}", msg.header.stamp)
         self._pair.put(index, msg)
 
     def _on_human(self, f, h) -> None:
         t = ros_io.time_from_msg(f.header.stamp)
         if t <= self.t_last:
-            return self._reject(f"human frame stamped {t:.3f} s is not newer than the last ({self.t_last:.3f} s)")
+            return self._reject(f"human frame stamped {t:.3f} s is not newer than the last ({self.t_last:.3f} s)",
+                                f.header.stamp)
         try:
             human = ros_io.desired_frame_from_msgs(f, h)
             desired, clamped = desired_robot_frame(human, self.table)
         except (ros_io.RejectedInput, ValueError) as err:
             self.t_rejected = self.get_clock().now().nanoseconds * 1e-9
-            return self._reject(f"human task frame rejected: {err}")
+            return self._reject(f"human task frame rejected: {err}", f.header.stamp)
         self.t_last = t
         if self.get_clock().now().nanoseconds * 1e-9 < self.t_rejected + self.params.reject_hold:
             self.counts["held"] += 1
-            return
+            return self._no_answer(f.header.stamp)
         if clamped:
             self.counts["clamped"] += 1
         self.last_clamped = clamped

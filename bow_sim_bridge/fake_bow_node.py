@@ -83,8 +83,8 @@ SCHEMA = (
           "without them until the next one arrives (ten times as long for the first)", "s", 0.01, 60.0),
     Param("lock_step_perception", True, "with lock_step, a camera frame waits for the perception chain too: once "
           "the frame is out the simulation holds until /robot/desired_hands stamped with the frame's exposure "
-          "arrives (or /human/no_hands: the frame gave no hands), so the controllers act on each frame at the same "
-          "sim time at any machine load"),
+          "arrives (or /human/no_hands: the frame gave no hands; /robot/no_desired_hands: its hands gave no "
+          "desired frame), so the controllers act on each frame at the same sim time at any machine load"),
     Param("perception_wait_wall", 1.0, "wall time the simulation waits for the perception chain's answer to a "
           "frame; after an answer that does not come it waits for none until one comes again", "s", 0.01, 60.0),
     Param("state_rate", 120.0, "rate of /joint_states and /odom; every rate is rounded to a whole number "
@@ -285,7 +285,8 @@ class FakeBow(Node):
                                    f"{p.camera_rate:g} Hz: frames go out one period after their exposure")
         self._await_answers = self._lock_step and p.lock_step_perception and camera_every > 0
         self._answered = threading.Event()
-        self._answer_ns = -1  # the newest stamp on /robot/desired_hands or /human/no_hands [ns]
+        self._answer_ns = -1  # the newest stamp of an answer: /robot/desired_hands, /human/no_hands [ns] ...
+        self._frame_ns = -1  # ... and of the frames published [ns]
         self._answers_released = False  # an answer did not come: no waiting until one comes again
         self._perception_time = 0.0  # wall time the simulation held for a frame's answer [s], EMA
 
@@ -322,9 +323,11 @@ class FakeBow(Node):
             self._answer_sub = self.create_subscription(PoseArray, bow.DESIRED_HANDS.relative,
                                                         lambda m: self._on_answer(m.header.stamp),
                                                         ros_io.qos(bow.DESIRED_HANDS))
-            # a frame that gave no hands ends at hand extraction: its stamp there is the chain's answer too
-            self.create_subscription(Header, bow.NO_HANDS.relative, lambda m: self._on_answer(m.stamp),
-                                     ros_io.qos(bow.NO_HANDS))
+            # a frame that gave no hands ends at hand extraction, one whose hands gave no desired frame at the
+            # lookup: its stamp there is the chain's answer too
+            for topic in (bow.NO_HANDS, bow.NO_DESIRED_HANDS):
+                self.create_subscription(Header, topic.relative, lambda m: self._on_answer(m.stamp),
+                                         ros_io.qos(topic))
 
         self._frozen = {t.strip() for t in p.fault_freeze.split(",") if t.strip()}
         unknown = self._frozen - {t.name for t in bow.TOPICS}
@@ -416,8 +419,8 @@ class FakeBow(Node):
     def _on_answer(self, stamp) -> None:
         """The perception chain's answer to the frame ``stamp`` (the lock-step on the camera waits for it): its
         desired hands, or hand extraction's word that it gave none."""
-        with self._lock:
-            self._answer_ns = max(self._answer_ns, _ns(stamp))
+        with self._lock:  # no later than the frame in flight: an answer's stamp never releases a frame to come
+            self._answer_ns = max(self._answer_ns, min(_ns(stamp), self._frame_ns))
             self._answers_released = False
         self._answered.set()
 
@@ -713,6 +716,8 @@ class FakeBow(Node):
         (_, rgb, depth), self._rendered, self._frame_due = self._rendered, None, None
         if not self._chain_checked:
             self._await_chain()
+        with self._lock:  # before it goes out: its answer may come at once
+            self._frame_ns = _ns(self._exposure_stamp)
         stamp = self._publish_frame(self._exposure_stamp, rgb, depth)
         if stamp is not None and self._await_answers:
             self._await_perception(_ns(stamp))
@@ -735,9 +740,9 @@ class FakeBow(Node):
                 self.counts["perception_timeouts"] += 1  # a wait in vain, as for an answer that never comes
 
     def _await_perception(self, stamp_ns: int) -> None:
-        """Hold the simulation until /robot/desired_hands (or /human/no_hands) stamped ``stamp_ns`` or later arrives,
-        for at most perception_wait_wall of wall time (a frame the chain drops, or a dead node, must not stop the
-        world)."""
+        """Hold the simulation until /robot/desired_hands (or /human/no_hands, /robot/no_desired_hands) stamped
+        ``stamp_ns`` or later arrives, for at most perception_wait_wall of wall time (a frame the chain drops, or a
+        dead node, must not stop the world)."""
         with self._lock:
             if self._answers_released:
                 return

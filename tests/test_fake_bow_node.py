@@ -361,8 +361,11 @@ class Chain(Node):
     def __init__(self, context, sim, work: float = 0.02, answer_after: float = 0.0):
         super().__init__("chain", context=context)
         self.sim, self.work, self.answering = sim, work, True
-        self.no_hands = False  # answer as hand extraction does for a frame without hands, on /human/no_hands
-        self.pub_no_hands = self.create_publisher(Header, bow.NO_HANDS.name, ros_io.qos(bow.NO_HANDS))
+        # answer on one of the topics of a frame that gives nothing further (hand extraction's /human/no_hands,
+        # the lookup's /robot/no_desired_hands), not with desired hands; stamped answer_shift [s] after the frame
+        self.no_answer_topic, self.answer_shift = None, 0.0
+        self.pub_none = {t.name: self.create_publisher(Header, t.name, ros_io.qos(t))
+                         for t in (bow.NO_HANDS, bow.NO_DESIRED_HANDS)}
         self.seen = []  # (stamp [s], the simulation's time when the image arrived [s])
         self.held = []  # for each answered image: the simulation had not moved on when the answer went out
         self.answer_timers = []
@@ -402,10 +405,11 @@ class Chain(Node):
 
     def _answer(self, header, t_arrived: float) -> None:
         self.held.append(self.sim.sim_time == t_arrived)  # no step while the chain worked
-        if self.no_hands:
-            self.pub_no_hands.publish(Header(stamp=header.stamp, frame_id=header.frame_id))
+        stamp = ros_io.time_msg(ros_io.time_from_msg(header.stamp) + self.answer_shift)
+        if self.no_answer_topic is not None:
+            self.pub_none[self.no_answer_topic.name].publish(Header(stamp=stamp, frame_id=header.frame_id))
         elif self.hands is not None:  # else lost, as a frame's answer from a node still starting
-            self.hands.publish(PoseArray(header=header))
+            self.hands.publish(PoseArray(header=Header(stamp=stamp, frame_id=header.frame_id)))
 
 
 def _frames(ex, chain, n: int, wall: float = 30.0) -> list:
@@ -450,14 +454,18 @@ def test_a_lock_stepped_frame_goes_out_at_its_latency_and_waits_for_the_percepti
         chain.close()
 
 
-def test_a_frame_that_gave_no_hands_ends_its_hold_as_an_answer_does(graph, ros_context):
-    """Hand extraction's /human/no_hands for a frame (no gloves found: nothing further comes of it) ends the
-    lock-step's hold on that frame as the desired hands do: every frame held, none waited out."""
+@pytest.mark.parametrize("topic,shift", [(bow.NO_HANDS, 0.0), (bow.NO_DESIRED_HANDS, 0.0), (None, 1.0)],
+                         ids=["no_hands", "no_desired_hands", "answers_stamped_1s_late"])
+def test_a_frame_that_gives_nothing_further_ends_its_hold_as_an_answer_does(graph, ros_context, topic, shift):
+    """Hand extraction's /human/no_hands for a frame (no gloves found: nothing further comes of it), or the
+    lookup's /robot/no_desired_hands (its hands rejected, or held back), ends the lock-step's hold on that frame as
+    the desired hands do: every frame held, none waited out. Answers stamped 1 s after their frame end that
+    frame's hold and no later one's: the frames after it are held too."""
     ex, fake_bow, _ = graph
     sim = fake_bow(real_time_factor=0.0, lock_step=True, camera_rate=15.0, camera_width=64, camera_height=48,
                    camera_process=False, wait_for_nodes="chain")
     chain = Chain(ros_context, sim)
-    chain.no_hands = True
+    chain.no_answer_topic, chain.answer_shift = topic, shift
     ex.add_node(chain)
     try:
         latency = round(sim.params.camera_latency / DT) * DT

@@ -34,9 +34,9 @@ class Person(Node):
         def p(t):
             return self.create_publisher(ros_io.msg_class(t), t.name, ros_io.qos(t))
         self.pub_frame, self.pub_hands = p(bow.HUMAN_TASK_FRAME), p(bow.HUMAN_HANDS)
-        self.frames, self.hands, self.diag = [], [], []
+        self.frames, self.hands, self.diag, self.none = [], [], [], []
         for t, store in ((bow.DESIRED_TASK_FRAME, self.frames), (bow.DESIRED_HANDS, self.hands),
-                         (bow.DIAGNOSTICS, self.diag)):
+                         (bow.DIAGNOSTICS, self.diag), (bow.NO_DESIRED_HANDS, self.none)):
             self.create_subscription(ros_io.msg_class(t), t.name, store.append, ros_io.qos(t))
 
     def send(self, t: float, frame_id=bow.FRAME_ODOM, hands_frame_id=bow.FRAME_ODOM):
@@ -83,21 +83,35 @@ def test_lookup_rejects_human_input_in_another_frame(lookup):
         person.send(t, **kwargs)
         assert spin_until(ex, lambda: node.counts["wrong_frame"] == count, 5.0)
         assert node.counts["rejected"] == count and f"{what}, expected 'odom'" in node.reason
+        # the rejected input's stamp, said: a reader waiting on the frame goes on
+        assert spin_until(ex, lambda: _last_none(person) == pytest.approx(t), 5.0)
         t += 0.1
         person.send(t)  # right after: held back for reject_hold, as after a NaN frame
         assert spin_until(ex, lambda: node.counts["held"] == count, 5.0)
+        assert spin_until(ex, lambda: _last_none(person) == pytest.approx(t), 5.0)
         spin_until(ex, lambda: False, 0.1)
         assert len(person.frames) == 1 and len(person.hands) == 1  # nothing from either
     spin_until(ex, lambda: False, REJECT_HOLD + 0.1)
+    none = len(person.none)
+    assert none == 6  # one for each rejected and each held input
     person.send(t + 0.1)  # the right frame, after the hold: used
     assert spin_until(ex, lambda: len(person.frames) == 2 and len(person.hands) == 2, 5.0)
     assert ros_io.time_from_msg(person.frames[1].header.stamp) == pytest.approx(t + 0.1)
     assert node.counts["wrong_frame"] == 3 and node.counts["published"] == 2
+    person.send(t + 0.1)  # not newer than the last: rejected, and said
+    assert spin_until(ex, lambda: len(person.none) == none + 1, 5.0)
+    assert ros_io.time_from_msg(person.none[-1].stamp) == pytest.approx(t + 0.1)
+    assert len(person.frames) == 2  # (a published frame has no "no desired hands")
 
     def reported():
         values = {kv.key: kv.value for m in person.diag[-1:] for kv in m.status[0].values}
         return values.get("wrong_frame") == "3"
     assert spin_until(ex, reported, 5.0)
+
+
+def _last_none(person) -> float | None:
+    """The stamp [s] of the lookup's latest /robot/no_desired_hands."""
+    return ros_io.time_from_msg(person.none[-1].stamp) if person.none else None
 
 
 class Robot(Node):
