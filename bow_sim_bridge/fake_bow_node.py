@@ -38,7 +38,7 @@ from bow_cloth_control import ros_io
 from bow_cloth_control.node_main import run
 from bow_cloth_control.node_params import Param, ParameterError, declare_all, guard_updates, params_dataclass
 from bow_cloth_control.resources import urdf_path
-from bow_sim_bridge import sheet_solver
+from bow_sim_bridge import floor, sheet_solver
 from bow_sim_bridge.camera import PinholeCamera
 from bow_sim_bridge.cloth import ClothSpec, SheetSettings
 from bow_sim_bridge.markers import cloth_markers
@@ -257,6 +257,8 @@ class FakeBow(Node):
         self.camera = PinholeCamera.from_vertical_fov(
             p.camera_width, p.camera_height, p.camera_fov_y, depth_min=p.depth_min, depth_max=p.depth_max)
         self.renderer = None
+        if p.camera_rate > 0 and not p.camera_process:
+            floor.warm_up()  # the physics thread renders: not on its first frame
         if p.camera_rate > 0 and p.camera_process:
             self.renderer = AsyncRenderer(SceneConfig(self.urdf_file, tuple(p.initial_arm_positions),
                                                       Pose2D(*p.initial_base_pose), p.head_pan, self.camera,

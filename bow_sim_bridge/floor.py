@@ -6,13 +6,15 @@ per pixel: the world is rendered without it and every pixel that hit nothing, lo
 depth along the optical axis and the colour of its checker tile. Tile size and colours are those TinyRenderer
 gives ``plane.urdf``'s texture (1 m tiles; (239, 239, 239) and (162, 186, 224) in every lit pixel, measured), so
 the frames look as before (the views compared matched pixel for pixel; a pixel on a tile's edge may fall on the
-other tile).
+other tile). The pass is one compiled loop over the pixels: in numpy its masks, gathers and scatters took 3-13 ms
+of a 320x240 frame, as long as TinyRenderer's own work, where the loop takes well under a millisecond.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from functools import lru_cache
 
+import numba
 import numpy as np
 
 from bow_sim_bridge.camera import PinholeCamera
@@ -34,35 +36,40 @@ class CheckerFloor:
         was drawn (depth NaN) and the pixel's ray meets the floor within the camera's far plane; depth follows
         :meth:`PinholeCamera.depth_from_zbuffer`'s conventions (-inf nearer than depth_min, +inf beyond
         depth_max). ``p_world_cam`` (3,) [m] and ``R_world_cam`` (3, 3): the optical frame in the world."""
-        empty = np.isnan(depth)
-        if not empty.any():
-            return
-        rays = _rays(camera)[empty]  # (n, 3) in the optical frame, z = 1: t below is the depth itself
-        R = np.asarray(R_world_cam, dtype=float)
-        p = np.asarray(p_world_cam, dtype=float)
-        down = rays @ R[2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (self.height - p[2]) / down
-        hit = (down < 0.0) & (t > 0.0) & (t <= camera.far)
-        if not hit.any():
-            return
-        t = t[hit]
-        x = p[0] + t * (rays[hit] @ R[0])
-        y = p[1] + t * (rays[hit] @ R[1])
-        odd = (np.floor(x / self.tile) + np.floor(y / self.tile)).astype(np.int64) % 2 == 1
-        rows, cols = np.nonzero(empty)
-        rows, cols = rows[hit], cols[hit]
-        rgb[rows, cols] = np.where(odd[:, None], np.array(self.dark, np.uint8), np.array(self.light, np.uint8))
-        z = t.astype(np.float32)
-        z[t < camera.depth_min] = -np.inf
-        z[t > camera.depth_max] = np.inf
-        depth[rows, cols] = z
+        R = np.ascontiguousarray(R_world_cam, dtype=np.float64)
+        p = np.ascontiguousarray(p_world_cam, dtype=np.float64)
+        _draw(rgb, depth, R, p, camera.fx, camera.fy, camera.cx, camera.cy, camera.far, camera.depth_min,
+              camera.depth_max, float(self.height), float(self.tile), np.array(self.light, np.uint8),
+              np.array(self.dark, np.uint8))
 
 
-@lru_cache(maxsize=8)
-def _rays(camera: PinholeCamera) -> np.ndarray:
-    """(H, W, 3) direction of each pixel centre in the optical frame, scaled to z = 1."""
-    v, u = np.mgrid[0:camera.height, 0:camera.width]
-    rays = np.stack([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, np.ones(u.shape)], axis=-1)
-    rays.setflags(write=False)
-    return rays
+@numba.njit(cache=True, nogil=True)
+def _draw(rgb, depth, R, p, fx, fy, cx, cy, far, depth_min, depth_max, height, tile, light, dark):
+    """:meth:`CheckerFloor.draw`'s loop: each empty pixel's ray, in the optical frame scaled to z = 1, meets the
+    plane at the depth t along the axis (the pixel's depth itself)."""
+    rows, cols = depth.shape
+    for v in range(rows):
+        ry = (v - cy) / fy
+        for u in range(cols):
+            if not math.isnan(depth[v, u]):
+                continue
+            rx = (u - cx) / fx
+            down = rx * R[2, 0] + ry * R[2, 1] + R[2, 2]
+            if not down < 0.0:
+                continue
+            t = (height - p[2]) / down
+            if not (t > 0.0 and t <= far):
+                continue
+            x = p[0] + t * (rx * R[0, 0] + ry * R[0, 1] + R[0, 2])
+            y = p[1] + t * (rx * R[1, 0] + ry * R[1, 1] + R[1, 2])
+            odd = (int(math.floor(x / tile)) + int(math.floor(y / tile))) & 1  # (& 1 is % 2 for negatives too)
+            colour = dark if odd else light
+            rgb[v, u, 0], rgb[v, u, 1], rgb[v, u, 2] = colour[0], colour[1], colour[2]
+            depth[v, u] = -np.inf if t < depth_min else np.inf if t > depth_max else t
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the floor pass before the first frame needs it."""
+    camera = PinholeCamera.from_vertical_fov(4, 3, 60.0, depth_min=0.1, depth_max=10.0)
+    CheckerFloor().draw(camera, np.array([0.0, 0.0, 1.0]), np.diag([1.0, -1.0, -1.0]), np.zeros((3, 4, 3), np.uint8),
+                        np.full((3, 4), np.nan, np.float32))

@@ -17,6 +17,7 @@ from multiprocessing.connection import Connection
 
 import numpy as np
 
+from bow_sim_bridge import floor
 from bow_sim_bridge.camera import PinholeCamera
 from bow_sim_bridge.scene import CoTransportScene
 from bow_sim_bridge.unicycle import Pose2D
@@ -66,6 +67,7 @@ class RenderCopy:
                               config.head_pan)
         self.scene = (CoTransportScene(self.world, config.scene_spec, drawn=True) if config.scene_spec is not None
                       else None)
+        floor.warm_up()  # before the first frame: its render is due at its latency
 
     def render(self, snap: Snapshot) -> tuple[np.ndarray, np.ndarray]:
         self.world.set_state(snap.q, snap.base, snap.head_pan)
