@@ -250,8 +250,8 @@ def rehearse(config: RehearsalConfig) -> dict:
         for s in standins.values():
             s.close()
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    say(f"rehearsal: {misses_line(summary)} (worst lateness "
-        f"{summary['control_worst_lateness_ms']} ms{machine_line(summary['machine_wakeup'])}), "
+    say(f"rehearsal: {misses_line(summary)}, worst lateness "
+        f"{summary['control_worst_lateness_ms']} ms{machine_line(summary['machine_wakeup'])}; "
         f"{summary['arm_commands_nonzero']} moving arm commands, camera {summary['camera_rate_hz']} Hz; after the "
         f"{config.kill or 'no'} kill every arm command zero in {summary['arm_zero_after_kill_s']} s, the base's in "
         f"{summary['base_zero_after_kill_s']} s")

@@ -10,7 +10,7 @@ import math
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from bow_cloth_control.thread_schedule import CAUSES, Interval, ThreadSchedule
+from bow_cloth_control.thread_schedule import CAUSES, Interval, Sample, ThreadSchedule
 
 DEADLINE = 0.010  # [s] a tick more than this past its due time misses its deadline
 # a tick this close before a grid point is on it: wall-clock seconds since 1970 in a double resolve ~0.24 us,
@@ -26,8 +26,9 @@ class TickDeadlines:
     as rcl timers do when they fall a period behind) is a miss too, late by at least a period.
 
     With ``schedule`` (on the wall clock: :class:`ThreadSchedule` of the thread that ticks), each miss is put down
-    to what the ticking thread did in the interval that ended late: ran (its own work), waited for a CPU (other
-    threads had the cores) or slept (blocked, or its input came late); the worst miss's interval is kept.
+    to what the ticking thread did since its last on-time tick, beyond what an on-time tick's interval usually
+    holds: it ran (its own work), waited for a CPU (other threads had the cores) or slept (blocked, or its input
+    came late); ``unknown`` where that was not measured. The longest such span is kept.
     """
 
     def __init__(self, period: float, deadline: float = DEADLINE, schedule: ThreadSchedule | None = None):
@@ -37,19 +38,43 @@ class TickDeadlines:
         self.misses = 0
         self.worst = 0.0  # [s] largest lateness seen
         self.schedule = schedule
-        self.causes = dict.fromkeys(CAUSES, 0)  # misses by what the thread did in their interval
-        self.worst_miss: Interval | None = None  # the longest interval that ended in a miss
+        self.causes = dict.fromkeys(CAUSES, 0)  # misses by what the thread did in their span
+        self.worst_miss: Interval | None = None  # the longest span that ended in a miss
+        self.usual: Interval | None = None  # an on-time tick's interval, a running average
+        self._last: Sample | None = None  # the thread's clocks at the last tick ...
+        self._good: tuple[Sample, int] | None = None  # ... and at the last on-time one, with the grid index
 
     def tick(self, now: float) -> float:
         """Count the tick at time ``now`` [s]; returns its lateness [s]."""
-        interval = self.schedule.interval() if self.schedule is not None else None
-        misses = self.misses
+        sample = self.schedule.sample() if self.schedule is not None else None
+        if sample is None or self.schedule.thread_changed:  # not comparable with what came before
+            self._last = self._good = None
+        misses, n_before = self.misses, self.n
         late = self._count(now)
-        if interval is not None and self.misses > misses:
-            self.causes[interval.cause(self.period)] += self.misses - misses
-            if self.worst_miss is None or interval.wall > self.worst_miss.wall:  # the longest: the latest
-                self.worst_miss = interval
+        if self.n == 0:  # a new grid (the first tick, or time went back): nothing before it compares
+            self._last = self._good = None
+        if self.schedule is not None and self.misses > misses:
+            cause = "unknown"
+            if sample is not None and self._good is not None:
+                span = Interval.between(self._good[0], sample)
+                cause = span.cause(self.period, self.n - self._good[1], self.usual)
+                if self.worst_miss is None or span.wall > self.worst_miss.wall:
+                    self.worst_miss = span
+            self.causes[cause] += self.misses - misses
+        if sample is not None:
+            if late <= 0.5 * self.deadline and (self.n > n_before or self.n == 0):  # on time: a span starts here
+                if self._last is not None and self.n == n_before + 1:
+                    self._learn(Interval.between(self._last, sample))
+                self._good = (sample, self.n)
+            self._last = sample
         return late
+
+    def _learn(self, interval: Interval) -> None:
+        """Fold an on-time tick's interval into :attr:`usual` (a running average over ~20 ticks)."""
+        u, a = self.usual, 0.05
+        self.usual = interval if u is None else Interval(
+            (1 - a) * u.wall + a * interval.wall, (1 - a) * u.running + a * interval.running,
+            (1 - a) * u.cpu_wait + a * interval.cpu_wait)
 
     def _count(self, now: float) -> float:
         if self.t0 is None or now < self.t0 + self.n * self.period - ON_GRID:  # the first tick, or time went back
@@ -74,7 +99,7 @@ class TickDeadlines:
     def values(self) -> dict:
         """The counts for a ``/diagnostics`` status."""
         out = {"deadline_misses": self.misses, "worst_lateness_ms": f"{self.worst * 1e3:.2f}"}
-        if self.schedule is not None and self.schedule.available:
+        if self.schedule is not None:
             out.update({f"misses_{k}": v for k, v in self.causes.items()},
                        worst_miss_interval=self.worst_miss.text() if self.worst_miss else "")
         return out

@@ -1,21 +1,23 @@
-"""Where a thread's wall time went between two of its ticks: running, waiting for a CPU, or asleep.
+"""Where a thread's wall time went between ticks of its loop: running, waiting for a CPU, or asleep.
 
 Linux keeps, per thread, the time it ran on a CPU (its CPU-time clock) and the time it spent runnable but
 waiting for one (``/proc/thread-self/schedstat``: ns on a CPU, ns on a run queue, time slices). Between two ticks
 of a control loop the rest of the wall time the thread slept: in its executor's wait, or blocked (the GIL, a
-lock, an input that came late). A late tick's interval then says whose the lateness was: the loop's own work
-(running), the other threads sharing the cores (waiting for a CPU), or something it waited on (asleep).
+lock, an input that came late). Over the ticks since the loop was last on time, what went past the loop's usual
+share of each (its own work, waiting for a CPU behind other threads, sleeping) says whose the lateness was.
 """
 from __future__ import annotations
 
 import os
 import threading
 import time
+import weakref
 from dataclasses import dataclass
+from typing import NamedTuple
 
 SCHEDSTAT = "/proc/thread-self/schedstat"
-CAUSES = ("running", "cpu_wait", "asleep")
-CAUSE_TEXT = {"running": "running", "cpu_wait": "waiting for a CPU", "asleep": "asleep"}
+CAUSES = ("running", "cpu_wait", "asleep", "unknown")
+CAUSE_TEXT = {"running": "running", "cpu_wait": "waiting for a CPU", "asleep": "asleep", "unknown": "unmeasured"}
 
 
 def causes_text(causes: dict | None) -> str:
@@ -23,23 +25,39 @@ def causes_text(causes: dict | None) -> str:
     return ", ".join(f"{n} {CAUSE_TEXT[k]}" for k, n in (causes or {}).items() if n)
 
 
-@dataclass(frozen=True)
-class Interval:
-    """One interval between two ticks of the same thread [s]: ``wall`` = ``running`` + ``cpu_wait`` + ``asleep``."""
+class Sample(NamedTuple):
+    """A thread's clocks at one moment [s]: monotonic wall time, its CPU time, its time waiting for a CPU."""
 
     wall: float
     running: float
     cpu_wait: float
 
+
+@dataclass(frozen=True)
+class Interval:
+    """What a thread did between two :class:`Sample` s [s]: ``wall`` = ``running`` + ``cpu_wait`` + ``asleep``."""
+
+    wall: float
+    running: float
+    cpu_wait: float
+
+    @classmethod
+    def between(cls, a: Sample, b: Sample) -> Interval:
+        return cls(b.wall - a.wall, b.running - a.running, b.cpu_wait - a.cpu_wait)
+
     @property
     def asleep(self) -> float:
+        """The wall time [s] in which the thread neither ran nor waited for a CPU."""
         return max(0.0, self.wall - self.running - self.cpu_wait)
 
-    def cause(self, period: float) -> str:
-        """What took the interval past one ``period`` [s] the most: its own work, waiting for a CPU, or sleeping
-        (an on-time tick sleeps most of its period, so sleep counts only beyond it)."""
-        excess = {"running": self.running, "cpu_wait": self.cpu_wait, "asleep": self.asleep - period}
-        return max(CAUSES, key=excess.__getitem__)
+    def cause(self, period: float, ticks: int = 1, usual: Interval | None = None) -> str:
+        """What took this span of ``ticks`` periods [s] past them the most, against the ``usual`` interval of an
+        on-time tick (None: no work, no wait): its own work beyond the usual, waiting for a CPU beyond the
+        usual, or sleeping beyond the rest of the periods. The three excesses sum to the lateness built up."""
+        r, q = (usual.running, usual.cpu_wait) if usual is not None else (0.0, 0.0)
+        excess = {"running": self.running - ticks * r, "cpu_wait": self.cpu_wait - ticks * q,
+                  "asleep": self.asleep - ticks * max(0.0, period - r - q)}
+        return max(("running", "cpu_wait", "asleep"), key=excess.__getitem__)
 
     def text(self) -> str:
         return (f"{self.wall * 1e3:.1f} ms = running {self.running * 1e3:.1f} + waiting for a CPU "
@@ -47,44 +65,44 @@ class Interval:
 
 
 class ThreadSchedule:
-    """The calling thread's (monotonic wall, on-CPU, run-queue) times; :meth:`interval` gives the interval since the
-    last call from the same thread (None at the first, after a change of thread, or where Linux keeps no
-    schedstat)."""
+    """:meth:`sample` gives the calling thread's :class:`Sample` (None where Linux keeps no schedstat)."""
 
     def __init__(self, path: str = SCHEDSTAT):
         self.path = path
         self._fd: int | None = None
         self._tid: int | None = None
-        self._last: tuple[float, int, int] | None = None
+        self._close = None
         self.available = os.path.exists(path)
+        self.thread_changed = False  # the last sample was the first of another thread than the one before
 
-    def _sample(self) -> tuple[float, int, int] | None:
-        tid = threading.get_native_id()
-        if tid != self._tid:  # the file describes the thread that opened it
-            self.close()
-            try:
-                self._fd = os.open(self.path, os.O_RDONLY)
-            except OSError:
-                self.available = False
-                return None
-            self._tid, self._last = tid, None
-        try:  # the CPU time from the thread's clock: schedstat's first field lags by up to a scheduler tick
-            queued = int(os.pread(self._fd, 128, 0).split()[1])
-            return time.monotonic(), time.thread_time_ns(), queued
-        except (OSError, ValueError, IndexError):
-            self.available = False
-            return None
+    def _open(self) -> bool:
+        self.close()
+        try:
+            fd = os.open(self.path, os.O_RDONLY)  # the file describes the thread that opened it
+        except OSError:
+            return False
+        self._fd, self._tid = fd, threading.get_native_id()
+        self._close = weakref.finalize(self, os.close, fd)
+        return True
 
-    def interval(self) -> Interval | None:
+    def sample(self) -> Sample | None:
         if not self.available:
             return None
-        now = self._sample()
-        last, self._last = self._last, now
-        if now is None or last is None:
-            return None
-        return Interval(now[0] - last[0], (now[1] - last[1]) * 1e-9, (now[2] - last[2]) * 1e-9)
+        changed = threading.get_native_id() != self._tid
+        for _ in range(2):  # a read that fails is tried once more on a new file before giving up
+            if (changed or self._fd is None) and not self._open():
+                break
+            try:  # the CPU time from the thread's clock: schedstat's first field lags by up to a scheduler tick
+                queued = int(os.pread(self._fd, 128, 0).split()[1])
+                self.thread_changed = changed
+                return Sample(time.monotonic(), time.thread_time(), queued * 1e-9)
+            except (OSError, ValueError, IndexError):
+                changed = True
+        self.available = False
+        self.close()
+        return None
 
     def close(self) -> None:
-        if self._fd is not None:
-            os.close(self._fd)
-            self._fd = None
+        if self._close is not None:
+            self._close()
+        self._fd, self._tid, self._close = None, None, None

@@ -258,12 +258,11 @@ class CellResult:
 def optimise_cell(w_h: float, alpha: float, evaluator: SheetEvaluator, start: RobotPose | None = None) -> CellResult:
     """The optimum of eq. 4 for one human configuration (w_H [m], alpha [rad]); ``start``: a neighbouring
     cell's optimum to start from (then with the ``warm_*`` settings), else the flat sheet's pose."""
+    from scipy.optimize import minimize  # here: the lookup node imports this module only to read its table
 
     s = evaluator.settings
     span = evaluator.mesh.spec.span
     warm = start is not None
-    from scipy.optimize import minimize  # here: the lookup node imports this module only to read its table
-
     start = start or RobotPose(span - 0.02, 0.0, w_h, -alpha)
     symmetric = abs(alpha) < 1e-12
     x0 = np.array([start.d_x, start.d_z, start.w] + ([] if symmetric else [start.beta]))

@@ -287,8 +287,8 @@ class FakeBow(Node):
                                    f"{p.camera_rate:g} Hz: frames go out one period after their exposure")
         self._await_answers = self._lock_step and p.lock_step_perception and camera_every > 0
         self._answered = threading.Event()
-        self._answer_ns = -1  # the newest stamp of an answer: /robot/desired_hands, /human/no_hands [ns] ...
-        self._frame_ns = -1  # ... and of the frames published [ns]
+        self._answer_ns = -1  # the newest stamp of an answer (desired hands, no hands, no desired hands) [ns] ...
+        self._frame_ns = -1  # ... and of the frame in flight (set as it goes out, if a fault then drops it too) [ns]
         self._answers_released = False  # an answer did not come: no waiting until one comes again
         self._perception_time = 0.0  # wall time the simulation held for a frame's answer [s], EMA
 
@@ -420,7 +420,8 @@ class FakeBow(Node):
 
     def _on_answer(self, stamp) -> None:
         """The perception chain's answer to the frame ``stamp`` (the lock-step on the camera waits for it): its
-        desired hands, or hand extraction's word that it gave none."""
+        desired hands, or hand extraction's word that it gave none, or the lookup's that they gave no desired
+        frame."""
         with self._lock:  # no later than the frame in flight: an answer's stamp never releases a frame to come
             self._answer_ns = max(self._answer_ns, min(_ns(stamp), self._frame_ns))
             self._answers_released = False

@@ -12,6 +12,7 @@ of a 320x240 frame, as long as TinyRenderer's own work, where the loop takes wel
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numba
@@ -38,9 +39,10 @@ class CheckerFloor:
         depth_max). ``p_world_cam`` (3,) [m] and ``R_world_cam`` (3, 3): the optical frame in the world."""
         R = np.ascontiguousarray(R_world_cam, dtype=np.float64)
         p = np.ascontiguousarray(p_world_cam, dtype=np.float64)
-        _draw(rgb, depth, R, p, camera.fx, camera.fy, camera.cx, camera.cy, camera.far, camera.depth_min,
-              camera.depth_max, float(self.height), float(self.tile), np.array(self.light, np.uint8),
-              np.array(self.dark, np.uint8))
+        # every scalar a float: one compiled version, the one warm_up() loaded
+        _draw(rgb, depth, R, p, *(float(x) for x in (camera.fx, camera.fy, camera.cx, camera.cy, camera.far,
+                                                     camera.depth_min, camera.depth_max, self.height, self.tile)),
+              np.array(self.light, np.uint8), np.array(self.dark, np.uint8))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -68,8 +70,11 @@ def _draw(rgb, depth, R, p, fx, fy, cx, cy, far, depth_min, depth_max, height, t
             depth[v, u] = -np.inf if t < depth_min else np.inf if t > depth_max else t
 
 
-def warm_up() -> None:
-    """Compile (or load from numba's cache) the floor pass before the first frame needs it."""
+def warm_up() -> float:
+    """Compile (or load from numba's cache) the floor pass before the first frame needs it; returns the seconds
+    it took (~2 s the first time after a change of this file, milliseconds after)."""
+    t0 = time.perf_counter()
     camera = PinholeCamera.from_vertical_fov(4, 3, 60.0, depth_min=0.1, depth_max=10.0)
     CheckerFloor().draw(camera, np.array([0.0, 0.0, 1.0]), np.diag([1.0, -1.0, -1.0]), np.zeros((3, 4, 3), np.uint8),
                         np.full((3, 4), np.nan, np.float32))
+    return time.perf_counter() - t0

@@ -11,7 +11,7 @@ fake_bow:
     lock_step: false               # wait for an arm command at each multiple of lock_step_period (sim clock)
     lock_step_period: 0.01         # [s] the whole-body QP's period
     lock_step_wait_wall: 1.0       # [s] wall time to wait for a command before running on without one
-    lock_step_perception: true     # with lock_step, each frame waits for its desired hands (or no_hands) too
+    lock_step_perception: true     # with lock_step, each frame waits for its desired hands (or no_[desired_]hands) too
     perception_wait_wall: 1.0      # [s] wall time to wait for that answer before running on without
     state_rate: 120.0              # [Hz] /joint_states and /odom
     camera_rate: 15.0              # [Hz] head RGB-D images; 0 = camera off

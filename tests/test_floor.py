@@ -42,7 +42,7 @@ def _look(yaw: float, pitch: float) -> np.ndarray:
 
 
 def _compare(floor, camera, p, R, rng):
-    """Both on the same frame; returns the reference's depth where the floor pass worked (else NaN)."""
+    """Both on the same frame; returns the reference's depth where the floor pass worked (0 elsewhere)."""
     depth = np.full((camera.height, camera.width), np.nan, np.float32)
     drawn = rng.random(depth.shape) < 0.3  # pixels the renderer drew: left as they are
     depth[drawn] = rng.uniform(0.6, 3.0, drawn.sum())
@@ -54,7 +54,7 @@ def _compare(floor, camera, p, R, rng):
     differ = np.any(rgb != want_rgb, axis=-1)
     assert differ.sum() <= 0.001 * differ.size, differ.sum()  # a tile's edge may round either way
     assert np.all(rgb[drawn] == want_rgb[drawn]) and np.all(depth[drawn] == want_depth[drawn])
-    return np.where(drawn, np.nan, want_depth)  # what the floor pass gave
+    return np.where(drawn, 0.0, want_depth)  # what the floor pass gave (0 where the renderer drew)
 
 
 CAMERA = PinholeCamera.from_vertical_fov(320, 240, 60.0, depth_min=0.5, depth_max=4.0)
@@ -66,7 +66,7 @@ def test_the_compiled_floor_matches_the_array_version(seed):
     floor = CheckerFloor(height=rng.uniform(-0.1, 0.1), tile=rng.choice([0.5, 1.0]))
     p = np.array([rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0), rng.uniform(0.8, 1.8)])  # negative tiles too
     floor_depth = _compare(floor, CAMERA, p, _look(rng.uniform(-np.pi, np.pi), rng.uniform(0.3, 1.2)), rng)
-    assert np.isfinite(floor_depth).sum() > 1000  # the case has floor in view
+    assert (np.isfinite(floor_depth) & (floor_depth > 0)).sum() > 1000  # the case has floor in view
 
 
 def test_the_compiled_floor_keeps_the_limits_and_the_sky():

@@ -156,7 +156,7 @@ def _node_modules() -> list[str]:
 
 
 def test_no_node_imports_an_optimiser():
-    # every node process imports its module at start, and scipy.optimize is 0.4-0.5 s of it, for the tools alone
+    # every node process imports its module at start, and scipy.optimize was 0.4-0.85 s of it, for the tools alone
     code = ("import importlib, sys\nfor m in sys.argv[1:]:\n    importlib.import_module(m)\n"
             "print(sorted(k for k in sys.modules if k.startswith('scipy.optimize')))")
     modules = _node_modules()

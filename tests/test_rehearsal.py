@@ -32,7 +32,7 @@ def test_the_graph_commands_the_standin_arms_and_stops_when_a_host_dies(ros_doma
     assert sum(s["control_deadline_misses_by_loop"].values()) == s["control_deadline_misses"]
     assert set(s["control_deadline_misses_by_loop"]) == {"task_controller", "wholebody_qp"}
     # on the wall clock every miss of the window is put down to a cause (the start-up's are subtracted alike)
-    assert set(s["control_deadline_misses_by_cause"]) == {"running", "cpu_wait", "asleep"}
+    assert set(s["control_deadline_misses_by_cause"]) == {"running", "cpu_wait", "asleep", "unknown"}
     assert sum(s["control_deadline_misses_by_cause"].values()) == s["control_deadline_misses"]
     # the machine's own wake-ups beside the loops, through the window (less its interpreter's start, at normal
     # priority beside the graph's FIFO threads; plus the window's last check, every 0.2 s)
