@@ -4,6 +4,8 @@ A process of its own wakes every :data:`PERIOD` at SCHED_FIFO :data:`PRIORITY` w
 the graph, and counts how late it woke. The graph's 100 Hz loops count a tick more than 10 ms late as a deadline
 miss. A miss while the probe woke on time was the graph's own (its threads contending for the cores); a stall the
 probe saw too was the machine's (the kernel's or the hypervisor's), which no priority within the graph avoids.
+Beside them the kernel's preemption model (:func:`kernel_preemption`): without kernel preemption a thread at any
+real-time priority that wakes waits until the task on its CPU leaves the kernel, however low that task's priority.
 
 Run alone, ``python -m bow_cloth_bringup.wakeup_probe`` wakes until its standard input closes, SIGTERM or SIGINT,
 then prints its figures as one JSON line.
@@ -57,6 +59,35 @@ def measure(running, period: float = PERIOD, wait=time.sleep) -> dict:
             "span_s": round(span, 3), "stalls": stalls}
 
 
+def preemption_model(sched_preempt: str | None, cmdline: str, version: str) -> str:
+    """The kernel's preemption model from what Linux shows of it: the scheduler's ``preempt`` file in debugfs
+    (``none voluntary (full) lazy``: the chosen one in brackets), else a ``preempt=`` boot argument, else the build
+    (``uname -v``): ``rt``, ``full``, ``voluntary``, ``none``, ``lazy``, ``dynamic`` (chosen at boot, default) or
+    ``none or voluntary`` (a build without PREEMPT)."""
+    if sched_preempt and "(" in sched_preempt:
+        return sched_preempt.split("(", 1)[1].split(")", 1)[0]
+    if "PREEMPT_RT" in version.split():
+        return "rt"
+    for arg in cmdline.split():
+        if arg.startswith("preempt="):
+            return arg.split("=", 1)[1]
+    words = version.split()
+    if "PREEMPT_DYNAMIC" in words:
+        return "dynamic"
+    return "full" if "PREEMPT" in words else "none or voluntary"
+
+
+def kernel_preemption() -> str:
+    """:func:`preemption_model` of this machine's kernel."""
+    def read(path):
+        try:
+            return Path(path).read_text()
+        except OSError:  # not mounted, or not allowed
+            return None
+    return preemption_model(read("/sys/kernel/debug/sched/preempt"), read("/proc/cmdline") or "",
+                            read("/proc/sys/kernel/version") or "")
+
+
 def _set_priority() -> bool:
     """SCHED_FIFO :data:`PRIORITY` for the calling thread (the probe has no other), not passed on to any process it
     starts; False where not allowed (the figures then include the probe's own waits behind normal-priority work)."""
@@ -81,7 +112,8 @@ def main() -> int:
             stop.append("eof")
 
     print(READY, flush=True)
-    print(json.dumps({**measure(lambda: not stop, wait=wait), "realtime_priority": realtime}), flush=True)
+    print(json.dumps({**measure(lambda: not stop, wait=wait), "realtime_priority": realtime,
+                      "kernel_preemption": kernel_preemption()}), flush=True)
     return 0
 
 
@@ -91,8 +123,9 @@ def machine_line(figures: dict | None, before: str = "; ", after: str = "") -> s
         return ""
     if not figures["wakeups"]:
         return f"{before}the machine's own wake-ups: none measured{after}"
+    kernel = figures.get("kernel_preemption")
     return (f"{before}the machine's own: {figures['late']} wake-ups more than {LATE * 1e3:g} ms late, worst "
-            f"{figures['worst_ms']} ms{after}")
+            f"{figures['worst_ms']} ms" + (f", kernel preemption {kernel}" if kernel else "") + after)
 
 
 class WakeupProbe:

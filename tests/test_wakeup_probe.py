@@ -78,6 +78,7 @@ def test_the_probe_ends_on_a_signal_or_when_its_input_closes(how):
         probe.stop()
     assert probe.proc.returncode == 0
     assert figures["wakeups"] >= 1 and figures["span_s"] >= 0.05 and isinstance(figures["realtime_priority"], bool)
+    assert figures["kernel_preemption"] == wakeup_probe.kernel_preemption()
 
 
 def test_a_probe_stopped_during_its_start_up_still_answers():
@@ -104,3 +105,17 @@ def test_the_figures_in_words():
     assert "none measured" in wakeup_probe.machine_line({"wakeups": 0, "late": 0, "worst_ms": None})
     assert wakeup_probe.machine_line({"wakeups": 900, "late": 2, "worst_ms": 18.7}, " (", ")") == \
         " (the machine's own: 2 wake-ups more than 10 ms late, worst 18.7 ms)"
+    assert wakeup_probe.machine_line({"wakeups": 9, "late": 0, "worst_ms": 2.1, "kernel_preemption": "none"}) == \
+        "; the machine's own: 0 wake-ups more than 10 ms late, worst 2.1 ms, kernel preemption none"
+
+
+@pytest.mark.parametrize("sched,cmdline,version,model", [
+    ("none voluntary (full) lazy\n", "preempt=none", "#1 SMP PREEMPT_DYNAMIC", "full"),  # what runs now wins
+    (None, "console=ttyS0 preempt=none quiet", "#1 SMP PREEMPT_DYNAMIC Tue Jan  1", "none"),  # as booted
+    (None, "quiet", "#1 SMP PREEMPT_DYNAMIC Tue Jan  1", "dynamic"),
+    (None, "quiet", "#1 SMP PREEMPT_RT Thu Mar 6", "rt"),
+    (None, "quiet", "#1 SMP PREEMPT Mon Feb 3", "full"),
+    (None, "quiet", "#1 SMP Mon Feb 3", "none or voluntary"),
+])
+def test_the_kernel_s_preemption_is_read_from_what_linux_shows(sched, cmdline, version, model):
+    assert wakeup_probe.preemption_model(sched, cmdline, version) == model
