@@ -203,7 +203,14 @@ def test_a_diverged_sheet_is_reported_and_never_published(ros_context):
     ex.add_node(node)
     try:
         assert spin_until(ex, lambda: len(strain) > 5, 30.0)
-        sim.scene.sheet._state[0][480] = np.nan  # what a diverging step would leave
+        sheet, step = sim.scene.sheet, sim.scene.sheet.step
+
+        def diverging_step():  # on the physics thread, inside a step, as a diverging step leaves it (set from
+            # this thread, the NaN could be published by a strain between two sheet steps before any step saw it)
+            sheet._state[0][480] = np.nan
+            return step()
+
+        sheet.step = diverging_step
         assert spin_until(ex, lambda: sim.scene.sheet_failure is not None, 10.0)
         t_fail = sim.sim_time
 
