@@ -132,7 +132,7 @@ def _run(args: argparse.Namespace) -> int:
             config = RunConfig(path=p, out=out, real_time_factor=args.real_time_factor, real_time=args.real_time,
                                perception=args.perception or _fault_perception(args.fault),
                                controller=args.controller, feed_forward=False if args.no_feed_forward else None,
-                               predict=False if args.no_predict else None, processes=_processes(args),
+                               predict=False if args.no_predict else None, **_layout(args),
                                realtime_priority=args.rt_priority,
                                duration=args.duration, domain_id=args.domain_id, fault=args.fault or "",
                                fault_start=args.fault_start, fault_duration=args.fault_duration,
@@ -202,13 +202,14 @@ def _kinematic(args: argparse.Namespace) -> int:
     return 0
 
 
-def _processes(args) -> bool:
-    """Whether a run starts every node as its own process: as asked, else on the wall clock (as on the robot)
-    and for a fault that kills a node's process."""
-    if args.processes is not None:
-        return args.processes
+def _layout(args) -> dict:
+    """How a run lays its nodes out, as :class:`RunConfig` fields: every node its own process as asked, else on
+    the wall clock (as on the robot); unless asked, a fault that kills a node runs that node as a process of its
+    own beside the rest in one process; else one process."""
+    processes = args.processes if args.processes is not None else bool(args.real_time)
     spec = _module("faults").FAULTS.get(args.fault) if args.fault else None
-    return bool(args.real_time or (spec is not None and spec.needs_processes))
+    kills = spec is not None and spec.needs_own_process and args.processes is None and not processes
+    return {"processes": processes, "own_process": (spec.node,) if kills else ()}
 
 
 def _fault_perception(fault: str | None) -> str:
@@ -327,7 +328,8 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="results folder (default: results/PATH)")
     run.add_argument("--processes", action=argparse.BooleanOptionalAction, default=None,
                      help="start every node as its own process, as `ros2 run` does (default: with --real-time, "
-                          "as on the robot, and with a --fault that kills a node; else one process)")
+                          "as on the robot; a --fault that kills a node runs that node as its own process beside "
+                          "the others in one; else one process)")
     run.add_argument("--perception", choices=("camera", "ground_truth"), default=None,
                      help="hands from the camera or the person's true hands (default: the camera; with --fault, "
                           "the fault suite's choice for that fault)")

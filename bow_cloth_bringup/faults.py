@@ -6,7 +6,8 @@ A fault acts from ``start`` for ``duration`` seconds of sim time, during a co-tr
   delayed joint states);
 - message faults come from :class:`FaultInjector`, a node of the run's process that publishes bad messages
   (NaN, inf, absurd, malformed, wrong encodings) or floods a command topic;
-- node faults kill a node's process and start it again after ``duration`` (``--processes`` runs only);
+- node faults kill a node's process and start it again after ``duration`` (the node in a process of its own:
+  ``RunConfig.own_process``, or every node's with ``processes``);
 - ``out_of_reach``: the person walks away faster than the base can drive.
 
 :func:`evaluate` reads the run's recording: when the commands became all zero after the fault began (the
@@ -66,7 +67,7 @@ class FaultSpec:
     timeout: float  # [s] the input's timeout that applies: zero is due this long after the fault began
     fake_bow: dict | None = None  # fake BOW fault parameters
     node: str = ""  # node faults: which node
-    needs_processes: bool = False
+    needs_own_process: bool = False  # node faults: ``node`` must run as a process of its own
     counted_by: tuple = ()  # message faults: (diagnostics status name, value key) that must count the rejections
     criterion: str = "command"  # command: commands all zero by start + timeout + SAFE_MARGIN; rest: the robot
     # at rest by then (nobody commands it any more); stop: zero within STOP_MARGIN of the task controller's stop
@@ -117,15 +118,15 @@ FAULTS = {f.name: f for f in (
     # some of them past the 3 at which it counts as pulled apart; 1.9-2.4 on true hands)
     FaultSpec("flood_arm_command", "arm commands at 1 kHz, 10x the velocity limits", "message", False, 0.0),
     FaultSpec("kill_hand_extraction", "hand extraction killed, restarted", "node", True, 0.3,
-              node="hand_extraction", needs_processes=True, recovery_time=NODE_RECOVERY_TIME, on_camera=True),
+              node="hand_extraction", needs_own_process=True, recovery_time=NODE_RECOVERY_TIME, on_camera=True),
     FaultSpec("kill_pose_lookup", "pose lookup killed, restarted", "node", True, 0.3,
-              node="pose_lookup", needs_processes=True, recovery_time=NODE_RECOVERY_TIME,
+              node="pose_lookup", needs_own_process=True, recovery_time=NODE_RECOVERY_TIME,
               perception="ground_truth"),
     FaultSpec("kill_task_controller", "task controller killed, restarted", "node", True, 0.1,
-              node="task_controller", needs_processes=True, recovery_time=NODE_RECOVERY_TIME,
+              node="task_controller", needs_own_process=True, recovery_time=NODE_RECOVERY_TIME,
               perception="ground_truth"),
     FaultSpec("kill_wholebody_qp", "whole-body QP killed (the fake BOW's command timeouts must stop the robot), "
-              "restarted", "node", True, 0.5, node="wholebody_qp", needs_processes=True, criterion="rest",
+              "restarted", "node", True, 0.5, node="wholebody_qp", needs_own_process=True, criterion="rest",
               recovery_time=NODE_RECOVERY_TIME, perception="ground_truth"),
     FaultSpec("out_of_reach", "the person walks away at 1.2 m/s, faster than the base", "path", True, 1.0,
               criterion="stop"),

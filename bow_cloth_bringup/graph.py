@@ -416,8 +416,9 @@ def cpu_seconds(graph: ProcessGraph | None, exclude: tuple = ()) -> dict:
     (the wake-up probe: not the graph's); None where unreadable."""
     out = {"this_process": _cpu_seconds()}
     procs = {name: p.pid for name, p in graph.procs.items()} if graph is not None else {}
-    if not procs:
-        out["this_process_children"] = cpu_of([c for c in _children(os.getpid()) if c not in exclude])
+    if "fake_bow" not in procs:  # the in-process fake BOW's render child
+        out["this_process_children"] = cpu_of([c for c in _children(os.getpid())
+                                                if c not in exclude and c not in procs.values()])
     for name, pid in procs.items():
         out[name] = cpu_of([pid])
         out[f"{name}_children"] = cpu_of(_children(pid))
@@ -500,6 +501,9 @@ class RunningGraph:
     executor, or as processes), a fault injector for message faults, and the executor's thread."""
 
     def __init__(self, config: RunConfig, names: list[str], record: Path, out: Path):
+        unknown = set(config.own_process) - set(names)
+        if unknown:
+            raise ValueError(f"own_process: {', '.join(sorted(unknown))} not in this run's graph")
         self.config, self.names, self.out = config, names, out
         self.context = Context()
         rclpy.init(context=self.context, domain_id=config.domain_id, signal_handler_options=SignalHandlerOptions.NO)
@@ -522,21 +526,22 @@ class RunningGraph:
         try:
             self.monitor = Monitor(self.context, record, images=config.record_images, wall_clock=config.real_time)
             self._monitor_open = True
-            if config.processes:
+            separate = list(names) if config.processes else [n for n in names if n in config.own_process]
+            if separate:  # the fake BOW starts once every node listens
+                waits = names[1:] + ["run_monitor"] if config.processes else separate
+                overrides = dict(config.overrides)
+                overrides["fake_bow"] = dict(overrides.get("fake_bow", {}), wait_for_nodes=",".join(waits))
+                config = dataclasses.replace(config, overrides=overrides)
                 env = dict(os.environ, ROS_DOMAIN_ID=str(self.context.get_domain_id()))
-                overrides = dict(config.overrides)  # the fake BOW starts once every node listens
-                overrides["fake_bow"] = dict(overrides.get("fake_bow", {}),
-                                             wait_for_nodes=",".join(names[1:] + ["run_monitor"]))
-                self.processes = ProcessGraph(names, dataclasses.replace(config, overrides=overrides), env, out)
-            else:
-                self.nodes = build_nodes(self.context, names, config)
+                self.processes = ProcessGraph(separate, config, env, out)
+            self.nodes = build_nodes(self.context, [n for n in names if n not in separate], config)
             if spec is not None and spec.kind == "message":
                 start = config.start_delay + config.fault_start
                 self.injector = FaultInjector(self.context, spec.name, start, config.fault_duration)
             extra = [self.injector.node] if self.injector else []
             self.spinner = Spinner(self.context, config.executor, [self.monitor.node, *extra, *self.nodes.values()])
-            if self.nodes:
-                self.nodes["fake_bow"].start()
+            if self.nodes:  # once the nodes of their own processes are up, if any
+                self.nodes["fake_bow"].start_when_up()
         except BaseException:
             self.close()
             raise
@@ -629,10 +634,11 @@ class RunningGraph:
         controllers = [n for n in self.names if n != "fake_bow"]
         released = False
         if self.processes is not None:
-            self.processes.stop(controllers)
-        else:  # the executor stops running them, as if their processes had died (replacing the executor
-            # sometimes left the monitor unspun, and the run waited out its deadline with no sim time recorded)
-            self.spinner.remove([self.nodes[n] for n in controllers])
+            self.processes.stop([n for n in controllers if n in self.processes.procs])
+        if "fake_bow" in self.nodes:  # the executor stops running them, as if their processes had died
+            # (replacing the executor sometimes left the monitor unspun, and the run waited out its deadline with
+            # no sim time recorded)
+            self.spinner.remove([self.nodes[n] for n in controllers if n in self.nodes])
             if not self.config.real_time:  # on the wall clock nothing waits for them
                 time.sleep(RELEASE_GRACE)
                 self.nodes["fake_bow"].release_lock_step()
@@ -646,10 +652,10 @@ class RunningGraph:
         wall = time.monotonic() - self.wall0
         # the recording ends with the rest: a fake BOW process slow to exit runs free, unpaced, meanwhile
         self.monitor.recorder.close()
-        if self.processes is not None:
-            self.processes.stop(["fake_bow"])
-        if self.nodes:
+        if "fake_bow" in self.nodes:
             self.nodes["fake_bow"].stop()
+        else:
+            self.processes.stop(["fake_bow"])
         self.spinner.stop()
         first_bad, sent = (self.injector.t_first, self.injector.sent) if self.injector else (None, None)
         task_stopped, sheet_failure = self.monitor.task_stopped, self.monitor.sheet_failure
@@ -668,7 +674,7 @@ class RunningGraph:
             self._clock_started = (time.monotonic(), t, cpu_seconds(self.processes))
             if self.config.real_time:  # beside the control loops: were their misses the machine's?
                 self.probe = WakeupProbe(self.out / "wakeup_probe.log")
-            if self.config.real_time and self.config.realtime_priority and self.processes is not None:
+            if self.config.real_time and self.config.realtime_priority and self.config.processes:
                 self.realtime_priority = (self.processes.realtime_priority(REALTIME_NODES)
                                           and realtime_priority(self.processes.children("fake_bow"), CAMERA_PRIORITY))
 

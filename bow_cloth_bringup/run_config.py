@@ -28,6 +28,9 @@ class RunConfig:
     feed_forward: bool | None = None  # eq. 5's feed-forward on or off; None: the profile's
     predict: bool | None = None  # the predictive layer (the plan the QP follows); None: the profile's
     processes: bool = False  # each node its own `ros2 run` process
+    # of a one-process run, these controller nodes as `ros2 run` processes of their own (a node fault's node: its
+    # process to kill, the rest on this process's executor, at that layout's speed)
+    own_process: tuple = ()
     # real_time as processes: the fake BOW's and the 100 Hz loops' threads at SCHED_FIFO once the clock runs, the
     # camera's renderer below them, as on a robot computer
     realtime_priority: bool = True
@@ -61,14 +64,19 @@ class RunConfig:
             raise ValueError("real_time runs on the wall clock: a real_time_factor does not apply")
         if self.real_time and self.fault:
             raise ValueError("faults are injected and judged on the sim clock: not with real_time")
+        self.own_process = tuple(self.own_process)
+        if self.own_process and (self.processes or "fake_bow" in self.own_process):
+            raise ValueError("own_process names controller nodes beside a one-process run: not with processes, "
+                             "not the fake BOW")
         if self.start_delay < 0 or self.tail < 0 or (self.duration is not None and self.duration <= 0):
             raise ValueError("start_delay and tail must be >= 0 and duration > 0")
         if self.fault:
             if self.fault not in FAULTS:
                 raise ValueError(f"unknown fault {self.fault!r} (known: {', '.join(FAULTS)})")
-            if FAULTS[self.fault].needs_processes and not self.processes:
-                raise ValueError(f"fault {self.fault!r} kills a node's process: it needs every node in its own "
-                                 "process (not --no-processes)")
+            spec = FAULTS[self.fault]
+            if spec.needs_own_process and not (self.processes or spec.node in self.own_process):
+                raise ValueError(f"fault {self.fault!r} kills a node's process: it needs {spec.node} in a process "
+                                 "of its own (not --no-processes)")
             if FAULTS[self.fault].on_camera and self.perception != "camera":
                 raise ValueError(f"fault {self.fault!r} acts on the camera's chain: it needs camera perception")
             if self.fault_start < 0 or self.fault_duration <= 0:

@@ -348,11 +348,8 @@ class FakeBow(Node):
             + f"URDF {self.urdf_file}")
         self.context.on_shutdown(self._stop.set)
         self._waiting_for = [n.strip().lstrip("/") for n in p.wait_for_nodes.split(",") if n.strip()]
-        if autostart and self._waiting_for:
-            self._wait_since = time.monotonic()
-            self._wait_timer = self.create_timer(0.1, self._check_nodes)
-        elif autostart:
-            self.start()
+        if autostart:
+            self.start_when_up()
 
     # --- commands (executor thread) ---------------------------------------------------------------
     @property
@@ -441,6 +438,14 @@ class FakeBow(Node):
     # --- the physics thread -----------------------------------------------------------------------
     def start(self) -> None:
         self._thread.start()
+
+    def start_when_up(self) -> None:
+        """:meth:`start` once every node in wait_for_nodes is in the graph (checked by a wall-time timer, so the
+        node must be spun), at once if it names none."""
+        if self._waiting_for:
+            self._wait_timer = self.create_timer(0.1, self._check_nodes)
+        else:
+            self.start()
 
     def _check_nodes(self) -> None:
         """Wall-time timer: start the clock once every node in wait_for_nodes is in the graph."""

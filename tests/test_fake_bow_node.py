@@ -73,9 +73,9 @@ def graph(ros_context):
     ex = LeanExecutor(context=ros_context)
     nodes = []
 
-    def fake_bow(**params):
+    def fake_bow(autostart=True, **params):
         params = {"real_time_factor": 2.0, "camera_rate": 0.0, "cloth": False, **params}
-        node = FakeBow(context=ros_context,
+        node = FakeBow(context=ros_context, autostart=autostart,
                        parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         ex.add_node(node)
         nodes.append(node)
@@ -416,6 +416,28 @@ def _frames(ex, chain, n: int, wall: float = 30.0) -> list:
     start = len(chain.seen)
     assert spin_until(ex, lambda: len(chain.seen) >= start + n, wall), f"{len(chain.seen) - start} of {n} frames"
     return chain.seen[start:start + n]
+
+
+@pytest.mark.parametrize("autostart", [True, False], ids=["built_started", "started_by_its_owner"])
+def test_the_clock_waits_for_the_nodes_it_is_told_to(graph, ros_context, autostart):
+    """With wait_for_nodes the simulation starts only once those nodes are in the graph, whether the node starts
+    itself (ros2 run) or is started by the process it was built in (start_when_up, a run's in-process fake BOW)."""
+    ex, fake_bow, _ = graph
+    sim = fake_bow(autostart=autostart, real_time_factor=0.0, wait_for_nodes="late_one,later_one")
+    if not autostart:
+        sim.start_when_up()
+    nodes = []
+    try:
+        for name in ("late_one", "later_one"):
+            spin_until(ex, lambda: False, 0.5)
+            assert sim.sim_time == 0.0
+            nodes.append(Node(name, context=ros_context))
+            ex.add_node(nodes[-1])
+        assert spin_until(ex, lambda: sim.sim_time > 0.1, 10.0)
+    finally:
+        for node in nodes:
+            ex.remove_node(node)
+            node.destroy_node()
 
 
 def test_a_lock_stepped_frame_goes_out_at_its_latency_and_waits_for_the_perception_chain(graph, ros_context):

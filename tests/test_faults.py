@@ -183,7 +183,7 @@ def test_unknown_or_impossible_faults_are_refused():
 
     with pytest.raises(ValueError, match="unknown fault"):
         RunConfig(fault="gremlins")
-    with pytest.raises(ValueError, match="needs every node in its own process"):
+    with pytest.raises(ValueError, match="needs wholebody_qp in a process of its own"):
         RunConfig(fault="kill_wholebody_qp")
     for name in ("camera_drop", "camera_freeze", "wrong_encoding"):  # nothing to act on without the camera
         with pytest.raises(ValueError, match="needs camera perception"):
@@ -204,20 +204,33 @@ def test_a_fault_run_takes_the_suite_s_hands_unless_told():
     assert cli.parser().parse_args(["run", "--fault", "nan_hands"]).perception is None  # so the fault decides
 
 
-def test_a_run_is_as_processes_where_it_must_be_unless_told():
-    """`bow-cloth run --real-time` and `--fault kill_*` start every node as its own process (as on the robot; a
-    node's process to kill); every fault's default run is one RunConfig accepts; `--no-processes` is kept."""
+def test_a_run_is_as_processes_where_it_must_be_unless_told(tmp_path):
+    """`bow-cloth run --real-time` starts every node as its own process (as on the robot); `--fault kill_*` the
+    killed node alone (a process to kill), unless told `--processes`; every fault's default run is one RunConfig
+    accepts; `--no-processes` is kept, and refused for a kill."""
     from bow_cloth_bringup import cli
     from bow_cloth_bringup.cotransport import RunConfig
 
-    def processes(*argv):
-        return cli._processes(cli.parser().parse_args(["run", *argv]))
+    def layout(*argv):
+        return cli._layout(cli.parser().parse_args(["run", *argv]))
 
-    assert not processes() and processes("--real-time") and processes("--processes")
-    assert not processes("--real-time", "--no-processes")
+    assert layout() == {"processes": False, "own_process": ()}
+    assert layout("--real-time")["processes"] and layout("--processes")["processes"]
+    assert layout("--real-time", "--no-processes") == {"processes": False, "own_process": ()}
     for name, spec in FAULTS.items():
-        assert processes("--fault", name) == spec.needs_processes
-        RunConfig(fault=name, processes=processes("--fault", name), perception=cli._fault_perception(name))
-    with pytest.raises(ValueError, match="needs every node in its own process"):
-        RunConfig(fault="kill_task_controller", processes=processes("--fault", "kill_task_controller",
-                                                                    "--no-processes"), perception="ground_truth")
+        assert layout("--fault", name) == {"processes": False, "own_process": (spec.node,) * spec.needs_own_process}
+        RunConfig(fault=name, perception=cli._fault_perception(name), **layout("--fault", name))
+    assert layout("--fault", "kill_task_controller", "--processes") == {"processes": True, "own_process": ()}
+    with pytest.raises(ValueError, match="needs task_controller in a process of its own"):
+        RunConfig(fault="kill_task_controller", perception="ground_truth",
+                  **layout("--fault", "kill_task_controller", "--no-processes"))
+    with pytest.raises(ValueError, match="needs task_controller in a process of its own"):
+        RunConfig(fault="kill_task_controller", own_process=("wholebody_qp",))
+    for bad in (dict(processes=True, own_process=("pose_lookup",)), dict(own_process=("fake_bow",))):
+        with pytest.raises(ValueError, match="own_process names controller nodes"):
+            RunConfig(**bad)
+    from bow_cloth_bringup.graph import RunningGraph, node_names
+
+    cfg = RunConfig(perception="ground_truth", own_process=("hand_extraction",))
+    with pytest.raises(ValueError, match="hand_extraction not in this run's graph"):
+        RunningGraph(cfg, node_names(cfg), tmp_path / "recording.mcap", tmp_path)
