@@ -485,19 +485,41 @@ class SheetSolver:
         """Eq. 3 over the solver's whole link set (structural, diagonal and bending: the paper's
         2-neighbourhood): V = sum over nodes of sum over their linked nodes of (|p_i - p_j| - l_ij)^2, i.e.
         twice the sum over links [m^2], with the per-node costs and stretch extremes (as ``cloth.strain``)."""
-        p = self._state[0] if positions is None else np.asarray(positions, dtype=float)
-        a, b = self.links.nodes[:, 0], self.links.nodes[:, 1]
-        lengths = np.linalg.norm(p[a] - p[b], axis=1)
-        e2 = (lengths - self.links.rest_lengths) ** 2
-        cost = np.bincount(a, e2, len(p)) + np.bincount(b, e2, len(p))
-        ratio = lengths / self.links.rest_lengths
-        return Strain(float(cost.sum()), cost, float(ratio.max()), float(ratio.min()))
+        p = self._state[0] if positions is None else np.ascontiguousarray(positions, dtype=float)
+        if p.shape != self._state[0].shape:
+            raise ValueError(f"positions must have shape {self._state[0].shape}, got {p.shape}")
+        cost = np.empty(len(p))
+        top, bottom = link_strain(p, self.links.nodes, self.links.rest_lengths, cost)
+        return Strain(float(cost.sum()), cost, top, bottom)
+
+
+@numba.njit(cache=True, nogil=True)
+def link_strain(p, nodes, rest, cost):
+    """Eq. 3's terms in one pass over the links (numpy's gathers and bincounts took ~0.8 ms for the authors' sheet,
+    60 times a sim second on the physics thread). p (N, 3) [m], nodes (L, 2) int, rest (L,) [m]; writes each node's
+    sum of its links' (|p_i - p_j| - l_ij)^2 into cost (N,) [m^2] and returns (max, min) of |p_i - p_j| / l_ij
+    (NaN if any length is)."""
+    cost[:] = 0.0
+    top, bottom, nan = -np.inf, np.inf, False
+    for k in range(nodes.shape[0]):
+        a, b = nodes[k, 0], nodes[k, 1]
+        dx, dy, dz = p[a, 0] - p[b, 0], p[a, 1] - p[b, 1], p[a, 2] - p[b, 2]
+        length = math.sqrt(dx * dx + dy * dy + dz * dz)
+        e = length - rest[k]
+        cost[a] += e * e
+        cost[b] += e * e
+        ratio = length / rest[k]
+        nan |= ratio != ratio
+        top, bottom = max(top, ratio), min(bottom, ratio)
+    return (np.nan, np.nan) if nan else (top, bottom)
 
 
 def warm_up() -> float:
-    """Compile (or load from numba's cache) :func:`sheet_step` on a tiny sheet so that no physics tick waits for
-    it. Returns the seconds it took: ~seconds the first time after a change of this file, well under one after."""
+    """Compile (or load from numba's cache) :func:`sheet_step` and :func:`link_strain` on a tiny sheet so that no
+    physics tick waits for them. Returns the seconds it took: ~seconds the first time after a change of this file,
+    well under one after."""
     t0 = time.perf_counter()
     solver = SheetSolver(ClothMesh.build(ClothSpec(nu=5, nv=5, grasp_radius=0.0)), SheetSettings())
     solver.step()
+    solver.strain_all_links()
     return time.perf_counter() - t0

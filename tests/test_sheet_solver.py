@@ -149,6 +149,16 @@ def test_strain_all_links_is_eq3_over_the_link_set():
     brute = sum((np.linalg.norm(p[i] - p[j]) - rest[i, j]) ** 2 for i in neighbours for j in neighbours[i])
     s = solver.strain_all_links(p)
     assert s.V == pytest.approx(brute, rel=1e-10) and s.node_cost.sum() == pytest.approx(s.V, rel=1e-12)
+    node_cost = [sum((np.linalg.norm(p[i] - p[j]) - rest[i, j]) ** 2 for j in neighbours[i]) for i in neighbours]
+    np.testing.assert_allclose(s.node_cost, node_cost, rtol=1e-12, atol=1e-20)
+    ratios = [np.linalg.norm(p[i] - p[j]) / rest[i, j] for i in neighbours for j in neighbours[i]]
+    assert (s.max_stretch, s.min_stretch) == pytest.approx((max(ratios), min(ratios)), rel=1e-14)
+    q = p.copy()
+    q[7, 1] = np.nan  # a diverged node: no finite figure hides it
+    bad = solver.strain_all_links(q)
+    assert math.isnan(bad.V) and math.isnan(bad.max_stretch) and math.isnan(bad.min_stretch)
+    with pytest.raises(ValueError, match="positions must have shape"):
+        solver.strain_all_links(p[:-1])
     assert solver.strain_all_links().V == pytest.approx(0.0, abs=1e-20)  # the placed rest shape
     # without bending links, pybullet's link set is cloth.strain's: the same V
     plain = SheetSolver(MESH, SheetSettings(mesh="both_diagonals", bending=False), T_SHEET)
