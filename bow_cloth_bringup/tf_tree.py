@@ -8,13 +8,13 @@ tf2_msgs is not among the PyPI wheels, so its one message is encoded here: a seq
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass
 
 import numpy as np
 from urdf_parser_py.urdf import URDF
 
 from bow_cloth_control import interface as bow
+from bow_cloth_control.cdr import CdrWriter
 from bow_cloth_control.quaternions import R2q
 
 TF_MESSAGE_TYPE = "tf2_msgs/msg/TFMessage"
@@ -90,36 +90,9 @@ def base_transform(x: float, y: float, theta: float) -> Transform:
                      np.array([x, y, 0.0]))
 
 
-class _Cdr:
-    """Little-endian CDR (XCDR1) for the few types a TFMessage holds; offsets align from the payload's start."""
-
-    def __init__(self):
-        self.buf = bytearray(b"\x00\x01\x00\x00")  # encapsulation: CDR_LE
-
-    def _align(self, n: int) -> None:
-        self.buf += b"\x00" * ((-(len(self.buf) - 4)) % n)
-
-    def u32(self, v: int) -> None:
-        self._align(4)
-        self.buf += struct.pack("<I", v)
-
-    def i32(self, v: int) -> None:
-        self._align(4)
-        self.buf += struct.pack("<i", v)
-
-    def string(self, s: str) -> None:
-        data = s.encode() + b"\x00"
-        self.u32(len(data))
-        self.buf += data
-
-    def f64s(self, values) -> None:
-        self._align(8)
-        self.buf += struct.pack(f"<{len(values)}d", *values)
-
-
 def tf_message(transforms: list[Transform], stamp_ns: int) -> bytes:
     """The serialized ``tf2_msgs/msg/TFMessage`` of ``transforms``, each stamped ``stamp_ns`` [ns]."""
-    w = _Cdr()
+    w = CdrWriter()
     w.u32(len(transforms))
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
     for t in transforms:
@@ -130,4 +103,4 @@ def tf_message(transforms: list[Transform], stamp_ns: int) -> bytes:
         w.f64s([float(x) for x in t.p])
         qw, qx, qy, qz = R2q(np.ascontiguousarray(t.R, dtype=float))
         w.f64s([float(qx), float(qy), float(qz), float(qw)])
-    return bytes(w.buf)
+    return bytes(w)

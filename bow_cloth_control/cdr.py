@@ -5,6 +5,10 @@ Turning an ``/odom`` message into rclpy's Python objects costs ~85 µs here (19 
 readers (~18 µs each, a joint state's names matched as bytes when they repeat) take those numbers from the
 bytes: XCDR1 (ROS 2's encoding), little or big endian, primitives aligned to their size from the start of the
 payload. Anything that does not parse raises :class:`CdrError`.
+
+:class:`CdrWriter` goes the other way for the messages whose Python objects cost the most to build (a sheet's
+marker of 1350 points: ~15 ms through rclpy's objects and serialization) or that no wheel provides (tf2's
+TFMessage): publishers and recorders take its bytes as they are.
 """
 from __future__ import annotations
 
@@ -133,3 +137,50 @@ def odometry_pose(data: bytes) -> OdometryPose:
     except struct.error as err:
         raise CdrError(str(err)) from None
     return OdometryPose(stamp, tuple(float(v) for v in pose[:3]), tuple(float(v) for v in pose[3:]))
+
+
+class CdrWriter:
+    """Little-endian CDR (XCDR1): primitives aligned to their size from the payload's start, strings with their
+    terminating NUL, sequences as a uint32 count then the elements. ``bytes(writer)`` is the serialized message."""
+
+    def __init__(self):
+        self.buf = bytearray(b"\x00\x01\x00\x00")  # encapsulation: CDR_LE
+
+    def __bytes__(self) -> bytes:
+        return bytes(self.buf)
+
+    def _align(self, n: int) -> None:
+        self.buf += b"\x00" * ((-(len(self.buf) - 4)) % n)
+
+    def u8(self, v: int) -> None:  # also a bool
+        self.buf.append(int(v))
+
+    def u32(self, v: int) -> None:
+        self._align(4)
+        self.buf += struct.pack("<I", v)
+
+    def i32(self, v: int) -> None:
+        self._align(4)
+        self.buf += struct.pack("<i", v)
+
+    def stamp(self, sec: int, nanosec: int) -> None:
+        self.i32(sec)
+        self.u32(nanosec)
+
+    def string(self, s: str) -> None:
+        data = s.encode() + b"\x00"
+        self.u32(len(data))
+        self.buf += data
+
+    def f64s(self, values) -> None:
+        """Doubles (any shape, written in C order): one field after another, or a sequence's rows."""
+        a = np.ascontiguousarray(values, dtype="<f8")
+        if a.size:
+            self._align(8)
+            self.buf += a.tobytes()
+
+    def f32s(self, values) -> None:
+        a = np.ascontiguousarray(values, dtype="<f4")
+        if a.size:
+            self._align(4)
+            self.buf += a.tobytes()
