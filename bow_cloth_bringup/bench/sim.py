@@ -156,7 +156,9 @@ def cloth(seconds: float = 4.0) -> dict:
     same process (``sheet_step_ratio`` = ours / pybullet's); ``equilibrium_match_mm``: our solver with
     pybullet's settings against pybullet's sheet at rest (:func:`pybullet_match`); ``grasp_error_mm_max``:
     largest distance of a grasped node from its gripper or glove over 4 s of the backwards turn with the base
-    following; ``rtf_no_camera`` and ``rtf_full`` (camera 320x240 at 15 Hz): the whole node, as fast as it goes.
+    following; ``rtf_no_camera`` and ``rtf_full`` (camera 320x240 at 15 Hz): the whole node, as fast as it goes,
+    the person standing and holding the sheet (nothing follows a walk here: the sheet tore ~7.7 s into the walk and
+    was no longer stepped, most of a case's sim time).
     """
     mine, theirs = _sheet_step_ms()
     figures = {"sheet_step_ms": mine, "sheet_step_pybullet_ms": theirs, "sheet_step_ratio": round(mine / theirs, 3)}
@@ -185,7 +187,7 @@ def cloth(seconds: float = 4.0) -> dict:
 
     figures.update(world_step_ms=ms(robot), render_320x240_ms=ms(renders),
                    grasp_error_mm_max=round(max(errors) * 1e3, 6))
-    common = dict(person_path="backwards_turn", camera_width=320, camera_height=240)
+    common = dict(person_path="backwards_turn", person_start_delay=600.0, camera_width=320, camera_height=240)
     figures["rtf_no_camera"] = _node_rtf(seconds, camera_rate=0.0, **common)
     print(f"rtf_no_camera: {figures['rtf_no_camera']}", flush=True)
     figures["rtf_full"] = _node_rtf(seconds, camera_rate=15.0, **common)
