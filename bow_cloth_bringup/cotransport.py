@@ -211,7 +211,8 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
         "machine_wakeup": stopped.wakeup,
         **control_deadlines(stopped.statuses),
         "sim_overruns": _int(stopped.statuses.get("fake_bow: fake BOW", (None, "", {}))[2].get("overruns")),
-        "mode": "processes" if config.processes else " + own process: ".join(["one process", *config.own_process]),
+        "mode": "processes" if config.processes else "one process" + (
+            " + own processes: " + ", ".join(config.own_process) if config.own_process else ""),
         "perception": config.perception,
         "controller": config.controller,
         "feed_forward": bool(node_parameters("task_controller", config)["feed_forward"]),

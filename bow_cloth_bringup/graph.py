@@ -1,9 +1,9 @@
-"""The graph of a co-transport run: its nodes in this process or as ``ros2 run`` processes, the monitor that
-records every topic, and the executor that spins them.
+"""The graph of a co-transport run: its nodes in this process, or as ``ros2 run`` processes (all of them, or
+some beside the rest in this process), the monitor that records every topic, and the executor that spins them.
 
 :class:`RunningGraph` brings a run's graph up and shuts it down: the controllers first, so that the robot must
-come to rest without them (as processes on the fake BOW's own command timeouts; in one process the fake BOW is
-told they left), then the fake BOW and the monitor.
+come to rest without them (a fake BOW process on its own command timeouts; one in this process is told they
+left), then the fake BOW and the monitor.
 """
 from __future__ import annotations
 
@@ -490,7 +490,7 @@ class Stopped:
     # "startup_wall_s", "cpu": CPU seconds per wall second per process}; None if the clock never started
     running: dict | None = None
     realtime_priority: bool = False  # the fake BOW, its camera and the control loops ran at SCHED_FIFO
-    # processes: name -> {"s": [s] from SIGTERM to exit, "killed": it needed SIGKILL}; empty in one process
+    # node processes: name -> {"s": [s] from SIGTERM to exit, "killed": it needed SIGKILL}; empty if there were none
     exits: dict = dataclasses.field(default_factory=dict)
     released: bool = False  # the fake BOW was told its controllers left (FakeBow.release_lock_step)
     wakeup: dict | None = None  # on the wall clock: the machine's own wake-up lateness (wakeup_probe), else None
@@ -498,7 +498,8 @@ class Stopped:
 
 class RunningGraph:
     """A run's graph, up from construction until :meth:`close`: the monitor, the nodes (in this process on one
-    executor, or as processes), a fault injector for message faults, and the executor's thread."""
+    executor, as processes, or ``config.own_process`` as processes beside the rest here), a fault injector for
+    message faults, and the executor's thread."""
 
     def __init__(self, config: RunConfig, names: list[str], record: Path, out: Path):
         unknown = set(config.own_process) - set(names)
@@ -619,8 +620,8 @@ class RunningGraph:
 
     def shut_down(self) -> Stopped:
         """Stop the controllers, wait (0.8 s of sim time, 1.3 s on the wall clock) for the robot to come to rest
-        (as processes on the fake BOW's own command timeouts; in one process the fake BOW, told they left, stops
-        it at its next lock-step hold, as its watchdog did after the hold), then stop the fake BOW, the executor
+        (a fake BOW process on its own command timeouts; the fake BOW in this process, told they left, stops it at
+        its next lock-step hold, as its watchdog did after the hold), then stop the fake BOW, the executor
         and the monitor."""
         t_stop, statuses = self.sim_time, dict(self.monitor.status)
         now, cpu_now = time.monotonic(), cpu_seconds(self.processes, (self.probe.pid,) if self.probe else ())

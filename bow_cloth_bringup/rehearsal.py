@@ -78,6 +78,7 @@ class _Watch:
         self.base: list[tuple[float, float, float]] = []
         self.joints: list[tuple[float, np.ndarray]] = []
         self.images = 0
+        self.last_image: float | None = None  # [s] monotonic time of the newest image
         self.status: dict[str, tuple] = {}
 
         def sub(topic, kind, cb):
@@ -97,6 +98,7 @@ class _Watch:
 
         def on_image(_):
             self.images += 1
+            self.last_image = time.monotonic()
 
         def on_diag(m):
             for s in m.status:
@@ -204,6 +206,7 @@ def rehearse(config: RehearsalConfig) -> dict:
             arm_run = [v for t, v in watch.arm if t >= t0]
             q_end = watch.joints[-1][1] if watch.joints else None
             images = watch.images - images0
+            t_end, last_image = time.monotonic(), watch.last_image
         t_kill = time.monotonic()
         if config.kill:
             standins[config.kill].proc.kill()
@@ -223,6 +226,8 @@ def rehearse(config: RehearsalConfig) -> dict:
             "arm_joint_travel_rad": (float(np.max(np.abs(q_end - q_start))) if q_start is not None
                                      and q_end is not None else None),
             "camera_rate_hz": round(images / config.duration, 2),
+            # [s] from the newest image to the window's end: frames still coming, not only a burst at the start
+            "camera_last_frame_age_s": None if last_image is None else round(t_end - last_image, 3),
             "cpu_share": dict(cpu, total=round(sum(cpu.values()), 3)),  # [core-s per s] during the window
             "task_controller": {k: v for k, v in next((s[2] for n, s in statuses.items()
                                                        if n.startswith("task_controller")), {}).items()

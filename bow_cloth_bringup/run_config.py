@@ -64,6 +64,8 @@ class RunConfig:
             raise ValueError("real_time runs on the wall clock: a real_time_factor does not apply")
         if self.real_time and self.fault:
             raise ValueError("faults are injected and judged on the sim clock: not with real_time")
+        if isinstance(self.own_process, str):
+            raise ValueError(f"own_process is a sequence of node names, not the string {self.own_process!r}")
         self.own_process = tuple(self.own_process)
         if self.own_process and (self.processes or "fake_bow" in self.own_process):
             raise ValueError("own_process names controller nodes beside a one-process run: not with processes, "

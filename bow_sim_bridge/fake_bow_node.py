@@ -147,7 +147,7 @@ SCHEMA = (
     Param("fault_camera_drop", 0.0, "fraction of camera frames dropped during the fault", "", 0.0, 1.0),
     Param("fault_state_delay", 0.0, "joint_states/odom published this late (with their true stamps) during the "
           "fault", "s", 0.0, 5.0),
-    Param("markers_rate", 2.0, "rate of /cloth/markers (~20 ms each to build); 0 = off", "Hz", 0.0, 60.0),
+    Param("markers_rate", 2.0, "rate of /cloth/markers (~0.1 ms each to build); 0 = off", "Hz", 0.0, 60.0),
 )
 
 
@@ -449,6 +449,9 @@ class FakeBow(Node):
 
     def _check_nodes(self) -> None:
         """Wall-time timer: start the clock once every node in wait_for_nodes is in the graph."""
+        if self._stop.is_set():  # stopped before it ever started
+            self.destroy_timer(self._wait_timer)
+            return
         missing = sorted(set(self._waiting_for) - set(self.get_node_names()))
         if not missing:
             self.destroy_timer(self._wait_timer)

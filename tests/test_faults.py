@@ -50,7 +50,8 @@ def _check_complete_and_alive(rec, folder, row):
     assert problems == [], (problems, row["reason"])
     assert row["summary_complete"] and row["recording_complete"], row
     assert not row["reason"].startswith(("a node died", "a callback raised")), row["reason"]
-    # at rest once the controllers were shut down (as processes: on the fake BOW's own command timeouts)
+    # at rest once the controllers were shut down (the fake BOW told they left, or, a process of its own, on its
+    # own command timeouts)
     at_rest = bool(np.all(rec.joints[-1, 15:29] == 0.0) and np.all(rec.odom[-1, 4:6] == 0.0))
     assert at_rest and row["stopped_safely"], ("not at rest at the end", row["reason"])
 
@@ -229,6 +230,8 @@ def test_a_run_is_as_processes_where_it_must_be_unless_told(tmp_path):
     for bad in (dict(processes=True, own_process=("pose_lookup",)), dict(own_process=("fake_bow",))):
         with pytest.raises(ValueError, match="own_process names controller nodes"):
             RunConfig(**bad)
+    with pytest.raises(ValueError, match="a sequence of node names, not the string 'pose_lookup'"):
+        RunConfig(own_process="pose_lookup")
     from bow_cloth_bringup.graph import RunningGraph, node_names
 
     cfg = RunConfig(perception="ground_truth", own_process=("hand_extraction",))

@@ -22,10 +22,10 @@ def test_the_graph_commands_the_standin_arms_and_stops_when_a_host_dies(ros_doma
     assert s["arm_commands"] > 200 and s["arm_commands_nonzero"] > 20
     assert s["arm_joint_travel_rad"] > 0.01
     # (it tracked: the window starts only then; at its end it may hold, if the hands aged on a loaded machine)
-    # the Kinect stand-in's frames come through the bridge throughout the window; at what rate is the machine's
-    # (15 Hz on a quiet one, 4.4 Hz seen beside a fault run on the other core: the watcher is a normal-priority
-    # reader beside the control path's FIFO threads)
-    assert s["camera_rate_hz"] > 1.0
+    # the Kinect stand-in's frames come through the bridge through the window, up to its end; at what rate is the
+    # machine's (15 Hz on a quiet one, 4.4 Hz seen beside a fault run on the other core: the watcher is a
+    # normal-priority reader beside the control path's FIFO threads)
+    assert s["camera_rate_hz"] > 1.0 and s["camera_last_frame_age_s"] < 1.0
     assert s["task_controller"]["camera_status_seen"] == "True"  # it holds on the Kinect bridge's ERROR
     # the arms' host died: the graph went on publishing, and every command was zero (the 0.2-s figure is the
     # rehearsal's; here only that it happened, well within a second)
