@@ -79,7 +79,7 @@ class RunConfig:
             if spec.needs_own_process and not (self.processes or spec.node in self.own_process):
                 raise ValueError(f"fault {self.fault!r} kills a node's process: it needs {spec.node} in a process "
                                  "of its own (not --no-processes)")
-            if FAULTS[self.fault].on_camera and self.perception != "camera":
+            if spec.on_camera and self.perception != "camera":
                 raise ValueError(f"fault {self.fault!r} acts on the camera's chain: it needs camera perception")
             if self.fault_start < 0 or self.fault_duration <= 0:
                 raise ValueError("fault_start must be >= 0 and fault_duration > 0")

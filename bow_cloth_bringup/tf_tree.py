@@ -96,8 +96,7 @@ def tf_message(transforms: list[Transform], stamp_ns: int) -> bytes:
     w.u32(len(transforms))
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
     for t in transforms:
-        w.i32(sec)
-        w.u32(nsec)
+        w.stamp(sec, nsec)
         w.string(t.parent)
         w.string(t.child)
         w.f64s([float(x) for x in t.p])
