@@ -27,13 +27,14 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.signals import SignalHandlerOptions
 
+from bow_cloth_bringup import kernels
 from bow_cloth_bringup.faults import FAULTS, FaultInjector
 from bow_cloth_bringup.recording import McapRecorder
 from bow_cloth_bringup.run_config import RunConfig
 from bow_cloth_bringup.shipped import shipped_parameters
 from bow_cloth_bringup.wakeup_probe import WakeupProbe
-from bow_cloth_control import compiled, ros_io
 from bow_cloth_control import interface as bow
+from bow_cloth_control import ros_io
 from bow_cloth_control.executor import LeanExecutor
 from bow_cloth_control.task_controller_node import TaskControllerNode
 from bow_cloth_control.wholebody_qp_node import WholeBodyQpNode
@@ -293,7 +294,7 @@ class ProcessGraph:
     """The nodes as separate processes, each started as ``ros2 run <pkg> <exe>`` does (ament index lookup)."""
 
     def __init__(self, names: list[str], config: RunConfig, env: dict, log_dir: Path):
-        compiled.warm_up()  # compile the controllers' kernels here once, not in each node process at the same time
+        kernels.compile_all()  # compile the kernels here once, not in each node process at the same time
         self.procs: dict[str, subprocess.Popen] = {}
         self.exits: dict[str, dict] = {}  # name -> {"s": [s] from SIGTERM to exit, "killed": SIGKILL needed}
         self._restart_offset = 0

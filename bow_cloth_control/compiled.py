@@ -454,9 +454,26 @@ def warm_up() -> float:
     numba: loading the cached machine code takes ~0.4 s per process, compiling it (the first process after
     an install or a change of this file) ~20 s. Returns the seconds it took (once per process)."""
     t0 = time.perf_counter()
+    warm_up_kinematics()
+    warm_up_qp()
+    return time.perf_counter() - t0
+
+
+def warm_up_kinematics() -> None:
+    """The task controller's kernels and the arms' kinematics: about half of :func:`warm_up`'s compile, which
+    :mod:`bow_cloth_bringup.kernels` runs beside :func:`warm_up_qp` in another process."""
     z = np.zeros
     bow_kinematics(z((2, 7)), 0.0, 0.0, 0.0, z((2, 7, 3)), z((2, 7, 3, 3)), z((2, 7, 3, 3)), z((2, 8, 3)),
                    z((2, 3, 3)), z((2, 3)), z((3, 3)), z(3), np.array([1, 3, 5], dtype=np.int64))
+    p, R = z(3), np.eye(3)
+    task_command(p, R, np.ones(3), R, p, np.ones(4), 0.5, np.ones(4), np.ones(4), np.ones(4), z(7), 1e-6)
+    hand_frame(p, np.ones(3), 1e-6)
+    closest_params(p, p, p, p)
+
+
+def warm_up_qp() -> None:
+    """The whole-body QP's kernels (its build, the null-space projector, the sight and person rows, the checks)."""
+    z = np.zeros
     J, p, R0 = z((6, N_U)), z(3), np.eye(3)
     for has_sight in (False, True):
         H, g, A, C, lo, up, _ = build_qp(J, J, p, p, z(14), z(14), R0, p, z(6), np.ones(N_U), 1.0, 1.0,
@@ -468,11 +485,6 @@ def warm_up() -> float:
     person_rows(np.ones((2, 3)), z((2, 4, 3)), z((2, 4, 3, N_U)), 0.0, 0.0, 0.0, 1.0, 0.4, 0.35, 5.0, 0.05, 1e-6,
                 1e20)
     null_projector(z((14, N_U)), 1e-10)
-    R = np.eye(3)
-    task_command(p, R, np.ones(3), R, p, np.ones(4), 0.5, np.ones(4), np.ones(4), np.ones(4), z(7), 1e-6)
-    hand_frame(p, np.ones(3), 1e-6)
-    closest_params(p, p, p, p)
-    return time.perf_counter() - t0
 
 
 def compile_note(seconds: float) -> str | None:

@@ -37,11 +37,12 @@ def ros_domain():
 
 
 def pytest_sessionstart(session):
-    """Compile (or load) the controllers' numba kernels once before any test, so that the node processes the
-    tests start load them from numba's cache rather than each compiling them at once (~20 s after an install)."""
-    from bow_cloth_control import compiled
+    """Compile (or load) every numba kernel once before any test (xdist's workers start after this), so that
+    the workers and the node processes the tests start load them from numba's cache rather than each compiling
+    them at once (~20 s after an install)."""
+    from bow_cloth_bringup import kernels
 
-    compiled.warm_up()
+    kernels.compile_all()
 
 
 def pytest_collection_modifyitems(session, config, items):
