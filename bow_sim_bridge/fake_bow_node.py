@@ -42,6 +42,7 @@ from bow_sim_bridge import floor, sheet_solver
 from bow_sim_bridge.camera import PinholeCamera
 from bow_sim_bridge.cloth import ClothSpec, SheetSettings
 from bow_sim_bridge.markers import cloth_markers
+from bow_sim_bridge.nodes_up import NodesUp
 from bow_sim_bridge.person import PathError, load_path
 from bow_sim_bridge.render import AsyncRenderer, SceneConfig, snapshot
 from bow_sim_bridge.scene import CoTransportScene, SceneSpec
@@ -139,8 +140,8 @@ SCHEMA = (
     Param("glove_right_rgb", [0.7, 0.1, 0.8], "colour of the right glove", "0..1", 0.0, 1.0, length=3),
     Param("strain_rate", 60.0, "rate of /cloth/strain", "Hz", 1.0, 1000.0),
     Param("cloth_points_rate", 15.0, "rate of /cloth/points; 0 = off", "Hz", 0.0, 240.0),
-    Param("wait_for_nodes", "", "comma-separated node names that must be up before the clock starts (a "
-          "launched graph starts together); empty: start at once"),
+    Param("wait_for_nodes", "", "comma-separated node names that must be up (answering their parameter service) "
+          "before the clock starts (a launched graph starts together); empty: start at once"),
     Param("fault_start", 0.0, "sensor faults (simulation only) act from this sim time...", "s", 0.0, 1e6),
     Param("fault_duration", 0.0, "...for this long; 0: no sensor fault", "s", 0.0, 1e6),
     Param("fault_freeze", "", "comma-separated topics not published during the fault (e.g. /joint_states,/odom)"),
@@ -440,21 +441,25 @@ class FakeBow(Node):
         self._thread.start()
 
     def start_when_up(self) -> None:
-        """:meth:`start` once every node in wait_for_nodes is in the graph (checked by a wall-time timer, so the
-        node must be spun), at once if it names none."""
+        """:meth:`start` once every node in wait_for_nodes is up: listed in the graph and answering its parameter
+        service, so built and spinning (checked by a wall-time timer, so this node must be spun); at once if it
+        names none."""
         if self._waiting_for:
+            self._nodes_up = NodesUp(self, self._waiting_for)
             self._wait_timer = self.create_timer(0.1, self._check_nodes)
         else:
             self.start()
 
     def _check_nodes(self) -> None:
-        """Wall-time timer: start the clock once every node in wait_for_nodes is in the graph."""
+        """Wall-time timer: start the clock once every node in wait_for_nodes is up."""
         if self._stop.is_set():  # stopped before it ever started
             self.destroy_timer(self._wait_timer)
+            self._nodes_up.close()
             return
-        missing = sorted(set(self._waiting_for) - set(self.get_node_names()))
+        missing = self._nodes_up.missing()
         if not missing:
             self.destroy_timer(self._wait_timer)
+            self._nodes_up.close()
             self.get_logger().info(f"all of {', '.join(self._waiting_for)} are up: starting the clock")
             self.start()
         else:

@@ -54,7 +54,7 @@ fake_bow:
     strain_rate: 60.0              # [Hz] /cloth/strain and the ground truth of the person
     cloth_points_rate: 15.0        # [Hz] /cloth/points
     markers_rate: 2.0              # [Hz] /cloth/markers
-    wait_for_nodes: ""              # comma-separated node names to wait for before the clock starts
+    wait_for_nodes: ""              # comma-separated node names that must be up (answer parameters) first
     # sensor faults (simulation only; bow-cloth run --fault sets them): none by default
     fault_start: 0.0                # [s] sim time
     fault_duration: 0.0             # [s] 0: no fault

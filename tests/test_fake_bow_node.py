@@ -420,8 +420,10 @@ def _frames(ex, chain, n: int, wall: float = 30.0) -> list:
 
 @pytest.mark.parametrize("autostart", [True, False], ids=["built_started", "started_by_its_owner"])
 def test_the_clock_waits_for_the_nodes_it_is_told_to(graph, ros_context, autostart):
-    """With wait_for_nodes the simulation starts only once those nodes are in the graph, whether the node starts
-    itself (ros2 run) or is started by the process it was built in (start_when_up, a run's in-process fake BOW)."""
+    """With wait_for_nodes the simulation starts only once those nodes are up, whether the node starts itself
+    (ros2 run) or is started by the process it was built in (start_when_up, a run's in-process fake BOW). Up is
+    built and spun, not merely listed: a node is listed from the start of its constructor, which may take a
+    second more (its model, its kernels), and a clock started then ran the path without it."""
     ex, fake_bow, _ = graph
     sim = fake_bow(autostart=autostart, real_time_factor=0.0, wait_for_nodes="late_one,later_one")
     if not autostart:
@@ -432,6 +434,9 @@ def test_the_clock_waits_for_the_nodes_it_is_told_to(graph, ros_context, autosta
             spin_until(ex, lambda: False, 0.5)
             assert sim.sim_time == 0.0
             nodes.append(Node(name, context=ros_context))
+            assert spin_until(ex, lambda: name in sim.get_node_names(), 5.0)
+            spin_until(ex, lambda: False, 0.5)  # listed, but not spun (as if still in its constructor)
+            assert sim.sim_time == 0.0
             ex.add_node(nodes[-1])
         assert spin_until(ex, lambda: sim.sim_time > 0.1, 10.0)
     finally:
