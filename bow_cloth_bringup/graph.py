@@ -294,7 +294,7 @@ class ProcessGraph:
     """The nodes as separate processes, each started as ``ros2 run <pkg> <exe>`` does (ament index lookup)."""
 
     def __init__(self, names: list[str], config: RunConfig, env: dict, log_dir: Path):
-        kernels.compile_all()  # compile the kernels here once, not in each node process at the same time
+        kernels.compile_all(env=env)  # compiled here once, not in each node process at the same time
         self.procs: dict[str, subprocess.Popen] = {}
         self.exits: dict[str, dict] = {}  # name -> {"s": [s] from SIGTERM to exit, "killed": SIGKILL needed}
         self._restart_offset = 0

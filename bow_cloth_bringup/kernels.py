@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -26,33 +27,51 @@ PARTS = (
 
 
 def cached() -> bool:
-    """Whether the controllers' kernels come from numba's cache in this process: one small kernel is loaded or
-    compiled (~1 ms either way) and says which. Numba keeps or drops a source file's kernels together (its
-    index holds the file's time stamp), so one of them answers for all."""
+    """Whether the controllers' kernels need no compile: one small kernel of ``compiled.py`` is loaded (or
+    compiled, and then cached) here, ~0.4 s with numba's own start, and the change in its cache-miss count says
+    which (nothing new if this process has it already). Numba keys a file's cached kernels to the file's
+    contents, so the one answers for that file's others: ~90 % of the compile. A changed ``sheet_solver.py``,
+    ``floor.py`` or ``registration.py`` is not seen (its few seconds of kernels are then compiled by the
+    processes that need them), nor a part that failed after this probe had cached its kernel."""
     p = np.zeros(3)
+    before = sum(compiled.hand_frame.stats.cache_misses.values())
     compiled.hand_frame(p, p + 1.0, 1e-6)
-    return not compiled.hand_frame.stats.cache_misses
+    return sum(compiled.hand_frame.stats.cache_misses.values()) == before
 
 
-def compile_all(timeout: float = 600.0) -> float | None:
-    """Compile every kernel in :data:`PARTS`'s processes side by side, unless the controllers' kernels are
-    cached already; then load them here. Returns the seconds the compile took, or None if nothing was compiled.
-    A part that fails raises, with its process's last lines."""
+def compile_all(timeout: float = 600.0, env: dict | None = None) -> float | None:
+    """Compile every kernel in :data:`PARTS`'s processes side by side (environment ``env``, default this
+    process's), unless the controllers' kernels are cached already; then load them here. Returns the seconds
+    the compile took, or None if nothing was compiled. A part that fails or outlasts ``timeout`` [s] raises,
+    with its process's last lines; no part outlives the call."""
     if cached():
         compiled.warm_up()
         return None
     t0 = time.perf_counter()
-    procs = [subprocess.Popen([sys.executable, "-c", part], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                              text=True) for part in PARTS]
+    logs = [tempfile.TemporaryFile(mode="w+") for _ in PARTS]  # files, not pipes: a chatty part never blocks
+    procs = [subprocess.Popen([sys.executable, "-c", part], stdout=subprocess.DEVNULL, stderr=log, env=env)
+             for part, log in zip(PARTS, logs)]
     failed = []
-    for part, proc in zip(PARTS, procs):
-        try:
-            _, err = proc.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            _, err = proc.communicate()
-        if proc.returncode != 0:
-            failed.append(f"{part!r} exited {proc.returncode}: {err.strip().splitlines()[-3:]}")
+    try:
+        deadline = time.monotonic() + timeout
+        for part, proc, log in zip(PARTS, procs, logs):
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+                outcome = f"exited {proc.returncode}"
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+                outcome = f"did not finish within {timeout:g} s"
+            if proc.returncode != 0:
+                log.seek(0)
+                failed.append(f"{part!r} {outcome}: {log.read().strip().splitlines()[-3:]}")
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        for log in logs:
+            log.close()
     if failed:
         raise RuntimeError("compiling the kernels failed: " + "; ".join(failed))
     seconds = time.perf_counter() - t0

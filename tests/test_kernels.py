@@ -1,6 +1,7 @@
 """The kernels' compile split across processes (bow_cloth_bringup/kernels.py): its parts reach every numba kernel
 of the packages, it compiles only when the cache is cold, and a part that fails says so."""
 import json
+import re
 import subprocess
 import sys
 
@@ -35,7 +36,7 @@ print(json.dumps(out))
         assert dispatchers, module
         compiled_sources = [src for n, src in dispatchers.values() if n > 0]
         unreached = [k for k, (n, _) in dispatchers.items()
-                     if n == 0 and not any(f"{k}(" in src for src in compiled_sources)]
+                     if n == 0 and not any(re.search(rf"\b{k}\(", src) for src in compiled_sources)]
         assert unreached == [], (module, unreached)
 
 
@@ -44,7 +45,7 @@ def test_a_warm_cache_compiles_nothing():
     assert kernels.compile_all() is None
 
 
-def test_a_cold_cache_runs_every_part_and_a_failing_part_says_so(monkeypatch):
+def test_a_cold_cache_runs_every_part_and_a_failing_or_hanging_part_says_so(monkeypatch):
     monkeypatch.setattr(kernels, "cached", lambda: False)
     monkeypatch.setattr(kernels, "PARTS", ("import sys", "import sys"))
     assert kernels.compile_all() >= 0.0
@@ -52,3 +53,6 @@ def test_a_cold_cache_runs_every_part_and_a_failing_part_says_so(monkeypatch):
                                                           "raise SystemExit(3)"))
     with pytest.raises(RuntimeError, match="exited 3.*no room"):
         kernels.compile_all()
+    monkeypatch.setattr(kernels, "PARTS", ("import sys", "import time; time.sleep(60)"))
+    with pytest.raises(RuntimeError, match="did not finish within 0.5 s"):
+        kernels.compile_all(timeout=0.5)
