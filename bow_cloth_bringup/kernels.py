@@ -4,7 +4,8 @@ After an install or a change of ``bow_cloth_control/compiled.py`` the controller
 compile on one core, and every process that needs them before they are cached compiles them itself: the QP's
 and the task controller's ``ros2 run`` processes side by side, or two test workers. Compiled here first, in two
 processes of about equal work (the QP's kernels; the kinematics' with the sheet's, the floor's and the Kinect
-registration's), they are compiled once, in about half the time, and every later process loads them (~0.4 s).
+registration's), they are compiled once, in ~85 % of one process's time (each process compiles the numpy
+helpers its kernels use: 18.5 s against 22.1 s here), and every later process loads them (~0.4 s).
 """
 from __future__ import annotations
 
