@@ -31,7 +31,7 @@ import numpy as np
 import yaml
 
 from bow_cloth_bringup import metrics, run_plots
-from bow_cloth_bringup.faults import FAULTS, FaultSpec, evaluate, out_of_reach_path
+from bow_cloth_bringup.faults import FAULTS, FaultSpec, evaluate, fault_scan, out_of_reach_path
 from bow_cloth_bringup.graph import Interrupt, RunningGraph, Stopped, node_names, node_parameters
 from bow_cloth_bringup.recording import RecordingError, check_recording
 from bow_cloth_bringup.run_config import KEYFRAMES, PATH_NAMES, RunConfig
@@ -166,7 +166,12 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
                      "size_mb": round(info.size_bytes / 1e6, 1), "topics": info.topics}
     except RecordingError as err:
         recording = {"file": record.name, "complete": False, "error": str(err)}
-    run_trace, keyframe_slots, first_person = metrics.trace_from_recording(record, plan.keyframes, stopped.origin)
+    # a fault's verdict reads the same topics as the figures (~0.5 s a read for a short run): one pass for both
+    fault_start = config.start_delay + config.fault_start
+    scan = (fault_scan(plan.fault, fault_start, config.fault_duration, kin, stopped.first_bad)
+            if plan.fault is not None else None)
+    run_trace, keyframe_slots, first_person = metrics.trace_from_recording(record, plan.keyframes, stopped.origin,
+                                                                           also=scan)
     trace = run_trace.arrays()
     t_end = trace["strain"][-1, 0] if len(trace["strain"]) else 0.0
     phases = _phases(plan.path, config.start_delay, t_end)
@@ -234,8 +239,8 @@ def summarise(plan: Plan, ending: Ending, stopped: Stopped) -> dict:
     if stopped.restart_wait_s is not None:
         summary["restart_wait_s"] = stopped.restart_wait_s
     if plan.fault is not None:
-        summary["fault"] = evaluate(record, plan.fault, config.start_delay + config.fault_start,
-                                    config.fault_duration, summary, kin, stopped.first_bad, stopped.sent)
+        summary["fault"] = evaluate(record, plan.fault, fault_start, config.fault_duration, summary, kin,
+                                    stopped.first_bad, stopped.sent, scanned=scan)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
     if not config.plots:
         return summary

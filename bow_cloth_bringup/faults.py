@@ -205,15 +205,17 @@ class FaultInjector:
 
 
 def evaluate(recording, spec: FaultSpec, start: float, duration: float, summary: dict, kinematics,
-             first_bad: float | None = None, sent: int | None = None) -> dict:
+             first_bad: float | None = None, sent: int | None = None, scanned: FaultScan | None = None) -> dict:
     """The fault's row: time to a safe command, recovery, limits, crashes, completeness. Times count from
     ``first_bad`` (the first injected message) when given, else from ``start`` [s]; the fault ends at
     ``start + duration`` [s] either way; ``sent``: how many bad messages were injected; ``kinematics``: the
-    arms' joint limits (``lower``, ``upper``, ``velocity`` (14,)) and ``grippers(q, base)``."""
+    arms' joint limits (``lower``, ``upper``, ``velocity`` (14,)) and ``grippers(q, base)``. ``scanned``: the
+    :func:`fault_scan` of these arguments, already fed the recording (a pass shared with the run's figures);
+    else the recording is read here."""
     fault_start, end = start, start + duration
     if first_bad is not None:
         start = first_bad
-    scan = _scan(recording, kinematics, start, math.inf if spec.criterion == "stop" else end, spec.counted_by)
+    scan = (scanned or read_into(recording, fault_scan(spec, fault_start, duration, kinematics, first_bad))).result()
     crossed = {k: v > 1e-9 for k, v in scan["worst"].items()}
     due = start + spec.timeout + SAFE_MARGIN
     t_check = {"command": scan["t_safe"], "rest": scan["t_rest"], "stop": scan["t_safe"]}[spec.criterion]
@@ -250,60 +252,83 @@ def base_limits() -> tuple[float, float]:
     return float(p["base_max_linear_velocity"]), float(p["base_max_angular_velocity"])
 
 
-def _scan(recording, kinematics, start: float, window_end: float, counted_by: tuple = ()) -> dict:
-    """One pass over the recording: ``t_safe`` (from when the commands stayed all zero in [start, window_end)),
-    ``t_rest`` (the first joint state from ``start`` with every velocity and the base's twist zero), ``worst``
-    (the largest excess over each kind of limit), ``counted_before`` (the ``counted_by`` count in the node's
-    last status before ``start``), and for :func:`span_error` ``t`` (n,) joint-state stamps, ``grippers`` (n, 3)
-    the grippers' midpoint in odom at them, ``hands`` (m, 7) the true hands (stamp, left, right) [s, m]."""
-    topics = {bow.CMD_VEL.name, bow.ARM_VELOCITY_COMMAND.name, bow.JOINT_STATES.name, bow.ODOM.name,
-              bow.GT_HANDS.name, bow.DIAGNOSTICS.name}
+class FaultScan:
+    """The fault's verdict's pass over a recording, fed one message at a time (:meth:`take`, in log-time order),
+    so that it can share the pass that reads the run's figures: ``t_safe`` (from when the commands stayed all zero
+    in [start, window_end)), ``t_rest`` (the first joint state from ``start`` with every velocity and the base's
+    twist zero), ``worst`` (the largest excess over each kind of limit), ``counted_before`` (the ``counted_by``
+    count in the node's last status before ``start``), and for :func:`span_error` ``t`` (n,) joint-state stamps,
+    ``grippers`` (n, 3) the grippers' midpoint in odom at them, ``hands`` (m, 7) the true hands (stamp, left,
+    right) [s, m]. Times are the recording's log times [s]."""
+
+    topics = frozenset({bow.CMD_VEL.name, bow.ARM_VELOCITY_COMMAND.name, bow.JOINT_STATES.name, bow.ODOM.name,
+                        bow.GT_HANDS.name, bow.DIAGNOSTICS.name})
+
+    def __init__(self, kinematics, start: float, window_end: float, counted_by: tuple = ()):
+        self.kinematics, self.start, self.window_end, self.counted_by = kinematics, start, window_end, counted_by
+        self.cmd_zero = {"base": None, "arm": None}  # latest command is all zero?
+        self.t_safe, self.t_rest, self.odom_still = None, None, False
+        self.v_max, self.w_max = base_limits()
+        self.worst = {"position": 0.0, "velocity": 0.0, "base": 0.0}
+        self.joints, self.poses, self.hands, self.counted_before = [], [], [], 0  # (stamp, q), (stamp, x, y, th)
+
+    def take(self, topic: str, t: float, m) -> None:
+        """One message ``m`` of ``topic`` logged at ``t`` [s] (others are ignored)."""
+        k = self.kinematics
+        if topic == bow.CMD_VEL.name:
+            self.cmd_zero["base"] = m.twist.linear.x == 0.0 and m.twist.angular.z == 0.0
+        elif topic == bow.ARM_VELOCITY_COMMAND.name:
+            if len(m.data) == bow.N_ARM_JOINTS:  # a malformed one is the fault, not a command
+                self.cmd_zero["arm"] = all(x == 0.0 for x in m.data)
+        elif topic == bow.JOINT_STATES.name:
+            if tuple(m.name) != bow.JOINT_STATE_NAMES or len(m.position) != len(m.name):
+                return  # an injected malformed message, not the robot
+            q, qd = np.asarray(m.position[:14]), np.asarray(m.velocity[:14])
+            self.worst["position"] = max(self.worst["position"], float(np.max(np.maximum(k.lower - q, q - k.upper))))
+            self.worst["velocity"] = max(self.worst["velocity"], float(np.max(np.abs(qd) - k.velocity)))
+            if t >= self.start and self.t_rest is None and np.all(qd == 0.0) and self.odom_still:
+                self.t_rest = t
+            self.joints.append((ros_io.time_from_msg(m.header.stamp), q))
+        elif topic == bow.ODOM.name:
+            v, w = m.twist.twist.linear.x, m.twist.twist.angular.z
+            self.worst["base"] = max(self.worst["base"], abs(v) - self.v_max, abs(w) - self.w_max)
+            self.odom_still = v == 0.0 and w == 0.0
+            o = m.pose.pose.orientation
+            self.poses.append((ros_io.time_from_msg(m.header.stamp), m.pose.pose.position.x,
+                               m.pose.pose.position.y, 2 * math.atan2(o.z, o.w)))
+        elif topic == bow.GT_HANDS.name and len(m.poses) == 2:
+            self.hands.append([ros_io.time_from_msg(m.header.stamp), *(ros_io.position_from_msg(p) for p in m.poses)])
+        elif topic == bow.DIAGNOSTICS.name and self.counted_by and t < self.start:
+            self.counted_before = _status_count(m, *self.counted_by, self.counted_before)
+        else:
+            return
+        if self.start <= t < self.window_end:  # the commands must stay zero from t_safe to the fault's end
+            if self.cmd_zero["base"] and self.cmd_zero["arm"]:
+                self.t_safe = t if self.t_safe is None else self.t_safe
+            else:
+                self.t_safe = None
+
+    def result(self) -> dict:
+        hands = np.array([np.hstack(h) for h in self.hands]).reshape(-1, 7)
+        t, grippers = _gripper_midpoints(self.kinematics, self.joints, self.poses)
+        return {"t_safe": self.t_safe, "t_rest": self.t_rest, "worst": self.worst,
+                "counted_before": self.counted_before, "t": t, "grippers": grippers, "hands": hands}
+
+
+def fault_scan(spec: FaultSpec, start: float, duration: float, kinematics, first_bad: float | None = None):
+    """The :class:`FaultScan` that :func:`evaluate` needs for these arguments (see there)."""
+    end = start + duration  # the fault's end, whenever its first bad message came
+    return FaultScan(kinematics, start if first_bad is None else first_bad,
+                     math.inf if spec.criterion == "stop" else end, spec.counted_by)
+
+
+def read_into(recording, scan: FaultScan) -> FaultScan:
+    """Feed ``scan`` every message of its topics in ``recording`` (an MCAP file), in log-time order."""
     classes = {t.name: ros_io.msg_class(t) for t in bow.TOPICS}
-    cmd_zero = {"base": None, "arm": None}  # latest command is all zero?
-    t_safe, t_rest, odom_still = None, None, False
-    lower, upper, vmax = kinematics.lower, kinematics.upper, kinematics.velocity
-    v_max, w_max = base_limits()
-    worst = {"position": 0.0, "velocity": 0.0, "base": 0.0}
-    joints, poses, hands, counted_before = [], [], [], 0  # (stamp, q (14,)), (stamp, x, y, theta), GT rows
     with open(recording, "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(topics=sorted(topics), log_time_order=True):
-            t = message.log_time * 1e-9
-            m = deserialize_message(message.data, classes[channel.topic])
-            if channel.topic == bow.CMD_VEL.name:
-                cmd_zero["base"] = m.twist.linear.x == 0.0 and m.twist.angular.z == 0.0
-            elif channel.topic == bow.ARM_VELOCITY_COMMAND.name:
-                if len(m.data) == bow.N_ARM_JOINTS:  # a malformed one is the fault, not a command
-                    cmd_zero["arm"] = all(x == 0.0 for x in m.data)
-            elif channel.topic == bow.JOINT_STATES.name:
-                if tuple(m.name) != bow.JOINT_STATE_NAMES or len(m.position) != len(m.name):
-                    continue  # an injected malformed message, not the robot
-                q, qd = np.asarray(m.position[:14]), np.asarray(m.velocity[:14])
-                worst["position"] = max(worst["position"], float(np.max(np.maximum(lower - q, q - upper))))
-                worst["velocity"] = max(worst["velocity"], float(np.max(np.abs(qd) - vmax)))
-                if t >= start and t_rest is None and np.all(qd == 0.0) and odom_still:
-                    t_rest = t
-                joints.append((ros_io.time_from_msg(m.header.stamp), q))
-            elif channel.topic == bow.ODOM.name:
-                v, w = m.twist.twist.linear.x, m.twist.twist.angular.z
-                worst["base"] = max(worst["base"], abs(v) - v_max, abs(w) - w_max)
-                odom_still = v == 0.0 and w == 0.0
-                o = m.pose.pose.orientation
-                poses.append((ros_io.time_from_msg(m.header.stamp), m.pose.pose.position.x, m.pose.pose.position.y,
-                              2 * math.atan2(o.z, o.w)))
-            elif channel.topic == bow.GT_HANDS.name and len(m.poses) == 2:
-                hands.append([ros_io.time_from_msg(m.header.stamp),
-                              *(ros_io.position_from_msg(p) for p in m.poses)])
-            elif channel.topic == bow.DIAGNOSTICS.name and counted_by and t < start:
-                counted_before = _status_count(m, *counted_by, counted_before)
-            if start <= t < window_end:  # the commands must stay zero from t_safe to the fault's end
-                if cmd_zero["base"] and cmd_zero["arm"]:
-                    t_safe = t if t_safe is None else t_safe
-                else:
-                    t_safe = None
-    hands = np.array([np.hstack(h) for h in hands]).reshape(-1, 7)
-    t, grippers = _gripper_midpoints(kinematics, joints, poses)
-    return {"t_safe": t_safe, "t_rest": t_rest, "worst": worst, "counted_before": counted_before, "t": t,
-            "grippers": grippers, "hands": hands}
+        for _, channel, message in make_reader(f).iter_messages(topics=sorted(scan.topics), log_time_order=True):
+            scan.take(channel.topic, message.log_time * 1e-9, deserialize_message(message.data, classes[channel.topic]))
+    return scan
 
 
 def _gripper_midpoints(kinematics, joints: list, poses: list) -> tuple[np.ndarray, np.ndarray]:

@@ -64,11 +64,13 @@ class RunTrace:
         return {k: getattr(self, k).array(w) for k, w in self.WIDTHS.items()}
 
 
-def trace_from_recording(path, keyframe_times=(), origin: float = 0.0) -> tuple[RunTrace, dict, tuple | None]:
+def trace_from_recording(path, keyframe_times=(), origin: float = 0.0,
+                         also=None) -> tuple[RunTrace, dict, tuple | None]:
     """(the series, key frames {t: {"image": (t, rgb), "points": (t, fields)}}, the person's first pose) from a
     run's MCAP recording. Arrival times are the recording's log times (the recorder's clock). Every time is
     taken relative to ``origin`` [s]: the stamp of sim time 0 (0 on the sim clock; the fake BOW's
-    ``clock_origin`` on the wall clock)."""
+    ``clock_origin`` on the wall clock). ``also``: another reader sharing the pass (its ``topics``; its
+    ``take(topic, log time [s], message)`` gets each of their messages, decoded once for both, in log-time order)."""
 
     classes = {t.name: ros_io.msg_class(t) for t in bow.TOPICS}
     wanted = {bow.CLOTH_STRAIN.name, bow.GT_HANDS.name, bow.GT_PERSON_POSE.name, bow.HUMAN_HANDS.name,
@@ -79,14 +81,19 @@ def trace_from_recording(path, keyframe_times=(), origin: float = 0.0) -> tuple[
     first_person, index, desired_pose, desired_w, skipped = None, None, {}, {}, 0
     def stamp(m):
         return ros_io.time_from_msg(m.header.stamp) - origin
+    shared = also.topics if also is not None else frozenset()
     with open(path, "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(topics=sorted(wanted), log_time_order=True):
+        for _, channel, message in make_reader(f).iter_messages(topics=sorted(wanted | shared), log_time_order=True):
             topic, arrival = channel.topic, message.log_time * 1e-9 - origin
             if topic in (bow.COLOR_IMAGE.name, bow.CLOTH_POINTS.name):
                 slots = [s for tk, s in keyframes.items() if arrival >= tk and topic not in s]
-                if not slots:
+                if not slots and topic not in shared:
                     continue
             m = deserialize_message(message.data, classes[topic])
+            if topic in shared:
+                also.take(topic, message.log_time * 1e-9, m)
+            if topic not in wanted:
+                continue
             try:
                 if topic == bow.CLOTH_STRAIN.name:
                     tr.strain.add(stamp(m), m.vector.x, m.vector.y, m.vector.z)

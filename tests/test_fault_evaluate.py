@@ -19,7 +19,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from bow_cloth_bringup import faults
-from bow_cloth_bringup.faults import FaultSpec, evaluate
+from bow_cloth_bringup.faults import FaultSpec, evaluate, fault_scan
+from bow_cloth_bringup.metrics import trace_from_recording
 from bow_cloth_bringup.recording import message_definition
 from bow_cloth_control import interface as bow
 from bow_cloth_control.resources import config_dir
@@ -115,10 +116,15 @@ class Recording:
 
 
 def run(tmp_path, rec: Recording, fault: FaultSpec | None = None, summary: dict | None = None, **kw) -> dict:
+    """evaluate's row, read on its own; the same row from a pass shared with the run's figures, as a run makes it."""
     path = tmp_path / "recording.mcap"
     rec.write(path)
     summary = summary or {"path": "p", "recording": {"complete": True}, "stopped_safely": True, "reason": "done"}
-    return evaluate(path, fault or spec(), T_START, T_END - T_START, summary, Kinematics(), **kw)
+    row = evaluate(path, fault or spec(), T_START, T_END - T_START, summary, Kinematics(), **kw)
+    scan = fault_scan(fault or spec(), T_START, T_END - T_START, Kinematics(), kw.get("first_bad"))
+    trace_from_recording(path, also=scan)
+    assert evaluate(path, fault or spec(), T_START, T_END - T_START, summary, Kinematics(), scanned=scan, **kw) == row
+    return row
 
 
 def stop_at(rec: Recording, t_zero: float, t_resume: float = T_END + 0.5) -> None:
