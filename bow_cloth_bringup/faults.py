@@ -273,7 +273,9 @@ class FaultScan:
         self.joints, self.poses, self.hands, self.counted_before = [], [], [], 0  # (stamp, q), (stamp, x, y, th)
 
     def take(self, topic: str, t: float, m) -> None:
-        """One message ``m`` of ``topic`` logged at ``t`` [s] (others are ignored)."""
+        """One message ``m`` of ``topic`` logged at ``t`` [s] (of other topics: ignored)."""
+        if topic not in self.topics:
+            return
         k = self.kinematics
         if topic == bow.CMD_VEL.name:
             self.cmd_zero["base"] = m.twist.linear.x == 0.0 and m.twist.angular.z == 0.0
@@ -300,8 +302,6 @@ class FaultScan:
             self.hands.append([ros_io.time_from_msg(m.header.stamp), *(ros_io.position_from_msg(p) for p in m.poses)])
         elif topic == bow.DIAGNOSTICS.name and self.counted_by and t < self.start:
             self.counted_before = _status_count(m, *self.counted_by, self.counted_before)
-        else:
-            return
         if self.start <= t < self.window_end:  # the commands must stay zero from t_safe to the fault's end
             if self.cmd_zero["base"] and self.cmd_zero["arm"]:
                 self.t_safe = t if self.t_safe is None else self.t_safe
